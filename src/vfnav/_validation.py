@@ -1,0 +1,183 @@
+"""Input checks at the public boundary, with one message template.
+
+Every public function validates its arguments once, here, and hands checked
+``float64`` arrays to the numerical kernels, which do not check again.
+Messages follow one template: ``Expected `name` to <expectation>, got <what>``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "as_points",
+    "as_finite_array",
+    "as_positive",
+    "as_nonnegative",
+    "as_finite_scalar",
+    "check_interval",
+    "expected",
+]
+
+
+def expected(name: str, expectation: str, got: Any) -> ValueError:
+    """Return the ValueError of the project's single message template.
+
+    Parameters
+    ----------
+    name : str
+        Name of the offending argument, as the user wrote it.
+    expectation : str
+        What was expected, e.g. ``"have shape (..., 3)"``.
+    got : Any
+        What was received (a shape, a value, a short description).
+
+    Returns
+    -------
+    ValueError
+        ``Expected `name` to <expectation>, got <got>``.
+    """
+    return ValueError(f"Expected `{name}` to {expectation}, got {got}")
+
+
+def as_finite_array(x: Any, name: str) -> np.ndarray:
+    """Convert to a float64 array and reject NaN or infinite entries.
+
+    Parameters
+    ----------
+    x : array_like
+        Any numeric array.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``float64`` array with only finite values.
+    """
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise expected(name, "be a numeric array", type(x).__name__) from exc
+    if not np.all(np.isfinite(a)):
+        bad = int(np.size(a) - np.count_nonzero(np.isfinite(a)))
+        raise expected(name, "contain only finite values", f"{bad} NaN or infinite value(s)")
+    return a
+
+
+def as_points(p: Any, dim: int | None, name: str = "p") -> np.ndarray:
+    """Check an array of points of shape ``(..., dim)``.
+
+    Parameters
+    ----------
+    p : array_like, shape (..., dim)
+        Points, one per row of the last axis.
+    dim : int or None
+        Required size of the last axis; ``None`` accepts any size >= 1.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., dim)
+        Finite ``float64`` array.
+    """
+    a = as_finite_array(p, name)
+    if a.ndim == 0 or (dim is not None and a.shape[-1] != dim):
+        want = f"(..., {dim})" if dim is not None else "(..., n)"
+        raise expected(name, f"have shape {want}", a.shape)
+    return a
+
+
+def as_finite_scalar(x: Any, name: str) -> float:
+    """Check a finite real scalar.
+
+    Parameters
+    ----------
+    x : float
+        Candidate value.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    float
+        The value as a Python float.
+    """
+    try:
+        v = float(x)
+    except (TypeError, ValueError) as exc:
+        raise expected(name, "be a real number", repr(x)) from exc
+    if not np.isfinite(v):
+        raise expected(name, "be finite", v)
+    return v
+
+
+def as_positive(x: Any, name: str) -> float:
+    """Check a finite scalar ``> 0``.
+
+    Parameters
+    ----------
+    x : float
+        Candidate value.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    float
+        The value as a Python float.
+    """
+    v = as_finite_scalar(x, name)
+    if v <= 0.0:
+        raise expected(name, "be > 0", v)
+    return v
+
+
+def as_nonnegative(x: Any, name: str) -> float:
+    """Check a finite scalar ``>= 0``.
+
+    Parameters
+    ----------
+    x : float
+        Candidate value.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    float
+        The value as a Python float.
+    """
+    v = as_finite_scalar(x, name)
+    if v < 0.0:
+        raise expected(name, "be >= 0", v)
+    return v
+
+
+def check_interval(interval: Any, name: str = "interval") -> tuple[float, float]:
+    """Check a parameter interval ``(s0, s1)`` with ``s0 < s1``.
+
+    Parameters
+    ----------
+    interval : tuple of float
+        Start and end of the interval.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    tuple of float
+        ``(s0, s1)``.
+    """
+    try:
+        s0, s1 = interval
+    except (TypeError, ValueError) as exc:
+        raise expected(name, "be a pair (start, end)", repr(interval)) from exc
+    s0 = as_finite_scalar(s0, f"{name}[0]")
+    s1 = as_finite_scalar(s1, f"{name}[1]")
+    if not s0 < s1:
+        raise expected(name, "have start < end", (s0, s1))
+    return s0, s1
