@@ -1,0 +1,328 @@
+"""Curves given as a sequence of points, with exact point-to-segment geometry."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_finite_scalar, as_points, as_positive, expected
+from . import _segments
+from ._base import DEFAULT_UNIQUE_RTOL, MAX_CANDIDATES, ClosestPoint, Curve
+
+__all__ = ["Polyline"]
+
+#: Two consecutive points closer than this fraction of the curve's extent are one point.
+_REPEAT_RTOL = 1e-12
+
+
+def _clean_points(points: np.ndarray, closed: bool) -> np.ndarray:
+    extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    if extent == 0.0:
+        raise expected("points", "contain at least 2 distinct points", "all points equal")
+    step = np.linalg.norm(np.diff(points, axis=0), axis=-1)
+    keep = np.concatenate([[True], step > _REPEAT_RTOL * extent])
+    pts = points[keep]
+    if closed and len(pts) > 1 and np.linalg.norm(pts[-1] - pts[0]) <= _REPEAT_RTOL * extent:
+        pts = pts[:-1]
+    need = 3 if closed else 2
+    if len(pts) < need:
+        raise expected("points", f"contain at least {need} distinct points for a "
+                       f"{'closed' if closed else 'open'} polyline", f"{len(pts)}")
+    return np.ascontiguousarray(pts)
+
+
+def _smooth(points: np.ndarray, closed: bool, passes: int) -> np.ndarray:
+    """Moving average (1/4, 1/2, 1/4) applied ``passes`` times; open ends stay fixed."""
+    p = points.copy()
+    for _ in range(passes):
+        if closed:
+            p = 0.25 * np.roll(p, 1, axis=0) + 0.5 * p + 0.25 * np.roll(p, -1, axis=0)
+        else:
+            p[1:-1] = 0.25 * p[:-2] + 0.5 * p[1:-1] + 0.25 * p[2:]
+    return p
+
+
+def _densify(points: np.ndarray, closed: bool, max_length: float) -> np.ndarray:
+    """Insert points so that no segment is longer than ``max_length``."""
+    nxt = np.roll(points, -1, axis=0) if closed else points[1:]
+    base = points if closed else points[:-1]
+    lengths = np.linalg.norm(nxt - base, axis=-1)
+    pieces = np.maximum(1, np.ceil(lengths / max_length).astype(int))
+    out = [base[i] + (nxt[i] - base[i]) * (np.arange(k)[:, None] / k)
+           for i, k in enumerate(pieces)]
+    if not closed:
+        out.append(points[-1:])
+    return np.concatenate(out)
+
+
+class Polyline(Curve):
+    """A closed or open polyline in ``R^n``, parametrized by arc length.
+
+    Closest points are exact (point-to-segment geometry over a tree of segment boxes). The
+    curve's parameter ``s`` is the arc length from the first point. A polyline is treated as
+    samples of a smooth curve: minimizers on adjacent segments are one branch, and the
+    tangent at a vertex minimizer is the one of the rounded corner (orthogonal to ``D``).
+
+    Use :meth:`from_points` to build one.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray, shape (N, n)
+        Distinct consecutive vertices (already cleaned by :meth:`from_points`).
+    closed : bool
+        Whether the last vertex joins the first.
+    """
+
+    def __init__(self, vertices: np.ndarray, closed: bool) -> None:
+        self._vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+        self._index = _segments.build_index(self._vertices, bool(closed))
+        nxt = np.roll(self._vertices, -1, axis=0) if closed else self._vertices[1:]
+        base = self._vertices if closed else self._vertices[:-1]
+        edges = nxt - base
+        self._lengths = np.linalg.norm(edges, axis=-1)
+        self._directions = edges / self._lengths[:, None]
+        self._cum = np.concatenate([[0.0], np.cumsum(self._lengths)])
+        super().__init__(self._vertices.shape[1], (0.0, float(self._cum[-1])), closed, False,
+                         samples=max(8, len(self._lengths)))
+
+    @classmethod
+    def from_points(
+        cls,
+        points: Any,
+        closed: bool,
+        *,
+        densify: float | None = None,
+        smooth: int = 0,
+    ) -> Polyline:
+        """Build a polyline from a sequence of points.
+
+        Consecutive repeated points are removed (and, for a closed curve, a last point equal
+        to the first).
+
+        Parameters
+        ----------
+        points : array_like, shape (N, n)
+            Points in order along the curve, ``n >= 2``.
+        closed : bool
+            Whether the last point joins the first.
+        densify : float, optional
+            Maximum segment length: longer segments are split into equal pieces.
+        smooth : int
+            Passes of a (1/4, 1/2, 1/4) moving average over the points, applied after the
+            densification (the ends of an open curve stay fixed).
+
+        Returns
+        -------
+        Polyline
+            The curve.
+        """
+        pts = as_points(points, None, "points")
+        if pts.ndim != 2 or pts.shape[1] < 2:
+            raise expected("points", "have shape (N, n) with n >= 2", pts.shape)
+        pts = _clean_points(pts, bool(closed))
+        if densify is not None:
+            pts = _densify(pts, bool(closed), as_positive(densify, "densify"))
+        if int(smooth) != smooth or smooth < 0:
+            raise expected("smooth", "be an integer >= 0", smooth)
+        if smooth:
+            pts = _clean_points(_smooth(pts, bool(closed), int(smooth)), bool(closed))
+        return cls(pts, bool(closed))
+
+    @property
+    def smooth(self) -> bool:
+        """False: a polyline's tangent jumps at its vertices."""
+        return False
+
+    def closest_near(self, p: Any, s_guess: Any, t: float = 0.0, *, window: float | None = None
+                     ) -> ClosestPoint:
+        """Closest point within a few segments of ``s_guess`` (the branch of the guess).
+
+        Parameters
+        ----------
+        p : array_like, shape (..., n)
+            Query points.
+        s_guess : array_like, shape (...)
+            Arc lengths on the wanted branch.
+        t : float
+            Time, s (unused).
+        window : float, optional
+            Half width in arc length; defaults to two mean segment lengths.
+
+        Returns
+        -------
+        ClosestPoint
+            Record with the leading shape of ``p``.
+        """
+        w = 2.0 * float(np.mean(self._lengths)) if window is None else window
+        return self.closest_local(p, s_guess, t, window=w)
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """Vertices, shape (N, n)."""
+        return self._vertices
+
+    # ------------------------------------------------------------------ evaluation
+    def _locate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = np.clip(np.searchsorted(self._cum, s, side="right") - 1, 0, len(self._lengths) - 1)
+        return k, s - self._cum[k]
+
+    def derivatives(self, s: np.ndarray, t: float = 0.0, order: int = 2) -> tuple[np.ndarray, ...]:
+        """Evaluate the polyline and its derivatives in arc length.
+
+        Parameters
+        ----------
+        s : numpy.ndarray, shape (m,)
+            Arc lengths.
+        t : float
+            Time, s (unused: polylines are static).
+        order : int
+            Highest derivative wanted (0 to 3). Derivatives of order 2 and 3 are zero.
+
+        Returns
+        -------
+        tuple of numpy.ndarray, each shape (m, n)
+            ``(r, dr/ds, ...)``.
+        """
+        k, local = self._locate(self.wrap(np.asarray(s, dtype=np.float64)))
+        out = [self._vertices[k] + local[:, None] * self._directions[k]]
+        if order >= 1:
+            out.append(self._directions[k].copy())
+        for _ in range(2, order + 1):
+            out.append(np.zeros_like(out[0]))
+        return tuple(out)
+
+    def max_curvature(self, t: float = 0.0) -> float:
+        """Largest discrete (Menger) curvature at the vertices.
+
+        The curvature of the circle through each vertex and its two neighbours, which is the
+        curvature of the smooth curve the vertices sample.
+
+        Parameters
+        ----------
+        t : float
+            Time, s (unused).
+
+        Returns
+        -------
+        float
+            ``kappa_max``, 1/units.
+        """
+        v = self._vertices
+        if self.closed:
+            a, b, c = np.roll(v, 1, axis=0), v, np.roll(v, -1, axis=0)
+        else:
+            if len(v) < 3:
+                return 0.0
+            a, b, c = v[:-2], v[1:-1], v[2:]
+        u, w = b - a, c - b
+        la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (u, w, c - a))
+        cross2 = np.maximum((la * lb) ** 2 - np.sum(u * w, axis=-1) ** 2, 0.0)
+        return float(np.max(2.0 * np.sqrt(cross2) / (la * lb * lc)))
+
+    # ------------------------------------------------------------------ closest point
+    def closest(self, p: Any, t: float = 0.0, *, unique_rtol: float = DEFAULT_UNIQUE_RTOL) -> ClosestPoint:
+        """Exact global closest point (3.1)-(3.4) to each query point.
+
+        Parameters
+        ----------
+        p : array_like, shape (..., n)
+            Query points.
+        t : float
+            Time, s (unused: polylines are static).
+        unique_rtol : float
+            Relative tolerance under which a second minimizer makes the point non-unique.
+
+        Returns
+        -------
+        ClosestPoint
+            Record with the leading shape of ``p``.
+        """
+        p = as_points(p, self.dim, "p")
+        as_finite_scalar(t, "t")
+        as_positive(unique_rtol, "unique_rtol")
+        q = np.ascontiguousarray(p.reshape(-1, self.dim))
+        res = _segments.closest(self._index, q, rtol=unique_rtol, atol=1e-12 * self._cum[-1],
+                                max_candidates=MAX_CANDIDATES)
+        return self._record(q, res, p.shape[:-1])
+
+    def closest_local(
+        self,
+        p: Any,
+        s_previous: Any,
+        t: float = 0.0,
+        *,
+        window: float | None = None,
+        unique_rtol: float = DEFAULT_UNIQUE_RTOL,
+    ) -> ClosestPoint:
+        """Exact closest point within an arc-length window around a previous parameter (5.1).
+
+        Parameters
+        ----------
+        p : array_like, shape (..., n)
+            Query points.
+        s_previous : array_like, shape (...)
+            Previous closest arc length for each query point (the explicit warm start).
+        t : float
+            Time, s (unused).
+        window : float, optional
+            Half width of the searched window, in arc length; defaults to 1/20 of the length.
+        unique_rtol : float
+            Relative tolerance under which a second minimizer makes the point non-unique.
+
+        Returns
+        -------
+        ClosestPoint
+            Record with the leading shape of ``p``.
+        """
+        p = as_points(p, self.dim, "p")
+        as_finite_scalar(t, "t")
+        lead = p.shape[:-1]
+        q = np.ascontiguousarray(p.reshape(-1, self.dim))
+        s_prev = np.broadcast_to(np.asarray(s_previous, dtype=np.float64), lead).reshape(-1)
+        if not np.all(np.isfinite(s_prev)):
+            raise expected("s_previous", "contain only finite values", "NaN or infinite value(s)")
+        width = self._cum[-1] / 20.0 if window is None else as_positive(window, "window")
+        center, _ = self._locate(self.wrap(s_prev))
+        half = max(1, int(np.ceil(width / np.mean(self._lengths))))
+        res = _segments.closest_window(self._index, q, center.astype(np.int64), half)
+        return self._record(q, res, lead)
+
+    def _record(self, q: np.ndarray, res: Any, lead: tuple[int, ...]) -> ClosestPoint:
+        seg, u = res.seg, res.u
+        n = self.dim
+        point = self._vertices[seg] + (u * self._lengths[seg])[:, None] * self._directions[seg]
+        vec = q - point
+        dist = np.linalg.norm(vec, axis=-1)
+        tan = self._directions[seg].copy()
+        # Vertex minimizers: tangent of the rounded corner, orthogonal to D (Lemma 2).
+        at_start, at_end = u <= 0.0, u >= 1.0
+        nseg = len(self._lengths)
+        prev = seg - 1 if self.closed else np.maximum(seg - 1, 0)
+        nxt = (seg + 1) % nseg if self.closed else np.minimum(seg + 1, nseg - 1)
+        avg = np.where(at_start[:, None], self._directions[prev % nseg] + tan,
+                       np.where(at_end[:, None], tan + self._directions[nxt], tan))
+        corner = (at_start | at_end) & (dist > 0)
+        dhat = vec / np.where(dist > 0, dist, 1.0)[:, None]
+        proj = avg - np.sum(avg * dhat, axis=-1, keepdims=True) * dhat
+        pn = np.linalg.norm(proj, axis=-1)
+        ok = corner & (pn > 1e-12)
+        tan = np.where(ok[:, None], proj / np.where(pn > 0, pn, 1.0)[:, None], tan)
+        an = np.linalg.norm(avg, axis=-1)
+        on_vertex = (at_start | at_end) & (dist == 0) & (an > 0)
+        tan = np.where(on_vertex[:, None], avg / np.where(an > 0, an, 1.0)[:, None], tan)
+        cand_valid = res.cand_seg >= 0
+        cs = np.where(cand_valid, res.cand_seg, 0)
+        cand = np.where(cand_valid, self._cum[cs] + res.cand_u * self._lengths[cs], np.nan)
+        s = self._cum[seg] + u * self._lengths[seg]
+        if self.closed:
+            s = np.where(s >= self._cum[-1], s - self._cum[-1], s)
+        return ClosestPoint(
+            s=s.reshape(lead),
+            point=point.reshape(lead + (n,)),
+            vector=vec.reshape(lead + (n,)),
+            distance=dist.reshape(lead),
+            tangent=tan.reshape(lead + (n,)),
+            unique=(res.n_minimizers <= 1).reshape(lead),
+            candidates=cand.reshape(lead + (cand.shape[-1],)),
+        )

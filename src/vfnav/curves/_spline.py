@@ -1,0 +1,120 @@
+"""Smooth splines through waypoints, closed (periodic) or open."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import BSpline, make_interp_spline
+
+from .._validation import as_points, expected
+from ._base import Curve
+from ._polyline import _clean_points
+
+__all__ = ["Spline"]
+
+_PARAMETRIZATIONS = {"chord": 1.0, "centripetal": 0.5, "uniform": 0.0}
+
+
+class Spline(Curve):
+    """A quintic spline (C4, so the field and its first two derivatives are smooth).
+
+    A quadcopter controller differentiates the field twice (the body-rate reference (4.15)
+    needs the derivative of the acceleration reference), so racing paths need a curve at
+    least C3; the thesis' concatenation of polynomials was only C1. Build with :meth:`through`.
+
+    Parameters
+    ----------
+    spline : scipy.interpolate.BSpline
+        Vector-valued B-spline in ``s``.
+    closed : bool
+        Whether the spline is periodic.
+    samples : int
+        Number of samples of the dense polyline used by global queries.
+    """
+
+    def __init__(self, spline: BSpline, closed: bool, samples: int = 2048) -> None:
+        self._spl = [spline] + [spline.derivative(k) for k in (1, 2, 3)]
+        t = spline.t
+        k = spline.k
+        super().__init__(spline.c.shape[1], (float(t[k]), float(t[-k - 1])), closed, False,
+                         samples)
+
+    @classmethod
+    def through(
+        cls,
+        waypoints: Any,
+        closed: bool,
+        *,
+        degree: int = 5,
+        parametrization: str = "centripetal",
+        samples: int = 2048,
+    ) -> Spline:
+        """Interpolating spline through waypoints.
+
+        Parameters
+        ----------
+        waypoints : array_like, shape (N, n)
+            Points the curve passes through, in order; ``N >= 3`` when closed, ``N >= 2`` open.
+        closed : bool
+            Periodic spline through the points and back to the first one, or an open spline
+            with zero third and fourth derivatives at its ends.
+        degree : int
+            Spline degree, 5 (C4) by default; 4 (C3) is the smallest accepted.
+        parametrization : {"centripetal", "chord", "uniform"}
+            Knot spacing from the distance between waypoints to the power 0.5, 1 or 0.
+        samples : int
+            Number of samples of the dense polyline used by global queries.
+
+        Returns
+        -------
+        Spline
+            The curve, with parameter scaled so that its interval has the polygon's length.
+        """
+        pts = as_points(waypoints, None, "waypoints")
+        if pts.ndim != 2 or pts.shape[1] < 2:
+            raise expected("waypoints", "have shape (N, n) with n >= 2", pts.shape)
+        if degree not in (4, 5):
+            raise expected("degree", "be 4 or 5", degree)
+        if parametrization not in _PARAMETRIZATIONS:
+            raise TypeError(f"Unknown parametrization {parametrization!r}; expected one of "
+                            f"{sorted(_PARAMETRIZATIONS)}")
+        pts = _clean_points(pts, bool(closed))
+        if closed:
+            pts = np.vstack([pts, pts[:1]])
+        steps = np.linalg.norm(np.diff(pts, axis=0), axis=-1)
+        alpha = _PARAMETRIZATIONS[parametrization]
+        knots = np.concatenate([[0.0], np.cumsum(steps**alpha)])
+        knots *= steps.sum() / knots[-1]
+        if closed:
+            spl = make_interp_spline(knots, pts, k=degree, bc_type="periodic")
+        else:
+            zero = np.zeros(pts.shape[1])
+            if degree == 5:
+                bc = ([(3, zero), (4, zero)], [(3, zero), (4, zero)])
+            else:
+                bc = ([(3, zero)], [(3, zero)])
+            spl = make_interp_spline(knots, pts, k=degree, bc_type=bc)
+        return cls(spl, bool(closed), samples)
+
+    def derivatives(self, s: np.ndarray, t: float = 0.0, order: int = 2) -> tuple[np.ndarray, ...]:
+        """Evaluate the spline and its derivatives.
+
+        Parameters
+        ----------
+        s : numpy.ndarray, shape (m,)
+            Parameters.
+        t : float
+            Time, s (unused: splines are static).
+        order : int
+            Highest derivative wanted (0 to 3).
+
+        Returns
+        -------
+        tuple of numpy.ndarray, each shape (m, n)
+            ``(r, dr/ds, ...)``.
+        """
+        if order not in (0, 1, 2, 3):
+            raise expected("order", "be 0, 1, 2 or 3", order)
+        s = np.asarray(s, dtype=np.float64)
+        return tuple(self._spl[k](s) for k in range(order + 1))

@@ -1,0 +1,6 @@
+"""The Euclidean distance vector field (thesis Chapter 3) and its gain functions."""
+
+from . import gains
+from ._field import FieldRecord, SpeedAssumptionError, VectorField
+
+__all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError", "gains"]

@@ -1,0 +1,279 @@
+"""G-type gain functions (Definition 10) and their companion H = sqrt(1 - G^2).
+
+A G-type function maps the distance ``D >= 0`` to ``[0, 1]``: it is zero only at ``D = 0``,
+strictly increasing while below 1, and continuous. The field weighs its convergent component
+by ``G(D)`` and its traversal component by ``H(D) = sqrt(1 - G(D)^2)`` (Definition 11), so the
+two always make a unit vector.
+
+Every gain also gives its derivative (for the field's Jacobian) and its inverse (for the
+ultimate bound (3.38)).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_positive, expected
+
+__all__ = ["Gain", "atan", "rational", "reach_quadratic", "custom", "singular_aware",
+           "SingularAwareGain"]
+
+#: Points where a user's G is checked to be G-type (in units of the distance scale).
+_CHECK_DISTANCES = np.concatenate([[0.0], np.geomspace(1e-6, 1e6, 241)])
+
+
+@dataclass(frozen=True)
+class Gain:
+    """A G-type function with its derivative and inverse.
+
+    Parameters
+    ----------
+    name : str
+        Short description, e.g. ``"atan(k_f=2)"``.
+    G : callable
+        ``G(D)`` for ``D`` of any shape, values in ``[0, 1]``.
+    dG : callable
+        ``dG/dD``.
+    inverse : callable
+        ``G^{-1}(y)`` for ``y`` in ``[0, sup G)``; ``inf`` where ``y`` is not reached.
+    params : dict
+        The gain's parameters, for reports.
+    """
+
+    name: str
+    G: Callable[[np.ndarray], np.ndarray]
+    dG: Callable[[np.ndarray], np.ndarray]
+    inverse: Callable[[np.ndarray], np.ndarray]
+    params: dict[str, float] = field(default_factory=dict)
+
+    def __call__(self, D: Any) -> np.ndarray:
+        """Evaluate ``G(D)``.
+
+        Parameters
+        ----------
+        D : array_like
+            Distances, >= 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``G(D)``, same shape.
+        """
+        return self.G(np.asarray(D, dtype=np.float64))
+
+    def H(self, D: Any) -> np.ndarray:
+        """Evaluate ``H(D) = sqrt(1 - G(D)^2)`` (Definition 11).
+
+        Parameters
+        ----------
+        D : array_like
+            Distances, >= 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``H(D)``, same shape.
+        """
+        g = self(D)
+        return np.sqrt(np.maximum(1.0 - g * g, 0.0))
+
+    def dH(self, D: Any) -> np.ndarray:
+        """Evaluate ``dH/dD = -G G' / H`` (zero where ``H = 0``).
+
+        Parameters
+        ----------
+        D : array_like
+            Distances, >= 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``dH/dD``, same shape.
+        """
+        D = np.asarray(D, dtype=np.float64)
+        g, h = self(D), self.H(D)
+        return np.where(h > 0, -g * self.dG(D) / np.where(h > 0, h, 1.0), 0.0)
+
+
+def atan(k_f: float = 1.0) -> Gain:
+    """``G(D) = (2/pi) atan(k_f D)``, the gain of most of the thesis' experiments.
+
+    Parameters
+    ----------
+    k_f : float
+        Convergence gain, 1/m.
+
+    Returns
+    -------
+    Gain
+        The gain; its inverse gives the bound (5.4): ``tan(pi y / 2) / k_f``.
+    """
+    k = as_positive(k_f, "k_f")
+    return Gain(
+        name=f"atan(k_f={k:g})",
+        G=lambda D: (2.0 / np.pi) * np.arctan(k * D),
+        dG=lambda D: (2.0 / np.pi) * k / (1.0 + (k * D) ** 2),
+        inverse=lambda y: np.where(np.asarray(y) < 1.0,
+                                   np.tan(0.5 * np.pi * np.minimum(y, 1.0)) / k, np.inf),
+        params={"k_f": k},
+    )
+
+
+def rational(k_f: float = 1.0) -> Gain:
+    """``G(D) = D / sqrt(D^2 + k_f)``.
+
+    Parameters
+    ----------
+    k_f : float
+        Shape parameter, m^2 (larger is gentler).
+
+    Returns
+    -------
+    Gain
+        The gain; inverse ``sqrt(k_f y^2 / (1 - y^2))``.
+    """
+    k = as_positive(k_f, "k_f")
+    return Gain(
+        name=f"rational(k_f={k:g})",
+        G=lambda D: D / np.sqrt(D * D + k),
+        dG=lambda D: k / (D * D + k) ** 1.5,
+        inverse=lambda y: np.where(np.asarray(y) < 1.0,
+                                   np.sqrt(k * np.square(y) / np.maximum(1.0 - np.square(y),
+                                                                        1e-300)), np.inf),
+        params={"k_f": k},
+    )
+
+
+def reach_quadratic(delta_0: float) -> Gain:
+    """The quadratic of (3.47): ``G = 2D/delta_0 - D^2/delta_0^2`` below ``delta_0``, 1 above.
+
+    With ``delta_0`` the reach of the curve (3.46), ``G = 1`` wherever a point may have several
+    closest points, so those points are never approached (Section 3.3.1). Pass
+    ``curve.reach()``.
+
+    Parameters
+    ----------
+    delta_0 : float
+        Reach of the curve, m.
+
+    Returns
+    -------
+    Gain
+        The gain; inverse ``delta_0 (1 - sqrt(1 - y))`` for ``y < 1``.
+    """
+    d0 = as_positive(delta_0, "delta_0")
+
+    def G(D: np.ndarray) -> np.ndarray:
+        x = np.minimum(D / d0, 1.0)
+        return 2.0 * x - x * x
+
+    return Gain(
+        name=f"reach_quadratic(delta_0={d0:g})",
+        G=G,
+        dG=lambda D: np.where(D < d0, 2.0 / d0 - 2.0 * D / d0**2, 0.0),
+        inverse=lambda y: np.where(np.asarray(y) < 1.0,
+                                   d0 * (1.0 - np.sqrt(np.maximum(1.0 - np.asarray(y), 0.0))),
+                                   np.inf),
+        params={"delta_0": d0},
+    )
+
+
+def custom(
+    G: Callable[[np.ndarray], np.ndarray],
+    dG: Callable[[np.ndarray], np.ndarray] | None = None,
+    inverse: Callable[[np.ndarray], np.ndarray] | None = None,
+    name: str = "custom",
+    scale: float = 1.0,
+) -> Gain:
+    """A user's G-type function, checked on a wide range of distances.
+
+    Parameters
+    ----------
+    G : callable
+        Vectorized ``G(D)``.
+    dG : callable, optional
+        Its derivative; a central finite difference is used when missing.
+    inverse : callable, optional
+        Its inverse; a bisection on the checked samples is used when missing.
+    name : str
+        Description for reports.
+    scale : float
+        Distance scale of the check, m: ``G`` is checked on ``scale * [0, 1e-6 .. 1e6]``.
+
+    Returns
+    -------
+    Gain
+        The gain.
+    """
+    if not callable(G):
+        raise expected("G", "be callable", type(G).__name__)
+    sc = as_positive(scale, "scale")
+    d = _CHECK_DISTANCES * sc
+    g = np.asarray(G(d), dtype=np.float64)
+    if g.shape != d.shape or not np.all(np.isfinite(g)):
+        raise expected("G", "be a vectorized function with finite values", f"shape {g.shape}")
+    if g[0] != 0.0:
+        raise expected("G", "be zero at D = 0 (G-type, Definition 10)", f"G(0) = {g[0]:.3g}")
+    if np.any(g < 0.0) or np.any(g > 1.0 + 1e-12):
+        raise expected("G", "take values in [0, 1] (G-type)", f"range [{g.min():.3g}, {g.max():.3g}]")
+    below = g[:-1] < 1.0
+    if np.any(np.diff(g)[below] <= 0.0):
+        raise expected("G", "be strictly increasing while below 1 (G-type)", "a non-increasing step")
+
+    def fd(D: np.ndarray) -> np.ndarray:
+        h = 1e-6 * np.maximum(np.abs(D), sc)
+        lo = np.maximum(D - h, 0.0)
+        return (G(D + h) - G(lo)) / (D + h - lo)
+
+    def inv(y: np.ndarray) -> np.ndarray:
+        y = np.asarray(y, dtype=np.float64)
+        return np.where(y < g.max(), np.interp(y, g, d), np.inf)
+
+    return Gain(name=name, G=G, dG=dG or fd, inverse=inverse or inv)
+
+
+@dataclass(frozen=True)
+class SingularAwareGain:
+    """``G-bar(D, E)`` of (3.45): equal to 1 on the set of points with several closest points.
+
+    ``E`` is the distance to that set (the complement of U). The field computes ``E`` from a
+    sampled singular set (see :meth:`vfnav.VectorField.singular_set`).
+    """
+
+    name: str = "singular_aware"
+
+    def __call__(self, D: Any, E: Any) -> np.ndarray:
+        """Evaluate (3.45): ``(e^D - 1) e^E / (e^D e^E - 1)``.
+
+        Parameters
+        ----------
+        D : array_like
+            Distance to the curve, m.
+        E : array_like
+            Distance to the singular set, m.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``G-bar``, in ``[0, 1]``; 1 where ``E = 0`` and 0 where ``D = 0 < E``.
+        """
+        D = np.asarray(D, dtype=np.float64)
+        E = np.asarray(E, dtype=np.float64)
+        num = np.expm1(D) * np.exp(E)
+        den = np.expm1(D + E)
+        return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+
+
+def singular_aware() -> SingularAwareGain:
+    """The gain (3.45) that depends on the distance ``E`` to the singular set.
+
+    Returns
+    -------
+    SingularAwareGain
+        The gain.
+    """
+    return SingularAwareGain()
