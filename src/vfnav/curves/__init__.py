@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from .._validation import as_finite_scalar
 from ._base import ClosestPoint, Curve
 from ._parametric import Parametric
 from ._polyline import Polyline
@@ -65,19 +64,15 @@ def named(name: str, **params: Any) -> Curve:
     if name not in CURVES:
         raise TypeError(f"Unknown curve {name!r}; expected one of {names()}")
     spec = CURVES[name]
-    unknown = set(params) - set(spec.defaults)
-    if unknown:
-        raise TypeError(f"Unknown parameter(s) {sorted(unknown)} for curve {name!r}; "
-                        f"expected some of {sorted(spec.defaults)}")
-    p = dict(spec.defaults)
-    p.update({k: as_finite_scalar(v, k) for k, v in params.items()})
+    p = spec.resolve(params)
+    k = spec.kernels
     if spec.time_varying:
         return Parametric(
-            lambda s, t: spec.r(s, t, p), spec.interval, spec.closed,
-            dr=lambda s, t: spec.dr(s, t, p), d2r=lambda s, t: spec.d2r(s, t, p),
-            d3r=lambda s, t: spec.d3r(s, t, p), dr_dt=lambda s, t: spec.dr_dt(s, t, p),
+            lambda s, t: k["r"](s, t, p), spec.interval, spec.closed,
+            dr=lambda s, t: k["dr"](s, t, p), d2r=lambda s, t: k["d2r"](s, t, p),
+            d3r=lambda s, t: k["d3r"](s, t, p), dr_dt=lambda s, t: k["dr_dt"](s, t, p),
             time_varying=True)
     return Parametric(
-        lambda s: spec.r(s, 0.0, p), spec.interval, spec.closed,
-        dr=lambda s: spec.dr(s, 0.0, p), d2r=lambda s: spec.d2r(s, 0.0, p),
-        d3r=lambda s: spec.d3r(s, 0.0, p), time_varying=False)
+        lambda s: k["r"](s, 0.0, p), spec.interval, spec.closed,
+        dr=lambda s: k["dr"](s, 0.0, p), d2r=lambda s: k["d2r"](s, 0.0, p),
+        d3r=lambda s: k["d3r"](s, 0.0, p), time_varying=False)

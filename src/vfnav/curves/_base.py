@@ -740,12 +740,13 @@ def _newton_minimize(curve: Curve, q, s, lo, hi, t, ds) -> np.ndarray:
         hi = np.where(g > 0, s, hi)
         lo = np.where(g < 0, s, lo)
         newton = s - g / np.where(h > 0, h, 1.0)
-        ok = (h > 0) & (newton > lo) & (newton < hi)
+        ok = (h > 0) & (newton >= lo) & (newton <= hi)
         s_new = np.where(ok, newton, 0.5 * (lo + hi))
         s_new = np.where(done, s, s_new)
         step = np.abs(s_new - s)
         s = s_new
-        done |= step <= _NEWTON_STEP_TOL * ds
+        # Converged when the step is below the tolerance or at the rounding level of s.
+        done |= step <= _NEWTON_STEP_TOL * ds + 8.0 * np.finfo(float).eps * (1.0 + np.abs(s))
         if np.all(done):
             break
     # Compare with the bracket ends (a minimizer may sit at an open curve's end).

@@ -1,0 +1,18 @@
+"""Controllers that turn a vector field into robot commands (thesis Chapters 4 and 5).
+
+Each controller is a small class holding its gains; calling it gives the command and the
+field record, and ``.policy()`` adapts it to :func:`vfnav.sim.simulate`.
+"""
+
+from ._guidance import Guidance, acceleration_reference
+from .ground import DifferentialDrive, SkidSteer, feedback_linearization
+from .integrators import DoubleIntegrator, SingleIntegrator
+from .manipulator import JointVelocity
+from .quadcopter import Quadcopter, QuadcopterCommand, heading_along_field
+from .tracker import TrajectoryTracker
+
+__all__ = [
+    "Guidance", "acceleration_reference", "SingleIntegrator", "DoubleIntegrator", "Quadcopter",
+    "QuadcopterCommand", "heading_along_field", "DifferentialDrive", "SkidSteer",
+    "feedback_linearization", "JointVelocity", "TrajectoryTracker",
+]

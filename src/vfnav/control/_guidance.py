@@ -1,0 +1,117 @@
+"""How controllers query the field: global closest point, or local search with explicit memory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..field import FieldRecord, VectorField
+
+__all__ = ["Guidance", "acceleration_reference"]
+
+
+def acceleration_reference(phi: np.ndarray, J: np.ndarray, dphi_dt: np.ndarray, v: np.ndarray,
+                           k_v: float) -> np.ndarray:
+    """Desired acceleration (4.3): ``a_d = J_Phi v + k_v (Phi - v) + dPhi/dt``.
+
+    It makes ``Phi - v`` decay as ``exp(-k_v t)`` for a double integrator (Lemma 10).
+
+    Parameters
+    ----------
+    phi : numpy.ndarray, shape (..., n)
+        Field at the position, m/s.
+    J : numpy.ndarray, shape (..., n, n)
+        Field Jacobian, 1/s.
+    dphi_dt : numpy.ndarray, shape (..., n)
+        Partial time derivative of the field, m/s^2.
+    v : numpy.ndarray, shape (..., n)
+        Velocity, m/s.
+    k_v : float
+        Velocity gain, 1/s.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., n)
+        ``a_d``, m/s^2.
+    """
+    return np.einsum("...ij,...j->...i", J, v) + k_v * (phi - v) + dphi_dt
+
+
+@dataclass(frozen=True)
+class Guidance:
+    """A field plus the way its closest point is found.
+
+    With ``local_search`` the closest point is searched near the previous one (Section 5.1),
+    so a robot keeps its branch where a curve crosses itself. The previous ``s*`` is the
+    memory: it goes in and comes out of every call explicitly; ``None`` starts with a global
+    query (3.54).
+
+    Parameters
+    ----------
+    field : VectorField
+        The field.
+    local_search : bool
+        Use the warm-started local search.
+    window : float, optional
+        Half window of the local search, in the curve's parameter.
+    """
+
+    field: VectorField
+    local_search: bool = False
+    window: float | None = None
+
+    def evaluate(self, p: np.ndarray, t: float, memory: Any = None) -> tuple[FieldRecord, Any]:
+        """Field record at ``p`` and the memory for the next call.
+
+        Parameters
+        ----------
+        p : numpy.ndarray, shape (n,)
+            Position.
+        t : float
+            Time, s.
+        memory : float or None
+            Previous ``s*`` (local search only).
+
+        Returns
+        -------
+        record : FieldRecord
+            The field.
+        memory : float or None
+            ``s*`` to pass next time (local search), else None.
+        """
+        if self.local_search and memory is not None:
+            rec = self.field.evaluate_local(p, memory, t, window=self.window)
+        else:
+            rec = self.field.evaluate(p, t)
+        return rec, (float(rec.s) if self.local_search else None)
+
+    def derivatives(self, p: np.ndarray, t: float, memory: Any = None
+                    ) -> tuple[FieldRecord, np.ndarray, np.ndarray, Any]:
+        """Record, Jacobian and time derivative of the field, sharing one closest-point query.
+
+        Parameters
+        ----------
+        p : numpy.ndarray, shape (n,)
+            Position.
+        t : float
+            Time, s.
+        memory : float or None
+            Previous ``s*`` (local search only).
+
+        Returns
+        -------
+        record : FieldRecord
+            The field.
+        J : numpy.ndarray, shape (n, n)
+            Jacobian.
+        dphi_dt : numpy.ndarray, shape (n,)
+            Time derivative.
+        memory : float or None
+            Memory for the next call.
+        """
+        rec, memory = self.evaluate(p, t, memory)
+        J = self.field._jacobian_from(p, t, rec)
+        dphi = self.field._time_derivative_from(p, t, rec)
+        return rec, J, dphi, memory

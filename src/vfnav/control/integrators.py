@@ -1,0 +1,165 @@
+"""Controllers for integrator robots: velocity commands (single) and acceleration (double)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_positive
+from ..field import VectorField
+from ._guidance import Guidance, acceleration_reference
+
+__all__ = ["SingleIntegrator", "DoubleIntegrator", "field_signals"]
+
+
+def field_signals(rec: Any, v: np.ndarray | None = None) -> dict[str, Any]:
+    """The field quantities every policy logs.
+
+    Parameters
+    ----------
+    rec : FieldRecord
+        The field at the robot's control point.
+    v : numpy.ndarray, optional
+        The control point's velocity, for ``speed_error = ||Phi - v||``.
+
+    Returns
+    -------
+    dict
+        ``D``, ``s``, ``eta``, ``Phi``, ``unique``, ``Phi_T_norm`` and maybe ``speed_error``.
+    """
+    out = {"D": rec.distance, "s": rec.s, "eta": rec.eta, "Phi": rec.velocity,
+           "unique": float(rec.unique), "Phi_T_norm": float(np.linalg.norm(rec.feedforward))}
+    if v is not None:
+        out["speed_error"] = float(np.linalg.norm(rec.velocity - v))
+    return out
+
+
+class SingleIntegrator:
+    """``u = Phi(x, t)``: a robot that takes velocity commands (3.30).
+
+    Parameters
+    ----------
+    field : VectorField
+        Field to follow.
+    local_search : bool
+        Search the closest point near the previous one (Section 5.1); memory is ``s*``.
+    window : float, optional
+        Half window of the local search, in the curve's parameter.
+    """
+
+    def __init__(self, field: VectorField, *, local_search: bool = False,
+                 window: float | None = None) -> None:
+        if not isinstance(field, VectorField):
+            raise TypeError(f"Expected `field` to be a VectorField, got {type(field).__name__}")
+        self.guidance = Guidance(field, local_search, window)
+
+    def __call__(self, t: float, position: Any, memory: Any = None) -> tuple[np.ndarray, Any, Any]:
+        """Velocity command.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        position : array_like, shape (n,)
+            Position.
+        memory : Any
+            Previous ``s*`` with local search.
+
+        Returns
+        -------
+        u : numpy.ndarray, shape (n,)
+            Velocity command.
+        record : FieldRecord
+            The field.
+        memory : Any
+            Memory for the next call.
+        """
+        rec, memory = self.guidance.evaluate(np.asarray(position, dtype=np.float64), t, memory)
+        return rec.velocity, rec, memory
+
+    def policy(self) -> Callable[[float, np.ndarray, Any], Any]:
+        """Policy for :func:`vfnav.sim.simulate` with :class:`vfnav.sim.SingleIntegrator`.
+
+        Returns
+        -------
+        callable
+            ``policy(t, x, memory) -> Step``.
+        """
+        from ..sim import Step
+
+        def policy(t: float, x: np.ndarray, memory: Any) -> Step:
+            u, rec, memory = self(t, x, memory)
+            return Step(u=u, memory=memory, signals=field_signals(rec))
+
+        return policy
+
+
+class DoubleIntegrator:
+    """Acceleration commands (4.3): ``a_d = J_Phi v + k_v (Phi - v) + dPhi/dt``.
+
+    Parameters
+    ----------
+    field : VectorField
+        Field to follow.
+    k_v : float
+        Velocity gain, 1/s.
+    local_search : bool
+        Search the closest point near the previous one; memory is ``s*``.
+    window : float, optional
+        Half window of the local search.
+    """
+
+    def __init__(self, field: VectorField, k_v: float, *, local_search: bool = False,
+                 window: float | None = None) -> None:
+        if not isinstance(field, VectorField):
+            raise TypeError(f"Expected `field` to be a VectorField, got {type(field).__name__}")
+        self.guidance = Guidance(field, local_search, window)
+        self.k_v = as_positive(k_v, "k_v")
+
+    def __call__(self, t: float, position: Any, velocity: Any, memory: Any = None
+                 ) -> tuple[np.ndarray, Any, Any]:
+        """Acceleration command.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        position : array_like, shape (n,)
+            Position.
+        velocity : array_like, shape (n,)
+            Velocity.
+        memory : Any
+            Previous ``s*`` with local search.
+
+        Returns
+        -------
+        a_d : numpy.ndarray, shape (n,)
+            Acceleration command.
+        record : FieldRecord
+            The field.
+        memory : Any
+            Memory for the next call.
+        """
+        p = np.asarray(position, dtype=np.float64)
+        v = np.asarray(velocity, dtype=np.float64)
+        rec, J, dphi, memory = self.guidance.derivatives(p, t, memory)
+        return acceleration_reference(rec.velocity, J, dphi, v, self.k_v), rec, memory
+
+    def policy(self) -> Callable[[float, np.ndarray, Any], Any]:
+        """Policy for :func:`vfnav.sim.simulate` with :class:`vfnav.sim.DoubleIntegrator`.
+
+        Returns
+        -------
+        callable
+            ``policy(t, x, memory) -> Step``.
+        """
+        from ..sim import Step
+
+        def policy(t: float, x: np.ndarray, memory: Any) -> Step:
+            n = len(x) // 2
+            a, rec, memory = self(t, x[:n], x[n:], memory)
+            return Step(u=a, memory=memory, signals=field_signals(rec, x[n:]))
+
+        return policy

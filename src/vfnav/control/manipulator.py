@@ -1,0 +1,87 @@
+"""Manipulators in joint space: joint velocities from the torus field (Section 5.3.3)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_finite_array, expected
+from ..field import VectorField
+from ._guidance import Guidance
+from .integrators import field_signals
+
+__all__ = ["JointVelocity"]
+
+
+class JointVelocity:
+    """Joint-velocity commands ``q_dot = Phi(q)`` for a field in joint space, with limits.
+
+    When the field asks for more than a joint's limit, the whole vector is scaled down by the
+    same factor, so the direction (and the convergence of Proposition 2) is kept and only the
+    speed drops.
+
+    Parameters
+    ----------
+    field : VectorField
+        Field over the joint space (usually on a :class:`vfnav.curves.Torus`).
+    q_dot_max : float or array_like, shape (n,)
+        Joint-velocity limits, rad/s.
+    local_search : bool
+        Warm-started local closest-point search.
+    window : float, optional
+        Half window of the local search.
+    """
+
+    def __init__(self, field: VectorField, q_dot_max: Any, *, local_search: bool = False,
+                 window: float | None = None) -> None:
+        if not isinstance(field, VectorField):
+            raise TypeError(f"Expected `field` to be a VectorField, got {type(field).__name__}")
+        self.guidance = Guidance(field, local_search, window)
+        lim = np.broadcast_to(as_finite_array(q_dot_max, "q_dot_max"), (field.dim,)).copy()
+        if np.any(lim <= 0):
+            raise expected("q_dot_max", "be > 0 for every joint", lim)
+        self.q_dot_max = lim
+
+    def __call__(self, t: float, q: Any, memory: Any = None) -> tuple[np.ndarray, Any, Any]:
+        """Joint-velocity command.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        q : array_like, shape (n,)
+            Joint angles, rad.
+        memory : Any
+            Previous ``s*`` with local search.
+
+        Returns
+        -------
+        q_dot : numpy.ndarray, shape (n,)
+            Joint velocities, rad/s, within the limits.
+        record : FieldRecord
+            The field.
+        memory : Any
+            Memory for the next call.
+        """
+        rec, memory = self.guidance.evaluate(np.asarray(q, dtype=np.float64), t, memory)
+        u = rec.velocity
+        scale = float(np.max(np.abs(u) / self.q_dot_max))
+        return (u / scale if scale > 1.0 else u), rec, memory
+
+    def policy(self) -> Callable[[float, np.ndarray, Any], Any]:
+        """Policy for :func:`vfnav.sim.simulate` with :class:`vfnav.sim.JointArm`.
+
+        Returns
+        -------
+        callable
+            ``policy(t, x, memory) -> Step``.
+        """
+        from ..sim import Step
+
+        def policy(t: float, x: np.ndarray, memory: Any) -> Step:
+            u, rec, memory = self(t, x, memory)
+            return Step(u=u, memory=memory, signals=field_signals(rec))
+
+        return policy

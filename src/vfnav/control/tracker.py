@@ -1,0 +1,152 @@
+"""A trajectory-tracking baseline, for the comparison of Section 2.1.1 (Figure 2.2)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_finite_scalar, as_positive
+from ..curves import Curve
+from .ground import feedback_linearization
+
+__all__ = ["TrajectoryTracker"]
+
+#: Samples of the arc-length table that turns time into the curve parameter.
+_TABLE_SAMPLES = 4096
+
+
+class TrajectoryTracker:
+    """``u = r'(t) + k (r(t) - x)``, saturated: a time-parametrized reference on the curve.
+
+    The reference moves along the curve at constant speed (arc length ``speed * t``), so it
+    keeps going whatever the robot does: after a stop the robot must rush to catch up, and
+    with saturation it cuts corners. This is the behaviour the path-following field avoids.
+
+    Parameters
+    ----------
+    curve : Curve
+        Static curve; the reference starts at ``s0`` (or ``start`` arc length).
+    speed : float
+        Reference speed along the curve, units/s.
+    k : float
+        Position gain, 1/s.
+    saturation : float, optional
+        Largest command norm, units/s.
+    start : float
+        Arc length of the reference at ``t = 0``.
+    """
+
+    def __init__(self, curve: Curve, speed: float, k: float, saturation: float | None = None,
+                 start: float = 0.0) -> None:
+        if not isinstance(curve, Curve):
+            raise TypeError(f"Expected `curve` to be a vfnav Curve, got {type(curve).__name__}")
+        self.curve = curve
+        self.speed = as_positive(speed, "speed")
+        self.k = as_positive(k, "k")
+        self.saturation = None if saturation is None else as_positive(saturation, "saturation")
+        self.start = as_finite_scalar(start, "start")
+        s = np.linspace(*curve.interval, _TABLE_SAMPLES)
+        self._s_table = s
+        self._l_table = curve.arc_length(s)
+        self._length = float(self._l_table[-1])
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Reference position and velocity at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        r : numpy.ndarray, shape (n,)
+            Reference position.
+        r_dot : numpy.ndarray, shape (n,)
+            Reference velocity (norm ``speed``).
+        """
+        ell = self.start + self.speed * t
+        ell = ell % self._length if self.curve.closed else min(ell, self._length)
+        s = np.interp(ell, self._l_table, self._s_table)
+        r = self.curve.point(np.array([s]))[0]
+        T = self.curve.tangent(np.array([s]))[0]
+        moving = self.curve.closed or ell < self._length
+        return r, (self.speed * T if moving else np.zeros_like(T))
+
+    def velocity(self, t: float, p: Any) -> np.ndarray:
+        """Velocity command for a robot at ``p``.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        p : array_like, shape (n,)
+            Robot position.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            Command, saturated to ``saturation``.
+        """
+        r, r_dot = self.reference(t)
+        u = r_dot + self.k * (r - np.asarray(p, dtype=np.float64))
+        if self.saturation is not None:
+            n = np.linalg.norm(u)
+            if n > self.saturation:
+                u = u * (self.saturation / n)
+        return u
+
+    def _signals(self, t: float, p: np.ndarray) -> dict[str, Any]:
+        cp = self.curve.closest(p)
+        r, _ = self.reference(t)
+        return {"D": cp.distance, "s": cp.s, "tracking_error": float(np.linalg.norm(r - p)),
+                "reference": r}
+
+    def policy(self) -> Callable[[float, np.ndarray, Any], Any]:
+        """Policy for :func:`vfnav.sim.simulate` with a single integrator.
+
+        Returns
+        -------
+        callable
+            ``policy(t, x, memory) -> Step``; logs ``D`` (distance to the curve), the
+            tracking error and the reference.
+        """
+        from ..sim import Step
+
+        def policy(t: float, x: np.ndarray, memory: Any) -> Step:
+            return Step(u=self.velocity(t, x), signals=self._signals(t, x))
+
+        return policy
+
+    def ground_policy(self, d: float, a: float | None = None, b: float | None = None
+                      ) -> Callable[[float, np.ndarray, Any], Any]:
+        """Policy for a unicycle (``a``, ``b`` None) or skid-steer robot, through (2.1)/(5.9).
+
+        Parameters
+        ----------
+        d : float
+            Control-point distance, m.
+        a : float, optional
+            Skid-steer wheel base, m.
+        b : float, optional
+            Skid-steer track, m.
+
+        Returns
+        -------
+        callable
+            ``policy(t, x, memory) -> Step``.
+        """
+        from ..sim import Step
+
+        d = as_positive(d, "d")
+        c = None if a is None or b is None else (a * a + b * b) / (2.0 * b)
+
+        def policy(t: float, x: np.ndarray, memory: Any) -> Step:
+            p = x[:2] + d * np.array([np.cos(x[2]), np.sin(x[2])])
+            v, w = feedback_linearization(self.velocity(t, p), x[2], d)
+            u = np.array([v, w]) if c is None else np.array([v - c * w, v + c * w])
+            return Step(u=u, signals=self._signals(t, p))
+
+        return policy

@@ -1,0 +1,46 @@
+"""Robot models, bounded disturbances and a fixed-step simulator with a zero-order-hold controller.
+
+Models (state / input layouts in each docstring): :class:`SingleIntegrator`,
+:class:`DoubleIntegrator`, :class:`Quadcopter` (4.1), :class:`Unicycle`, :class:`SkidSteer` (5.9),
+:class:`JointArm`. Disturbances live in :mod:`vfnav.sim.disturbances`. :func:`simulate` runs a
+policy ``policy(t, x, memory) -> Step`` against a model and returns a :class:`SimResult`.
+"""
+
+from vfnav.sim import disturbances
+from vfnav.sim._types import Model, ModelBase, Policy, SimResult, Step, StopReason, rk4_step
+from vfnav.sim.disturbances import Constant, PerChannel, RandomBounded, WorstCase
+from vfnav.sim.models import (
+    DoubleIntegrator,
+    JointArm,
+    Quadcopter,
+    SingleIntegrator,
+    SkidSteer,
+    Unicycle,
+    skid_steer_body_velocity,
+    skid_steer_wheel_speeds,
+)
+from vfnav.sim.simulate import simulate
+
+__all__ = [
+    "Model",
+    "ModelBase",
+    "Policy",
+    "SimResult",
+    "Step",
+    "StopReason",
+    "rk4_step",
+    "simulate",
+    "SingleIntegrator",
+    "DoubleIntegrator",
+    "Quadcopter",
+    "Unicycle",
+    "SkidSteer",
+    "JointArm",
+    "skid_steer_wheel_speeds",
+    "skid_steer_body_velocity",
+    "disturbances",
+    "Constant",
+    "RandomBounded",
+    "WorstCase",
+    "PerChannel",
+]

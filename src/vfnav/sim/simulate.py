@@ -1,0 +1,344 @@
+"""Fixed-step simulation of a model under a policy running at its own rate (zero-order hold)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from vfnav._validation import as_positive, check_interval, expected
+from vfnav.sim._types import Model, ModelBase, Policy, SimResult, Step, StopReason
+
+__all__ = ["simulate"]
+
+#: Relative slack when checking that ``control_dt`` is an integer multiple of ``dt`` and when
+#: counting the steps of ``duration`` (absorbs the rounding of decimal step sizes like 0.001).
+STEP_RATIO_TOLERANCE = 1e-9
+
+
+def _as_radius(x: Any) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError) as exc:
+        raise expected("divergence_radius", "be a real number", repr(x)) from exc
+    if math.isnan(v) or v <= 0.0:
+        raise expected("divergence_radius", "be > 0 (inf disables the check)", v)
+    return v
+
+
+def _make_saturation(
+    saturation: Any, m: int
+) -> Callable[[np.ndarray], np.ndarray] | None:
+    """Turn the ``saturation`` argument into a function ``u -> u_saturated``."""
+    if saturation is None:
+        return None
+    if callable(saturation):
+
+        def custom(u: np.ndarray) -> np.ndarray:
+            out = np.asarray(saturation(u), dtype=np.float64)
+            if out.shape != (m,):
+                raise expected("saturation", f"return shape ({m},)", out.shape)
+            return out
+
+        return custom
+    try:
+        a = np.asarray(saturation, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise expected(
+            "saturation", "be a number, an array or a callable", repr(saturation)
+        ) from exc
+    if np.any(np.isnan(a)):
+        raise expected("saturation", "contain no NaN", a)
+    if a.ndim == 0:
+        bound = float(a)
+        if bound < 0.0:
+            raise expected("saturation", "be >= 0", bound)
+
+        def norm_clip(u: np.ndarray) -> np.ndarray:
+            n = float(np.linalg.norm(u))
+            return u * (bound / n) if n > bound else u
+
+        return norm_clip
+    if a.shape == (m,):
+        if np.any(a < 0.0):
+            raise expected("saturation", "have bounds >= 0", a)
+        lo, hi = -a, a
+    elif a.shape == (2, m):
+        lo, hi = a[0], a[1]
+        if np.any(lo > hi):
+            raise expected("saturation", "have lower <= upper bounds", a)
+    else:
+        raise expected("saturation", f"be a number or have shape ({m},) or (2, {m})", a.shape)
+
+    def box_clip(u: np.ndarray) -> np.ndarray:
+        return np.clip(u, lo, hi)
+
+    return box_clip
+
+
+def _check_model(model: Any) -> None:
+    if not isinstance(model, Model):
+        raise expected(
+            "model",
+            "have state_dim, input_dim, derivative, step and position",
+            type(model).__name__,
+        )
+    for attr in ("state_dim", "input_dim"):
+        v = getattr(model, attr)
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise expected(f"model.{attr}", "be an integer >= 1", repr(v))
+
+
+class _SignalLog:
+    """Collects the policy's signals, checking the keys and shapes stay the same."""
+
+    def __init__(self) -> None:
+        self.rows: list[dict[str, np.ndarray]] = []
+        self.shapes: dict[str, tuple[int, ...]] | None = None
+
+    def add(self, signals: Any, t: float) -> None:
+        try:
+            row = {str(k): np.asarray(v) for k, v in dict(signals).items()}
+        except (TypeError, ValueError) as exc:
+            raise expected(
+                "policy", "return signals as a mapping of arrays", repr(signals)
+            ) from exc
+        shapes = {k: v.shape for k, v in row.items()}
+        if self.shapes is None:
+            self.shapes = shapes
+        elif shapes != self.shapes:
+            raise expected(
+                "policy",
+                f"return the same signal keys and shapes every call ({self.shapes})",
+                f"{shapes} at t = {t:g}",
+            )
+        self.rows.append(row)
+
+    def add_nan(self) -> None:
+        assert self.shapes is not None
+        self.rows.append({k: np.full(s, np.nan) for k, s in self.shapes.items()})
+
+    def stacked(self) -> MappingProxyType[str, np.ndarray]:
+        keys = self.shapes or {}
+        return MappingProxyType({k: np.stack([r[k] for r in self.rows]) for k in keys})
+
+
+def simulate(
+    model: Model,
+    policy: Policy,
+    x0: Any,
+    duration: float,
+    *,
+    dt: float = 0.001,
+    control_dt: float | None = None,
+    memory0: Any = None,
+    disturbance: Callable[[float, np.ndarray], Any] | None = None,
+    failures: Sequence[tuple[float, float]] = (),
+    saturation: Any = None,
+    divergence_radius: float = 1e6,
+    progress: Callable[[float], Any] | None = None,
+) -> SimResult:
+    """Simulate ``model`` under ``policy`` with fixed steps and a zero-order-hold controller.
+
+    The policy runs at ``t = 0, control_dt, 2 control_dt, ...``; its command is held until the
+    next call. The dynamics advance in steps of ``dt`` with ``model.step`` (RK4 with the input
+    held, or the model's exact step). At every step the applied input is
+
+        ``u = limit(fail(saturate(u_command + disturbance(t, x))))``
+
+    where ``fail`` zeroes the input inside a failure interval and ``limit`` is the model's own
+    :meth:`~vfnav.sim.ModelBase.limit_input`. The run stops early when the state or a command is
+    not finite (``NON_FINITE``), when ``|model.position(x)|`` exceeds ``divergence_radius``
+    (``DIVERGED``) or when the policy asks to (``STOPPED_BY_POLICY``). Logging is at the control
+    rate; see :class:`SimResult` for the rows. Everything is deterministic.
+
+    Parameters
+    ----------
+    model : Model
+        The robot model (:class:`~vfnav.sim.Quadcopter`, :class:`~vfnav.sim.Unicycle` ...).
+    policy : callable
+        ``policy(t, x, memory) -> Step`` (or a plain command array, read as ``Step(u)``), with
+        ``t`` in s, ``x`` of shape ``(state_dim,)`` (a copy) and the memory the previous call
+        returned (``memory0`` at the first call).
+    x0 : array_like, shape (state_dim,)
+        Initial state.
+    duration : float
+        Length of the run, s (> 0). The run ends at ``ceil(duration / dt) dt``.
+    dt : float, optional
+        Integration step, s (> 0, default 0.001).
+    control_dt : float, optional
+        Controller period, s: an integer multiple of ``dt`` (default ``dt``).
+    memory0 : Any, optional
+        Memory given to the first policy call (default ``None``).
+    disturbance : callable, optional
+        ``d(t, x) -> (input_dim,)`` added to the command at each integration step; see
+        :mod:`vfnav.sim.disturbances`.
+    failures : sequence of (float, float), optional
+        Intervals ``[t_start, t_end)``, s, during which the applied input is zero (a motion
+        failure: the robot is stopped whatever the controller asks).
+    saturation : float, array_like or callable, optional
+        Limit on the applied input (after the disturbance): a number is a bound on its norm,
+        an array of shape ``(input_dim,)`` bounds each channel by ``|u_i| <= b_i``, an array of
+        shape ``(2, input_dim)`` gives lower and upper bounds per channel (``inf`` allowed), a
+        callable ``u -> u`` does anything else. Default ``None``: no saturation.
+    divergence_radius : float, optional
+        Stop with ``DIVERGED`` when the position norm exceeds this, m (default 1e6; ``inf``
+        disables the check).
+    progress : callable, optional
+        ``progress(fraction)`` with ``fraction`` in [0, 1], called about once per percent of the
+        run (e.g. to drive a progress bar).
+
+    Returns
+    -------
+    SimResult
+        Times ``(K,)``, states ``(K, state_dim)``, applied and commanded inputs
+        ``(K, input_dim)``, stacked signals ``(K, ...)``, the stop reason and its message.
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (named in the message), or a policy, disturbance or model returning
+        arrays of the wrong shape.
+    """
+    _check_model(model)
+    n, m = int(model.state_dim), int(model.input_dim)
+    if not callable(policy):
+        raise expected("policy", "be callable (t, x, memory) -> Step", repr(policy))
+    check_state = getattr(model, "check_state", None)
+    if check_state is not None:
+        x = np.asarray(check_state(x0, "x0"), dtype=np.float64)
+    else:
+        x = ModelBase.check_state(model, x0, "x0")  # type: ignore[arg-type]
+    duration = as_positive(duration, "duration")
+    dt = as_positive(dt, "dt")
+    if control_dt is None:
+        ratio = 1
+    else:
+        control_dt = as_positive(control_dt, "control_dt")
+        r = control_dt / dt
+        ratio = round(r)
+        if ratio < 1 or abs(r - ratio) > STEP_RATIO_TOLERANCE * ratio:
+            raise expected("control_dt", f"be an integer multiple of dt = {dt:g}", control_dt)
+    if disturbance is not None and not callable(disturbance):
+        raise expected("disturbance", "be callable (t, x) -> (input_dim,)", repr(disturbance))
+    try:
+        fail_list = list(failures)
+    except TypeError as exc:
+        raise expected("failures", "be a sequence of (start, end) pairs", repr(failures)) from exc
+    fails = tuple(check_interval(f, f"failures[{i}]") for i, f in enumerate(fail_list))
+    saturate = _make_saturation(saturation, m)
+    radius = _as_radius(divergence_radius)
+    if progress is not None and not callable(progress):
+        raise expected("progress", "be callable (fraction)", repr(progress))
+    limit = getattr(model, "limit_input", None)
+
+    n_steps = max(1, math.ceil(duration / dt * (1.0 - STEP_RATIO_TOLERANCE)))
+    k_max = -(-n_steps // ratio) + 1
+    T = np.empty(k_max)
+    X = np.empty((k_max, n))
+    U = np.empty((k_max, m))
+    UC = np.empty((k_max, m))
+    log = _SignalLog()
+    k = 0
+    zeros = np.zeros(m)
+
+    def applied(t: float, x: np.ndarray, u_cmd: np.ndarray) -> np.ndarray:
+        u = u_cmd
+        if disturbance is not None:
+            w = np.asarray(disturbance(t, x), dtype=np.float64)
+            if w.shape != (m,):
+                raise expected("disturbance", f"return shape ({m},)", w.shape)
+            u = u + w
+        if saturate is not None:
+            u = saturate(u)
+        if fails:
+            for t0, t1 in fails:
+                if t0 <= t < t1:
+                    u = zeros
+                    break
+        if limit is not None:
+            u = np.asarray(limit(u), dtype=np.float64)
+        return u
+
+    def call_policy(t: float, x: np.ndarray, memory: Any) -> Step:
+        out = policy(t, x.copy(), memory)
+        step = out if isinstance(out, Step) else Step(u=out)
+        try:
+            u = np.asarray(step.u, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise expected("policy", "return a numeric command u", repr(step.u)) from exc
+        if u.shape != (m,):
+            raise expected("policy", f"return a command u of shape ({m},)", u.shape)
+        return Step(u=u, memory=step.memory, signals=step.signals, stop=bool(step.stop))
+
+    def nan_row(t: float, x: np.ndarray) -> None:
+        nonlocal k
+        T[k], X[k], U[k], UC[k] = t, x, np.nan, np.nan
+        log.add_nan()
+        k += 1
+
+    memory = memory0
+    u_cmd = zeros
+    reason, message = StopReason.FINISHED, ""
+    last_pct = -1
+    i = 0
+    while True:
+        t = i * dt
+        if i % ratio == 0 or i == n_steps:
+            step = call_policy(t, x, memory)
+            memory, u_cmd = step.memory, step.u
+            log.add(step.signals, t)
+            u_app = applied(t, x, u_cmd)
+            T[k], X[k], U[k], UC[k] = t, x, u_app, u_cmd
+            k += 1
+            if not np.all(np.isfinite(u_cmd)):
+                reason = StopReason.NON_FINITE
+                message = f"policy returned a non-finite command {u_cmd.tolist()} at t = {t:g} s"
+                break
+            if step.stop:
+                reason, message = StopReason.STOPPED_BY_POLICY, f"policy stopped at t = {t:g} s"
+                break
+            if i == n_steps:
+                message = f"reached t = {t:g} s"
+                break
+        else:
+            u_app = applied(t, x, u_cmd)
+
+        x_new = np.asarray(model.step(t, x, u_app, dt), dtype=np.float64)
+        if x_new.shape != (n,):
+            raise expected("model.step", f"return shape ({n},)", x_new.shape)
+        i += 1
+        if not np.all(np.isfinite(x_new)):
+            reason = StopReason.NON_FINITE
+            message = f"state became non-finite at t = {i * dt:g} s"
+            nan_row(i * dt, x_new)
+            break
+        dist = float(np.linalg.norm(model.position(x_new)))
+        if dist > radius:
+            reason = StopReason.DIVERGED
+            message = (
+                f"|position| = {dist:.3g} m exceeded divergence_radius = {radius:g} m "
+                f"at t = {i * dt:g} s"
+            )
+            nan_row(i * dt, x_new)
+            break
+        x = x_new
+        if progress is not None:
+            pct = (100 * i) // n_steps
+            if pct != last_pct:
+                last_pct = pct
+                progress(i / n_steps)
+
+    return SimResult(
+        t=T[:k].copy(),
+        x=X[:k].copy(),
+        u=U[:k].copy(),
+        u_command=UC[:k].copy(),
+        signals=log.stacked(),
+        reason=reason,
+        message=message,
+        model=model,
+    )
