@@ -43,14 +43,21 @@ def distance_bound(gain: Gain, delta_v: float, speed: float, v_m: float = 0.0) -
     Returns
     -------
     float
-        The bound on ``D``, m.
+        The bound on ``D``, m (infinite when ``delta_v >= v_r - v_m``: no G-type function
+        exceeds 1).
     """
+    if not isinstance(gain, Gain):
+        raise TypeError("Expected `gain` to be a vfnav G(D) gain with an inverse (vfnav.gains."
+                        f"atan, rational, reach_quadratic, custom), got {type(gain).__name__}")
     dv = as_nonnegative(delta_v, "delta_v")
     vr = as_positive(speed, "speed")
     vm = as_nonnegative(v_m, "v_m")
     if vm >= vr:
         raise expected("v_m", f"be < speed = {vr:g} (Assumption 3)", vm)
-    return float(gain.inverse(np.asarray(dv / (vr - vm))))
+    ratio = dv / (vr - vm)
+    if ratio >= 1.0:
+        return float("inf")
+    return float(gain.inverse(np.asarray(ratio)))
 
 
 def atan_distance_bound(k_f: float, delta_v: float, speed: float, v_m: float = 0.0) -> float:

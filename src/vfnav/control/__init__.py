@@ -8,11 +8,15 @@ from ._guidance import Guidance, acceleration_reference
 from .ground import DifferentialDrive, SkidSteer, feedback_linearization
 from .integrators import DoubleIntegrator, SingleIntegrator
 from .manipulator import JointVelocity
-from .quadcopter import Quadcopter, QuadcopterCommand, heading_along_field
+from .quadcopter import Quadcopter, QuadcopterCommand, heading_along_field, reference_attitude
 from .tracker import TrajectoryTracker
 
 __all__ = [
     "Guidance", "acceleration_reference", "SingleIntegrator", "DoubleIntegrator", "Quadcopter",
-    "QuadcopterCommand", "heading_along_field", "DifferentialDrive", "SkidSteer",
-    "feedback_linearization", "JointVelocity", "TrajectoryTracker",
+    "QuadcopterCommand", "heading_along_field", "reference_attitude", "DifferentialDrive",
+    "SkidSteer", "feedback_linearization", "JointVelocity", "TrajectoryTracker",
 ]
+
+from .augmented import AugmentedMemory, AugmentedSingleIntegrator  # noqa: E402
+
+__all__ += ["AugmentedSingleIntegrator", "AugmentedMemory"]

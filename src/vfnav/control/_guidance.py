@@ -7,9 +7,34 @@ from typing import Any
 
 import numpy as np
 
-from ..field import FieldRecord, VectorField
+from ..field import FieldRecord
 
-__all__ = ["Guidance", "acceleration_reference"]
+__all__ = ["Guidance", "acceleration_reference", "check_field"]
+
+
+def check_field(field: Any) -> Any:
+    """Check that ``field`` has the interface controllers use.
+
+    A field is anything with ``dim``, ``evaluate(p, t)``, ``evaluate_local(p, s_previous, t,
+    window)`` and ``derivatives_from(p, t, record)``: :class:`vfnav.VectorField`, the navigation
+    field with obstacles, or a user's own.
+
+    Parameters
+    ----------
+    field : Any
+        Candidate field.
+
+    Returns
+    -------
+    Any
+        The field.
+    """
+    missing = [a for a in ("dim", "evaluate", "evaluate_local", "derivatives_from")
+               if not hasattr(field, a)]
+    if missing:
+        raise TypeError(f"Expected `field` to be a vector field (vfnav.VectorField or one with "
+                        f"{', '.join(missing)}), got {type(field).__name__}")
+    return field
 
 
 def acceleration_reference(phi: np.ndarray, J: np.ndarray, dphi_dt: np.ndarray, v: np.ndarray,
@@ -58,7 +83,7 @@ class Guidance:
         Half window of the local search, in the curve's parameter.
     """
 
-    field: VectorField
+    field: Any
     local_search: bool = False
     window: float | None = None
 
@@ -112,6 +137,5 @@ class Guidance:
             Memory for the next call.
         """
         rec, memory = self.evaluate(p, t, memory)
-        J = self.field._jacobian_from(p, t, rec)
-        dphi = self.field._time_derivative_from(p, t, rec)
+        J, dphi = self.field.derivatives_from(p, t, rec)
         return rec, J, dphi, memory

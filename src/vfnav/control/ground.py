@@ -9,7 +9,7 @@ import numpy as np
 
 from .._validation import as_nonnegative, as_positive, expected
 from ..field import VectorField
-from ._guidance import Guidance
+from ._guidance import Guidance, check_field
 from .integrators import field_signals
 
 __all__ = ["DifferentialDrive", "SkidSteer", "feedback_linearization"]
@@ -59,8 +59,7 @@ class DifferentialDrive:
 
     def __init__(self, field: VectorField, d: float, *, local_search: bool = False,
                  window: float | None = None) -> None:
-        if not isinstance(field, VectorField):
-            raise TypeError(f"Expected `field` to be a VectorField, got {type(field).__name__}")
+        check_field(field)
         if field.dim != 2:
             raise expected("field", "be planar (dim 2)", field.dim)
         self.guidance = Guidance(field, local_search, window)

@@ -9,7 +9,7 @@ import numpy as np
 
 from .._validation import as_positive
 from ..field import VectorField
-from ._guidance import Guidance, acceleration_reference
+from ._guidance import Guidance, acceleration_reference, check_field
 
 __all__ = ["SingleIntegrator", "DoubleIntegrator", "field_signals"]
 
@@ -51,8 +51,7 @@ class SingleIntegrator:
 
     def __init__(self, field: VectorField, *, local_search: bool = False,
                  window: float | None = None) -> None:
-        if not isinstance(field, VectorField):
-            raise TypeError(f"Expected `field` to be a VectorField, got {type(field).__name__}")
+        check_field(field)
         self.guidance = Guidance(field, local_search, window)
 
     def __call__(self, t: float, position: Any, memory: Any = None) -> tuple[np.ndarray, Any, Any]:
@@ -113,8 +112,7 @@ class DoubleIntegrator:
 
     def __init__(self, field: VectorField, k_v: float, *, local_search: bool = False,
                  window: float | None = None) -> None:
-        if not isinstance(field, VectorField):
-            raise TypeError(f"Expected `field` to be a VectorField, got {type(field).__name__}")
+        check_field(field)
         self.guidance = Guidance(field, local_search, window)
         self.k_v = as_positive(k_v, "k_v")
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from .._validation import as_finite_array, expected
 from ..field import VectorField
-from ._guidance import Guidance
+from ._guidance import Guidance, check_field
 from .integrators import field_signals
 
 __all__ = ["JointVelocity"]
@@ -36,8 +36,7 @@ class JointVelocity:
 
     def __init__(self, field: VectorField, q_dot_max: Any, *, local_search: bool = False,
                  window: float | None = None) -> None:
-        if not isinstance(field, VectorField):
-            raise TypeError(f"Expected `field` to be a VectorField, got {type(field).__name__}")
+        check_field(field)
         self.guidance = Guidance(field, local_search, window)
         lim = np.broadcast_to(as_finite_array(q_dot_max, "q_dot_max"), (field.dim,)).copy()
         if np.any(lim <= 0):

@@ -8,17 +8,33 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, as_nonnegative, as_points, as_positive, expected
+from .._validation import (
+    as_finite_array,
+    as_finite_scalar,
+    as_nonnegative,
+    as_positive,
+    expected,
+)
 from ..field import FieldRecord, VectorField
 from ..rotations import log_so3
-from ._guidance import Guidance, acceleration_reference
+from ._guidance import Guidance, acceleration_reference, check_field
 
-__all__ = ["Quadcopter", "QuadcopterCommand", "heading_along_field"]
+__all__ = ["Quadcopter", "QuadcopterCommand", "heading_along_field", "reference_attitude"]
 
 #: Step of the central difference of R_r along the predicted motion for omega_r (4.15), s.
-#: R_r is smooth (C1 in time for a C3 curve); the truncation error is O(h^2 |R_r'''|).
+#: R_r is smooth (C1 in time for a C3 curve); the truncation error is O(h^2 |R_r'''|) and the
+#: rounding error O(eps / h), both below 1e-6 rad/s for the thesis' curves.
 _RR_STEP = 1e-3
+#: Norm of ``a_r`` (m/s^2) under which the thrust axis is undefined (free fall is asked for):
+#: the reference keeps the body's current z axis there.
+_FREE_FALL_ACCEL = 1e-9
+#: Norm of ``w_psi - (w_psi . z_r) z_r`` under which (4.10) is undefined (the thrust axis is
+#: horizontal along the heading): x_r is then built from the world axis least aligned with z_r.
+_DEGENERATE_HEADING = 1e-9
+#: Horizontal speed of the field (m/s) under which its heading is undefined (field vertical).
+_VERTICAL_FIELD_SPEED = 1e-9
 _E3 = np.array([0.0, 0.0, 1.0])
+_EYE3 = np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -64,6 +80,10 @@ class QuadcopterCommand:
 def heading_along_field(t: float, p: np.ndarray, v: np.ndarray, phi: np.ndarray) -> float:
     """Heading that points the vehicle's x axis (a forward camera) along the field.
 
+    With (4.10) the reference x axis is then the unit vector orthogonal to the thrust axis
+    closest to the field's horizontal direction (exactly that direction when the thrust axis
+    is vertical), and the reference y axis is horizontal and orthogonal to it.
+
     Parameters
     ----------
     t : float
@@ -80,9 +100,66 @@ def heading_along_field(t: float, p: np.ndarray, v: np.ndarray, phi: np.ndarray)
     float
         ``atan2(Phi_y, Phi_x)``, rad (0 when the field is vertical).
     """
-    if np.hypot(phi[0], phi[1]) < 1e-9:
+    if np.hypot(phi[0], phi[1]) < _VERTICAL_FIELD_SPEED:
         return 0.0
     return float(np.arctan2(phi[1], phi[0]))
+
+
+def reference_attitude(a_r: Any, psi: Any, z_fallback: Any = None) -> np.ndarray:
+    """Reference attitude ``R_r = [x_r, y_r, z_r]`` of (4.10), vectorized.
+
+    ``z_r = a_r / ||a_r||``; ``x_r`` is ``w_psi = [cos psi, sin psi, 0]`` with its component
+    along ``z_r`` removed, normalized (the thesis writes ``z_b`` in (4.10); ``z_r`` is what makes
+    ``R_r`` a rotation, and both agree once ``R = R_r``); ``y_r = z_r x x_r``.
+
+    Where ``||a_r|| < 1e-9`` m/s^2 the thrust axis is undefined and ``z_fallback`` (default
+    ``e_z``) is used; where ``z_r`` is horizontal along ``w_psi``, ``x_r`` comes from the world
+    axis least aligned with ``z_r``.
+
+    Parameters
+    ----------
+    a_r : array_like, shape (..., 3)
+        Reference acceleration ``a_d + g e_z - f_d / m``, m/s^2, world frame.
+    psi : array_like, shape (...)
+        Heading reference, rad.
+    z_fallback : array_like, shape (..., 3), optional
+        Unit thrust axis to use where ``a_r`` vanishes (the body's current z axis).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 3, 3)
+        ``R_r``, body-to-world, orthonormal with determinant +1.
+    """
+    a_r = np.asarray(a_r, dtype=np.float64)
+    psi = np.asarray(psi, dtype=np.float64)
+    na = np.linalg.norm(a_r, axis=-1, keepdims=True)
+    fallback = _E3 if z_fallback is None else np.asarray(z_fallback, dtype=np.float64)
+    z_r = np.where(na >= _FREE_FALL_ACCEL, a_r / np.where(na > 0, na, 1.0), fallback)
+    w = np.stack([np.cos(psi), np.sin(psi), np.zeros_like(psi)], axis=-1)
+    x_r = w - np.sum(w * z_r, axis=-1, keepdims=True) * z_r                      # (4.10)
+    nx = np.linalg.norm(x_r, axis=-1, keepdims=True)
+    if np.any(nx < _DEGENERATE_HEADING):
+        e = _EYE3[np.argmin(np.abs(z_r), axis=-1)]
+        alt = e - np.sum(e * z_r, axis=-1, keepdims=True) * z_r
+        x_r = np.where(nx < _DEGENERATE_HEADING, alt, x_r)
+        nx = np.linalg.norm(x_r, axis=-1, keepdims=True)
+    x_r = x_r / nx
+    return np.stack([x_r, np.cross(z_r, x_r), z_r], axis=-1)
+
+
+def _vee_skew(W: np.ndarray) -> np.ndarray:
+    """Vector of the skew part of a 3x3 matrix."""
+    return 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+
+
+def _static_field(field: Any) -> bool:
+    """Whether ``field`` is known not to depend on time (then t +- h need not be queried)."""
+    declared = getattr(field, "time_varying", None)
+    if declared is not None:
+        return not bool(declared)
+    if isinstance(field, VectorField):
+        return not field.curve.time_varying
+    return False
 
 
 class Quadcopter:
@@ -91,28 +168,37 @@ class Quadcopter:
     The double-integrator law (4.3) gives a desired acceleration
     ``a_d = J_Phi v + k_v (Phi - v) + dPhi/dt``; the reference acceleration
     ``a_r = a_d + g e_z - f_d(v) / m`` fixes the reference thrust axis, and with a heading
-    reference the reference attitude ``R_r`` (4.10). The thrust is the projection (4.11)
-    ``tau = m e_z_b . a_r`` and the body rates (4.18) ``omega = omega_r + k_beta sin(beta) n``,
-    with ``(n, beta)`` the axis-angle of ``R_e = R^T R_r`` and ``omega_r`` from (4.15). The
-    derivative of ``R_r`` in (4.15) is a central difference of ``R_r`` along the vehicle's
-    predicted motion (position, velocity and time advanced with the current acceleration), so
-    nothing stored is ever perturbed.
+    reference the reference attitude ``R_r`` (4.10), see :func:`reference_attitude`. The thrust
+    is the projection (4.11) ``tau = m z_b . a_r`` and the body rates (4.18)
+    ``omega = omega_r + k_beta sin(beta) n``, with ``(n, beta)`` the axis-angle of
+    ``R_e = R^T R_r`` (4.16) and ``omega_r`` from (4.15), ``S(omega_r) = R^T dR_r/dt R_e^T``.
+
+    ``dR_r/dt`` is a central difference (step 1e-3 s) of ``R_r`` along the vehicle's motion
+    predicted with this command (``p +- h v + h^2/2 a``, ``v +- h a``, ``t +- h``, with ``a`` the
+    acceleration the thrust gives), an O(h^2) approximation of the derivative along the real
+    trajectory. The two predicted states are evaluated on the branch of the current closest
+    point (a warm-started search from ``s*``), so the derivative is the one of the smooth field
+    even next to points with several closest points, and, for a static field, in one batched
+    query. Nothing stored is ever perturbed.
 
     Parameters
     ----------
     field : VectorField
-        Field in 3D to follow.
+        Field in 3D to follow (or any field with the interface of
+        :func:`vfnav.control._guidance.check_field`).
     mass : float
-        Vehicle mass, kg.
+        Vehicle mass, kg (> 0).
     k_v : float
-        Velocity gain of (4.3), 1/s.
+        Velocity gain of (4.3), 1/s (> 0).
     k_beta : float
-        Attitude gain of (4.18), rad/s.
+        Attitude gain of (4.18), rad/s (> 0).
     drag : float or callable, optional
-        Linear drag coefficient ``k_d`` (N s/m, ``f_d = -k_d v``) or a callable ``f_d(v)`` in N.
+        Linear drag coefficient ``k_d`` (N s/m, ``f_d = -k_d v``) or a callable ``f_d(v)`` in N,
+        ``v`` of shape (3,) in m/s.
     heading : float, "field" or callable, optional
         Heading reference ``psi_r``: a fixed angle (rad, default 0), ``"field"`` to point along
-        the field (racing camera), or ``heading(t, p, v, phi) -> psi`` in rad.
+        the field (racing camera, :func:`heading_along_field`), or ``heading(t, p, v, phi) ->
+        psi`` in rad.
     g : float
         Gravity, m/s^2.
     thrust_max : float, optional
@@ -138,8 +224,7 @@ class Quadcopter:
         local_search: bool = False,
         window: float | None = None,
     ) -> None:
-        if not isinstance(field, VectorField):
-            raise TypeError(f"Expected `field` to be a VectorField, got {type(field).__name__}")
+        check_field(field)
         if field.dim != 3:
             raise expected("field", "be a field in 3D", f"dimension {field.dim}")
         self.guidance = Guidance(field, local_search=local_search, window=window)
@@ -149,10 +234,16 @@ class Quadcopter:
         self.k_beta = as_positive(k_beta, "k_beta")
         self.g = as_nonnegative(g, "g")
         if callable(drag):
-            self._drag = drag
+            shape = np.shape(drag(np.zeros(3)))
+            if shape != (3,):
+                raise expected("drag", "be a k_d >= 0 or a callable f_d(v) -> (3,)",
+                               f"shape {shape}")
+            self._k_d: float | None = None
+            self._drag_fn: Callable[[np.ndarray], np.ndarray] = drag
         else:
             k_d = as_nonnegative(drag, "drag")
-            self._drag = lambda v: -k_d * v
+            self._k_d = k_d
+            self._drag_fn = lambda v: -k_d * v
         if isinstance(heading, str):
             if heading != "field":
                 raise TypeError(f"Unknown heading {heading!r}; expected a number, 'field' or a "
@@ -164,25 +255,59 @@ class Quadcopter:
             psi = as_finite_scalar(heading, "heading")
             self._heading = lambda t, p, v, phi: psi
         self.thrust_max = None if thrust_max is None else as_positive(thrust_max, "thrust_max")
+        self._static = _static_field(field)
 
     # ------------------------------------------------------------------ references
-    def _reference(self, t: float, p: np.ndarray, v: np.ndarray, memory: Any
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, FieldRecord, Any]:
-        """a_d, a_r and R_r (4.10) at a state."""
-        rec, J, dphi, memory = self.guidance.derivatives(p, t, memory)
-        a_d = acceleration_reference(rec.velocity, J, dphi, v, self.k_v)   # (4.3)
-        a_r = a_d + self.g * _E3 - self._drag(v) / self.mass
-        psi = float(self._heading(t, p, v, rec.velocity))
-        z_r = a_r / np.linalg.norm(a_r)
-        w_psi = np.array([np.cos(psi), np.sin(psi), 0.0])
-        x_r = w_psi - (w_psi @ z_r) * z_r                                    # (4.10)
-        nx = np.linalg.norm(x_r)
-        if nx < 1e-9:   # thrust axis horizontal along the heading: any orthogonal x axis
-            x_r = np.cross(np.array([0.0, 1.0, 0.0]), z_r)
-            nx = np.linalg.norm(x_r)
-        x_r = x_r / nx
-        R_r = np.column_stack([x_r, np.cross(z_r, x_r), z_r])
-        return a_d, a_r, R_r, psi, rec, memory
+    def _drag(self, V: np.ndarray) -> np.ndarray:
+        """``f_d`` for velocities of shape (k, 3) (a user's callable is called row by row)."""
+        if self._k_d is not None:
+            return -self._k_d * V
+        return np.stack([np.asarray(self._drag_fn(v), dtype=np.float64) for v in V])
+
+    def _references(self, ts: np.ndarray, P: np.ndarray, V: np.ndarray, phi: np.ndarray,
+                    J: np.ndarray, dphi: np.ndarray, z_b: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """a_d (4.3), a_r, psi and R_r (4.10) for k states: ts (k,), P, V and phi (k, 3)."""
+        a_d = acceleration_reference(phi, J, dphi, V, self.k_v)          # (4.3)
+        a_r = a_d + self.g * _E3 - self._drag(V) / self.mass
+        psi = np.array([float(self._heading(float(ts[i]), P[i], V[i], phi[i]))
+                        for i in range(len(ts))])
+        return a_d, a_r, psi, reference_attitude(a_r, psi, z_b)
+
+    def _near(self, P: np.ndarray, t: float, s: np.ndarray) -> FieldRecord:
+        """The field at P on the branch of the closest parameters s (no global search)."""
+        field = self.field
+        if isinstance(field, VectorField):
+            return field.from_closest(P, t, field.curve.closest_near(P, s, t))
+        return field.evaluate_local(P, s, t, window=self.guidance.window)
+
+    def _reference_rate(self, t: float, p: np.ndarray, v: np.ndarray, acc: np.ndarray,
+                        rec: FieldRecord, z_b: np.ndarray) -> np.ndarray:
+        """dR_r/dt by a central difference along the predicted motion (see the class notes)."""
+        h = _RR_STEP
+        ts = np.array([t + h, t - h])
+        P = np.stack([p + h * v + 0.5 * h * h * acc, p - h * v + 0.5 * h * h * acc])
+        V = np.stack([v + h * acc, v - h * acc])
+        s = np.full(2, float(rec.s))
+        if self._static:   # one batched query; the time of a static field is irrelevant
+            rec2 = self._near(P, t, s)
+            J2, dphi2 = self.field.derivatives_from(P, t, rec2)
+            _, _, _, R2 = self._references(ts, P, V, rec2.velocity, J2, dphi2, z_b)
+        else:
+            R2 = np.empty((2, 3, 3))
+            for i in range(2):
+                rec_i = self._near(P[i:i + 1], float(ts[i]), s[i:i + 1])
+                J_i, dphi_i = self.field.derivatives_from(P[i:i + 1], float(ts[i]), rec_i)
+                R2[i] = self._references(ts[i:i + 1], P[i:i + 1], V[i:i + 1], rec_i.velocity,
+                                         J_i, dphi_i, z_b)[3][0]
+        return (R2[0] - R2[1]) / (2.0 * h)
+
+    @staticmethod
+    def _vector(x: Any, name: str) -> np.ndarray:
+        a = as_finite_array(x, name)
+        if a.shape != (3,):
+            raise expected(name, "have shape (3,)", a.shape)
+        return a
 
     def __call__(self, t: float, position: Any, velocity: Any, rotation: Any,
                  memory: Any = None) -> QuadcopterCommand:
@@ -197,7 +322,8 @@ class Quadcopter:
         velocity : array_like, shape (3,)
             Velocity in the world frame, m/s.
         rotation : array_like, shape (3, 3)
-            Attitude ``R_world_body`` (body to world).
+            Attitude ``R_world_body`` (body to world), a rotation matrix (not re-checked for
+            orthonormality; the simulator keeps it orthonormal).
         memory : Any, optional
             Guidance memory from the previous command (``command.memory``); only used with
             ``local_search``.
@@ -208,29 +334,26 @@ class Quadcopter:
             Thrust (N), body rates (rad/s, body frame) and the intermediate references.
         """
         t = as_finite_scalar(t, "t")
-        p = as_points(position, 3, "position").reshape(3)
-        v = as_points(velocity, 3, "velocity").reshape(3)
-        R = as_points(rotation, 3, "rotation")
+        p = self._vector(position, "position")
+        v = self._vector(velocity, "velocity")
+        R = as_finite_array(rotation, "rotation")
         if R.shape != (3, 3):
             raise expected("rotation", "have shape (3, 3)", R.shape)
-        a_d, a_r, R_r, psi, rec, new_memory = self._reference(t, p, v, memory)
         z_b = R[:, 2]
+        rec, J, dphi, new_memory = self.guidance.derivatives(p, t, memory)
+        a_d, a_r, psi, R_r = self._references(
+            np.array([t]), p[None], v[None], rec.velocity[None], J[None], dphi[None], z_b)
+        a_d, a_r, psi, R_r = a_d[0], a_r[0], float(psi[0]), R_r[0]
         thrust = self.mass * float(z_b @ a_r)                                  # (4.11)
         if self.thrust_max is not None:
             thrust = float(np.clip(thrust, 0.0, self.thrust_max))
-        # Predicted acceleration with this thrust, for the motion along which R_r is differentiated.
-        acc = thrust / self.mass * z_b - self.g * _E3 + self._drag(v) / self.mass
-        h = _RR_STEP
-        _, _, R_plus, _, _, _ = self._reference(t + h, p + h * v + 0.5 * h * h * acc,
-                                                v + h * acc, new_memory)
-        _, _, R_minus, _, _, _ = self._reference(t - h, p - h * v + 0.5 * h * h * acc,
-                                                 v - h * acc, new_memory)
-        R_r_dot = (R_plus - R_minus) / (2 * h)
-        W = R_r_dot @ R_r.T                                   # S(omega_r in the world frame)
-        omega_r = R.T @ (0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0],
-                                         W[1, 0] - W[0, 1]]))   # (4.15), body frame
-        R_e = R.T @ R_r
-        rotvec = log_so3(R_e)                                   # (4.16): n beta
+        # Acceleration this thrust gives: the motion along which R_r is differentiated.
+        acc = thrust / self.mass * z_b - self.g * _E3 + self._drag(v[None])[0] / self.mass
+        R_r_dot = self._reference_rate(t, p, v, acc, rec, z_b)
+        # (4.15): S(omega_r) = R^T dR_r/dt R_e^T = R^T (dR_r/dt R_r^T) R, i.e. the world-frame
+        # rate of R_r, vee(dR_r/dt R_r^T), seen in the body frame.
+        omega_r = R.T @ _vee_skew(R_r_dot @ R_r.T)
+        rotvec = log_so3(R.T @ R_r)                                # (4.16): n beta
         beta = float(np.linalg.norm(rotvec))
         # k_beta sin(beta) n, written with the rotation vector so it is exact near beta = 0
         # (sin(beta)/beta -> 1) and vanishes at beta = pi whatever the axis (4.18).
@@ -246,7 +369,8 @@ class Quadcopter:
 
         The state is ``[p, v, R (row-major)]``, the command ``[tau, omega]``; the logged signals
         are ``D``, ``s``, ``eta``, ``Phi``, ``speed_error`` (``||Phi - v||``), ``beta``,
-        ``thrust``, ``body_rates``, ``R_r``, ``a_d``, ``omega_r``.
+        ``thrust``, ``body_rates``, ``R_r``, ``a_d``, ``a_r``, ``omega_r``, ``heading`` and
+        ``Phi_T_norm``.
 
         Returns
         -------
@@ -266,9 +390,10 @@ class Quadcopter:
                     "D": rec.distance, "s": rec.s, "eta": rec.eta, "Phi": rec.velocity,
                     "speed_error": float(np.linalg.norm(rec.velocity - v)),
                     "beta": cmd.beta, "thrust": cmd.thrust, "body_rates": cmd.body_rates,
-                    "R_r": cmd.R_r, "a_d": cmd.a_d, "omega_r": cmd.omega_r,
+                    "R_r": cmd.R_r, "a_d": cmd.a_d, "a_r": cmd.a_r, "omega_r": cmd.omega_r,
                     "heading": cmd.heading, "Phi_T_norm": float(np.linalg.norm(rec.feedforward)),
                 },
             )
 
         return policy
+

@@ -1,9 +1,10 @@
 """Curves in n dimensions and their exact closest points (thesis Section 3.1, Section 5.1).
 
 Kinds: :class:`Parametric` (a user's ``r(s)`` or ``r(s, t)``), :class:`Polyline` (a sequence
-of points), :class:`Spline` (smooth through waypoints), and the thesis' named curves from
-:func:`named`. Every kind follows the :class:`Curve` protocol: one required method,
-``derivatives(s, t, order)``, and defaults for everything else.
+of points), :class:`Spline` (smooth through waypoints), :class:`Torus` (a curve of angles on the
+torus, Appendix B), and the thesis' named curves from :func:`named`. Every kind follows the
+:class:`Curve` protocol: one required method, ``derivatives(s, t, order)``, and defaults for
+everything else.
 """
 
 from __future__ import annotations
@@ -14,8 +15,10 @@ from ._base import ClosestPoint, Curve
 from ._parametric import Parametric
 from ._polyline import Polyline
 from ._spline import Spline
+from ._torus import Torus
 
-__all__ = ["Curve", "ClosestPoint", "Parametric", "Polyline", "Spline", "named", "names"]
+__all__ = ["Curve", "ClosestPoint", "Parametric", "Polyline", "Spline", "Torus", "describe",
+           "named", "names"]
 
 _LETTER_PREFIX = "letter_"
 
@@ -33,6 +36,40 @@ def names() -> list[str]:
     return sorted(list(CURVES) + [_LETTER_PREFIX + ch for ch in LETTERS])
 
 
+def describe(name: str) -> str:
+    """One-line description of a named curve, with its parameters and their defaults.
+
+    Parameters
+    ----------
+    name : str
+        A name from :func:`names`.
+
+    Returns
+    -------
+    str
+        The curve's equation (with its thesis number) and ``parameter=default`` pairs.
+    """
+    from ._library import CURVES, LETTERS
+
+    _check_name(name)
+    if name.startswith(_LETTER_PREFIX) and name[len(_LETTER_PREFIX):] in LETTERS:
+        return (f"Block letter {name[len(_LETTER_PREFIX):]} outline, a closed polyline "
+                "(Section 5.3.1.1); n_points=1000, height=1.0")
+    spec = CURVES[name]
+    params = ", ".join(f"{k}={v:g}" for k, v in spec.defaults.items()) or "no parameters"
+    return f"{spec.description}; {params}"
+
+
+def _check_name(name: Any) -> None:
+    from ._library import CURVES, LETTERS
+
+    if not isinstance(name, str):
+        raise TypeError(f"Expected `name` to be a curve name, got {type(name).__name__}")
+    letter_ok = name.startswith(_LETTER_PREFIX) and name[len(_LETTER_PREFIX):] in LETTERS
+    if not letter_ok and name not in CURVES:
+        raise TypeError(f"Expected `name` to be one of {names()}, got unknown curve {name!r}")
+
+
 def named(name: str, **params: Any) -> Curve:
     """One of the thesis' named curves, with its parameters (defaults are the thesis' values).
 
@@ -41,38 +78,44 @@ def named(name: str, **params: Any) -> Curve:
     name : str
         A name from :func:`names`, e.g. ``"knot"`` (5.2), ``"saddle"`` (5.6), ``"letter_G"``.
     **params : float
-        Curve parameters overriding the defaults (see ``vfnav.curves.describe(name)``). The
-        letters take ``n_points`` (default 1000) and ``height`` (default 1).
+        Curve parameters overriding the defaults (see :func:`describe`). The letters take
+        ``n_points`` (default 1000) and ``height`` (default 1).
 
     Returns
     -------
     Curve
         A :class:`Parametric` curve with analytic derivatives, or a :class:`Polyline` for the
         letters.
+
+    Raises
+    ------
+    TypeError
+        For an unknown curve or parameter name (named in the message).
+    ValueError
+        For a parameter value that is not finite, or not positive where it must be.
     """
     from ._library import CURVES, LETTERS, letter
 
-    if not isinstance(name, str):
-        raise TypeError(f"Expected `name` to be a curve name, got {type(name).__name__}")
+    _check_name(name)
     if name.startswith(_LETTER_PREFIX) and name[len(_LETTER_PREFIX):] in LETTERS:
-        unknown = set(params) - {"n_points", "height"}
+        unknown = sorted(set(params) - {"n_points", "height"})
         if unknown:
-            raise TypeError(f"Unknown parameter(s) {sorted(unknown)} for curve {name!r}; "
-                            "expected n_points, height")
+            raise TypeError(f"Expected parameters of curve `{name}` among (n_points, height), "
+                            f"got unknown key `{unknown[0]}`")
         pts = letter(name[len(_LETTER_PREFIX):], **params)
         return Polyline.from_points(pts, closed=True)
-    if name not in CURVES:
-        raise TypeError(f"Unknown curve {name!r}; expected one of {names()}")
     spec = CURVES[name]
-    p = spec.resolve(params)
-    k = spec.kernels
+    p = spec.resolve(params)  # TypeError naming an unknown key, ValueError for a bad value
+    r, dr, d2r, d3r = spec.r, spec.dr, spec.d2r, spec.d3r
     if spec.time_varying:
+        dr_dt = spec.dr_dt
         return Parametric(
-            lambda s, t: k["r"](s, t, p), spec.interval, spec.closed,
-            dr=lambda s, t: k["dr"](s, t, p), d2r=lambda s, t: k["d2r"](s, t, p),
-            d3r=lambda s, t: k["d3r"](s, t, p), dr_dt=lambda s, t: k["dr_dt"](s, t, p),
+            lambda s, t: r(s, t, p), spec.interval, spec.closed,
+            dr=lambda s, t: dr(s, t, p), d2r=lambda s, t: d2r(s, t, p),
+            d3r=lambda s, t: d3r(s, t, p), dr_dt=lambda s, t: dr_dt(s, t, p),
             time_varying=True)
     return Parametric(
-        lambda s: k["r"](s, 0.0, p), spec.interval, spec.closed,
-        dr=lambda s: k["dr"](s, 0.0, p), d2r=lambda s: k["d2r"](s, 0.0, p),
-        d3r=lambda s: k["d3r"](s, 0.0, p), time_varying=False)
+        lambda s: r(s, 0.0, p), spec.interval, spec.closed,
+        dr=lambda s: dr(s, 0.0, p), d2r=lambda s: d2r(s, 0.0, p),
+        d3r=lambda s: d3r(s, 0.0, p), time_varying=False)
+

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, as_points, as_positive, expected
+from .._validation import as_finite_array, as_finite_scalar, as_points, as_positive, expected
 from . import _segments
 
 __all__ = ["Curve", "ClosestPoint", "DEFAULT_UNIQUE_RTOL"]
@@ -29,13 +29,48 @@ DEFAULT_UNIQUE_RTOL = 1e-6
 #: dr/dt when a time-varying curve gives no analytic time derivative.
 _TIME_FD_STEP = 1e-5
 
-#: Newton refinement stops when the parameter step is below this fraction of
-#: the sampling step (well below the 1e-9 relative accuracy target).
+#: Newton refinement stops when the parameter step is below this fraction of the
+#: sampling step (well below the 1e-9 relative accuracy target) or a few ulps of ``s``.
 _NEWTON_STEP_TOL = 1e-13
-_NEWTON_MAX_ITER = 40
+_NEWTON_ULPS = 4.0
+_NEWTON_MAX_ITER = 60
 
-#: Maximum number of minimizer candidates carried through the refinement.
+#: A branch whose minimizer lies beyond its bracket is followed downhill in brackets of
+#: doubling width: 2^16 brackets of 3 samples cover any grid of the curve.
+_MAX_EXPANSIONS = 16
+
+#: Number of distinct minimizers reported in ``ClosestPoint.candidates``.
 MAX_CANDIDATES = 4
+
+#: Candidate branches asked of the polyline kernel and refined (more than reported, so
+#: that among several nearly equally close branches the best one is always refined).
+_KERNEL_CANDIDATES = 8
+
+#: Relative slack of the polyline kernel's candidate branches, on top of the chord error.
+_CANDIDATE_RTOL = 1e-9
+
+#: Safety factor on the chord error measured at the middle of each sample interval (the
+#: largest deviation of the curve from a short chord is there to leading order).
+_SAGITTA_SAFETY = 1.5
+
+#: Absolute distance slack, relative to the curve's size (rounding of distances).
+_DISTANCE_ATOL = 1e-12
+
+#: Samples of the pair grid of :meth:`Curve.reach` (an m x m matrix), the separation in
+#: samples below which a pair is left to the curvature term, and the number of local
+#: minima of the grid that are refined.
+_REACH_SAMPLES = 1024
+_REACH_MIN_SEPARATION = 2
+_REACH_REFINE = 12
+_REACH_ROWS = 128
+
+#: Parameter tolerance of the refinement of a pair, relative to the interval. At a smooth
+#: minimum of the ratio its error is quadratic in this; at a self-intersection linear.
+_REACH_XATOL = 1e-10
+
+#: A reach below this fraction of the curve's size is a self-intersection: zero. (Far
+#: below what a curve sampled for the closest-point search resolves.)
+_REACH_ZERO_RTOL = 1e-8
 
 
 @dataclass(frozen=True)
@@ -447,7 +482,8 @@ class Curve(ABC):
         ell = np.asarray(ell, dtype=np.float64)
         nodes, cum = self._arc_table(as_finite_scalar(t, "t"))
         if np.any(ell < -1e-12 * cum[-1]) or np.any(ell > cum[-1] * (1 + 1e-12)):
-            raise expected("ell", f"lie in [0, {cum[-1]:.6g}]", (float(ell.min()), float(ell.max())))
+            raise expected("ell", f"lie in [0, {cum[-1]:.6g}]",
+                           (float(ell.min()), float(ell.max())))
         s = np.interp(ell, cum, nodes)
         for _ in range(4):  # Newton on arc_length(s) - ell; arc length is smooth and monotone
             speed = np.linalg.norm(self._eval(s, t, 1)[1], axis=-1)
@@ -463,11 +499,11 @@ class Curve(ABC):
         """Dense polyline of the curve, its segment index and its chord error bound."""
         s, pts = self.sample(None, t)
         # Chord error: distance from each chord midpoint to the curve point between them.
-        s_next = np.append(s[1:], s[0] + (self._interval[1] - self._interval[0]))
         if not self._closed:
             s_next, pts_next = s[1:], pts[1:]
             s_mid, chords = 0.5 * (s[:-1] + s_next), 0.5 * (pts[:-1] + pts_next)
         else:
+            s_next = np.append(s[1:], s[0] + (self._interval[1] - self._interval[0]))
             pts_next = np.roll(pts, -1, axis=0)
             s_mid, chords = 0.5 * (s + s_next), 0.5 * (pts + pts_next)
         mids = self.derivatives(self.wrap(s_mid), t, 0)[0]
@@ -478,13 +514,20 @@ class Curve(ABC):
     def _index_at(self, t: float) -> tuple[np.ndarray, _segments.SegmentIndex, float]:
         return self._build_index(t) if self._time_varying else self._static_index
 
-    def closest(self, p: Any, t: float = 0.0, *, unique_rtol: float = DEFAULT_UNIQUE_RTOL) -> ClosestPoint:
+    def _grid_step(self, n_grid: int) -> float:
+        """Parameter step of a grid of ``n_grid`` samples from :meth:`parameter_grid`."""
+        s0, s1 = self._interval
+        return (s1 - s0) / (n_grid if self._closed else n_grid - 1)
+
+    def closest(self, p: Any, t: float = 0.0, *,
+                unique_rtol: float = DEFAULT_UNIQUE_RTOL) -> ClosestPoint:
         """Global closest point (3.1)-(3.4) to each query point.
 
         Two stages, as in Section 5.1 but exact: the closest point on a dense polyline of the
-        curve gives the candidate branches (every branch whose polyline distance is within the
-        chord error of the best), then a safeguarded Newton iteration on the exact ``r(s)``
-        refines each candidate to machine precision and the best one is kept.
+        curve gives the candidate branches (every branch whose polyline distance is within
+        twice the chord error of the best), then a safeguarded Newton iteration on the exact
+        ``r(s)`` refines each candidate to machine precision (following the branch downhill
+        when its minimizer lies beyond the segments found) and the best one is kept.
 
         Parameters
         ----------
@@ -502,13 +545,15 @@ class Curve(ABC):
         """
         p = as_points(p, self._dim, "p")
         t = as_finite_scalar(t, "t")
-        as_positive(unique_rtol, "unique_rtol")
+        unique_rtol = as_positive(unique_rtol, "unique_rtol")
         lead = p.shape[:-1]
         q = np.ascontiguousarray(p.reshape(-1, self._dim))
         s_grid, index, sagitta = self._index_at(t)
-        res = _segments.closest(index, q, rtol=1e-9, atol=2.0 * sagitta + 1e-12,
-                                max_candidates=MAX_CANDIDATES)
-        return self._refine(q, t, s_grid, res, unique_rtol).reshape(lead)
+        res = _segments.closest(index, q, rtol=_CANDIDATE_RTOL,
+                                atol=_candidate_atol(sagitta, self._scale),
+                                max_candidates=_KERNEL_CANDIDATES)
+        lim_lo, lim_hi = _global_limits(self, q.shape[0])
+        return self._refine(q, t, s_grid, res, unique_rtol, lim_lo, lim_hi).reshape(lead)
 
     def closest_local(
         self,
@@ -523,14 +568,20 @@ class Curve(ABC):
 
         Only the part of the curve within ``window`` (in parameter units) of ``s_previous`` is
         searched, so a robot on a self-intersecting curve keeps its branch at a crossing. The
-        warm start is an explicit input; feed the returned ``s`` back on the next call.
+        searched part is made of whole samples of the dense polyline: it covers
+        ``[s_previous - window, s_previous + window]`` and at most one sample more on each side
+        (clipped to the interval of an open curve; the whole curve when the window covers it).
+        The result is the closest point on that part, which is an end of it when the distance
+        still decreases there. The warm start is an explicit input; feed the returned ``s``
+        back on the next call.
 
         Parameters
         ----------
         p : array_like, shape (..., n)
             Query points.
         s_previous : array_like, shape (...)
-            Previous closest parameter for each query point.
+            Previous closest parameter for each query point (broadcast to the leading shape
+            of ``p``).
         t : float
             Time, s.
         window : float, optional
@@ -545,21 +596,22 @@ class Curve(ABC):
         """
         p = as_points(p, self._dim, "p")
         t = as_finite_scalar(t, "t")
+        unique_rtol = as_positive(unique_rtol, "unique_rtol")
         lead = p.shape[:-1]
         q = np.ascontiguousarray(p.reshape(-1, self._dim))
-        s_prev = np.broadcast_to(
-            np.asarray(s_previous, dtype=np.float64), lead).reshape(-1)
-        if not np.all(np.isfinite(s_prev)):
-            raise expected("s_previous", "contain only finite values", "NaN or infinite value(s)")
+        s_prev = _broadcast_parameter(s_previous, lead, "s_previous")
         s0, s1 = self._interval
         width = (s1 - s0) / 20.0 if window is None else as_positive(window, "window")
         s_grid, index, sagitta = self._index_at(t)
-        ds = (s1 - s0) / (len(s_grid) if self._closed else len(s_grid) - 1)
-        center = np.clip(np.floor((self.wrap(s_prev) - s0) / ds).astype(np.int64), 0,
-                         index.n_segments - 1)
+        ds = self._grid_step(len(s_grid))
+        nseg = index.n_segments
+        center = np.clip(np.floor((self.wrap(s_prev) - s0) / ds).astype(np.int64), 0, nseg - 1)
         half = max(1, int(np.ceil(width / ds)))
-        res = _segments.closest_window(index, q, center, half)
-        return self._refine(q, t, s_grid, res, unique_rtol).reshape(lead)
+        res = _segments.closest_window(index, q, center, half, rtol=_CANDIDATE_RTOL,
+                                       atol=_candidate_atol(sagitta, self._scale),
+                                       max_candidates=_KERNEL_CANDIDATES)
+        lim_lo, lim_hi = _window_limits(self, s_grid, center, half, ds)
+        return self._refine(q, t, s_grid, res, unique_rtol, lim_lo, lim_hi).reshape(lead)
 
     def closest_near(self, p: Any, s_guess: Any, t: float = 0.0, *, window: float | None = None
                      ) -> ClosestPoint:
@@ -572,7 +624,8 @@ class Curve(ABC):
         p : array_like, shape (..., n)
             Query points.
         s_guess : array_like, shape (...)
-            Parameters on the wanted branch (e.g. the current ``s*``).
+            Parameters on the wanted branch (e.g. the current ``s*``), broadcast to the leading
+            shape of ``p``.
         t : float
             Time, s.
         window : float, optional
@@ -586,62 +639,51 @@ class Curve(ABC):
             result alone).
         """
         p = as_points(p, self._dim, "p")
+        t = as_finite_scalar(t, "t")
         lead = p.shape[:-1]
         q = p.reshape(-1, self._dim)
-        s_g = np.broadcast_to(np.asarray(s_guess, dtype=np.float64), lead).reshape(-1)
+        s_g = _broadcast_parameter(s_guess, lead, "s_guess")
         s0, s1 = self._interval
-        ds = (s1 - s0) / self._samples
-        w = 2.0 * ds if window is None else float(window)
+        ds = self._grid_step(self._samples)
+        w = 2.0 * ds if window is None else as_positive(window, "window")
         lo, hi = s_g - w, s_g + w
         if not self._closed:
             lo, hi = np.maximum(lo, s0), np.minimum(hi, s1)
-        s = self.wrap(_newton_minimize(self, q, s_g, lo, hi, t, ds))
+            s_g = np.clip(s_g, s0, s1)
+        s = self.wrap(_newton_minimize(self, q, s_g, lo, hi, t, ds)[0])
         return _FlatClosest(self, q, t, s, np.ones(len(s), bool), s[:, None]).reshape(lead)
 
     def _segment_parameters(self, s_grid: np.ndarray, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Map (segment, u) of the dense polyline to the curve parameter."""
-        s0, s1 = self._interval
+        s1 = self._interval[1]
         nxt = np.where(seg + 1 < len(s_grid), s_grid[np.minimum(seg + 1, len(s_grid) - 1)], s1)
         return s_grid[seg] + u * (nxt - s_grid[seg])
 
-    def _refine(self, q, t, s_grid, res, unique_rtol) -> _FlatClosest:
-        """Refine every candidate branch with safeguarded Newton and keep the best."""
-        m, K = res.cand_seg.shape
+    def _refine(self, q, t, s_grid, res, unique_rtol, lim_lo, lim_hi) -> _FlatClosest:
+        """Refine every candidate branch of the dense polyline and keep the best."""
         valid = res.cand_seg >= 0
         seg = np.where(valid, res.cand_seg, 0)
         u = np.where(valid, res.cand_u, 0.0)
-        s_c = self._segment_parameters(s_grid, seg, u)
-        s0, s1 = self._interval
-        ds = (s1 - s0) / (len(s_grid) if self._closed else len(s_grid) - 1)
-        # The exact minimizer of a branch lies within the segment found or a neighbour.
-        lo = s_grid[seg] - ds
-        hi = s_grid[seg] + 2.0 * ds
-        if not self._closed:
-            lo, hi = np.maximum(lo, s0), np.minimum(hi, s1)
-        # Refine only the real candidates (most points have a single one).
-        qi, ki = np.nonzero(valid)
-        s_one = _newton_minimize(self, q[qi], s_c[qi, ki], lo[qi, ki], hi[qi, ki], t, ds)
-        s_ref = np.full((m, K), np.nan)
-        d_ref = np.full((m, K), np.inf)
-        s_ref[qi, ki] = self.wrap(s_one)
-        d_ref[qi, ki] = np.linalg.norm(self.difference(q[qi], self._eval(s_one, t, 0)[0]),
-                                       axis=-1)
-        order = np.argsort(d_ref, axis=1, kind="stable")
-        d_sorted = np.take_along_axis(d_ref, order, axis=1)
-        s_sorted = np.take_along_axis(s_ref, order, axis=1)
-        best_s = s_sorted[:, 0]
-        best_d = d_sorted[:, 0]
-        # Distinct minimizers: close in distance but apart in parameter (wrap-aware).
-        tol = unique_rtol * best_d + 1e-12 * max(1.0, self._scale)
-        gap = np.abs(s_sorted - best_s[:, None])
-        if self._closed:
-            gap = np.minimum(gap, (s1 - s0) - gap)
-        distinct = (d_sorted - best_d[:, None] <= tol[:, None]) & (gap > 0.5 * ds)
-        distinct[:, 0] = False
-        unique = ~np.any(distinct, axis=1)
-        # res.n_minimizers > K means more branches than carried: all equally close.
-        cand = np.where(np.isfinite(d_sorted), s_sorted, np.nan)
-        return _FlatClosest(self, q, t, best_s, unique, cand)
+        s_c = np.where(valid, self._segment_parameters(s_grid, seg, u), np.nan)
+        ds = self._grid_step(len(s_grid))
+        base = s_grid[seg]
+        if self._closed:  # express the candidates in the frame of the limits (local windows)
+            span = self._interval[1] - self._interval[0]
+            ref = np.where(np.isfinite(lim_lo), lim_lo, base[:, 0])[:, None]
+            shift = span * np.floor((base - ref) / span)
+            base, s_c = base - shift, s_c - shift
+        # The minimizer of the branch is near the segment found: start with that segment and
+        # its neighbours, and follow the branch beyond them if the distance still decreases.
+        lo = base - ds
+        hi = base + 2.0 * ds
+        lo = np.maximum(lo, lim_lo[:, None])
+        hi = np.minimum(hi, lim_hi[:, None])
+        s_c = np.clip(s_c, lo, hi)
+        return _refine_candidates(self, q, t, s_c, lo, hi, lim_lo, lim_hi, ds, unique_rtol)
+
+    def _image(self, q: np.ndarray, r: np.ndarray, vector: np.ndarray) -> np.ndarray:
+        """The closest point reported for a query ``q`` whose curve point is ``r``."""
+        return r
 
     @cached_property
     def _scale(self) -> float:
@@ -652,11 +694,14 @@ class Curve(ABC):
     def reach(self, t: float = 0.0) -> float:
         """Reach ``delta_0`` of the curve (see (3.46)-(3.47)).
 
-        The smallest distance to the curve of a point with more than one closest point:
-        ``min(1 / kappa_max, b / 2)``, where ``kappa_max`` is the largest curvature and ``b``
-        the length of the shortest double normal (a chord orthogonal to the curve at both
-        ends, found as a local minimum of the distance between two points of the curve).
-        Zero for self-intersecting curves. For an ellipse with ``a > b`` it is ``b^2 / a``.
+        The smallest distance to the curve of a point with more than one closest point, from
+        Federer's formula ``delta_0 = inf over x != y on the curve of |y - x|^2 /
+        (2 dist(y - x, T_x))``, where ``dist(v, T_x)`` is the length of the part of ``v``
+        orthogonal to the tangent at ``x``. As ``y -> x`` the ratio tends to the radius of
+        curvature, so ``delta_0 = min(1 / kappa_max, inf over distant pairs)``; the distant
+        pairs bring the double normals (half their length) and are zero at a
+        self-intersection. Evaluated on a grid of sample pairs, refined at its local minima.
+        For an ellipse with ``a > b`` it is ``b^2 / a``; for a circle, its radius.
 
         Parameters
         ----------
@@ -671,6 +716,12 @@ class Curve(ABC):
         t = as_finite_scalar(t, "t")
         return _reach(self, t)
 
+    def _reach_frame(self, m: int, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Samples ``(s, r(s), T(s))`` on which the pair grid of :meth:`reach` is built."""
+        s = self.parameter_grid(m)
+        pts, d1 = self._eval(s, t, 1)
+        return s, pts, d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
+
     def max_curvature(self, t: float = 0.0) -> float:
         """Largest curvature over the curve, refined around the densest sample maximum.
 
@@ -684,10 +735,11 @@ class Curve(ABC):
         float
             ``kappa_max``, 1/units.
         """
+        t = as_finite_scalar(t, "t")
         s = self.parameter_grid()
         k = self.curvature(s, t)
         i = int(np.argmax(k))
-        ds = s[1] - s[0]
+        ds = self._grid_step(len(s))
         from scipy.optimize import minimize_scalar
 
         lo, hi = s[i] - ds, s[i] + ds
@@ -711,7 +763,7 @@ class _FlatClosest:
         n = self.curve.dim
         return ClosestPoint(
             s=self.s.reshape(lead),
-            point=r.reshape(lead + (n,)),
+            point=self.curve._image(self.q, r, vec).reshape(lead + (n,)),
             vector=vec.reshape(lead + (n,)),
             distance=np.linalg.norm(vec, axis=-1).reshape(lead),
             tangent=tan.reshape(lead + (n,)),
@@ -720,93 +772,279 @@ class _FlatClosest:
         )
 
 
-def _newton_minimize(curve: Curve, q, s, lo, hi, t, ds) -> np.ndarray:
+def _candidate_atol(sagitta: float, scale: float) -> float:
+    """Distance slack under which a branch of the dense polyline is a candidate.
+
+    The curve lies within the chord error of its polyline, so the polyline distance of the
+    best branch exceeds the true distance by at most one chord error, and that of any other
+    branch falls short of its own by at most one: every branch within twice the chord error
+    of the best is refined (with ``_SAGITTA_SAFETY`` on the midpoint estimate).
+    """
+    return 2.0 * _SAGITTA_SAFETY * sagitta + _DISTANCE_ATOL * max(1.0, scale)
+
+
+def _global_limits(curve: Curve, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Limits of a global search: the interval of an open curve, none on a closed one."""
+    if curve.closed:
+        return np.full(m, -np.inf), np.full(m, np.inf)
+    s0, s1 = curve.interval
+    return np.full(m, s0), np.full(m, s1)
+
+
+def _broadcast_parameter(s: Any, lead: tuple[int, ...], name: str) -> np.ndarray:
+    """Check parameters of shape broadcastable to ``lead`` and flatten them."""
+    a = as_finite_array(s, name)
+    try:
+        return np.broadcast_to(a, lead).reshape(-1)
+    except ValueError as exc:
+        raise expected(name, f"broadcast to the leading shape {lead} of `p`", a.shape) from exc
+
+
+def _window_limits(curve: Curve, s_grid: np.ndarray, center: np.ndarray, half: int,
+                   ds: float) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter range of the window of samples ``center - half .. center + half + 1``."""
+    n_grid = len(s_grid)
+    s0, s1 = curve.interval
+    m = center.shape[0]
+    if curve.closed:
+        if 2 * half + 1 >= n_grid:
+            return np.full(m, -np.inf), np.full(m, np.inf)
+        return s_grid[center] - half * ds, s_grid[center] + (half + 1) * ds
+    n_seg = n_grid - 1
+    lo = np.maximum(center - half, 0)
+    hi = np.minimum(center + half, n_seg - 1) + 1
+    return s_grid[lo], np.where(hi >= n_grid - 1, s1, s_grid[np.minimum(hi, n_grid - 1)])
+
+
+def _refine_candidates(curve: Curve, q, t, s_c, lo, hi, lim_lo, lim_hi, ds,
+                       unique_rtol) -> _FlatClosest:
+    """Refine candidate parameters ``s_c`` (m, K; NaN = none) and keep the best minimizer.
+
+    Each candidate is refined on its bracket ``[lo, hi]`` and followed downhill up to the
+    limits ``[lim_lo, lim_hi]`` of its query. The distinct minimizers (apart in parameter by
+    more than half a sample, within ``unique_rtol`` of the best distance) make a point
+    non-unique and are returned as ``candidates``, best first.
+    """
+    m, K = s_c.shape
+    s0, s1 = curve.interval
+    span = s1 - s0
+    qi, ki = np.nonzero(np.isfinite(s_c))
+    s_ref = np.full((m, K), np.nan)
+    d_ref = np.full((m, K), np.inf)
+    if qi.size:
+        s_one = _follow_branch(curve, q[qi], s_c[qi, ki], lo[qi, ki], hi[qi, ki], lim_lo[qi],
+                               lim_hi[qi], t, ds)
+        s_ref[qi, ki] = curve.wrap(s_one)
+        d_ref[qi, ki] = np.linalg.norm(curve.difference(q[qi], curve._eval(s_one, t, 0)[0]),
+                                       axis=-1)
+    order = np.argsort(d_ref, axis=1, kind="stable")
+    d_sorted = np.take_along_axis(d_ref, order, axis=1)
+    s_sorted = np.take_along_axis(s_ref, order, axis=1)
+    best_s = s_sorted[:, 0]
+    best_d = d_sorted[:, 0]
+    tol = unique_rtol * best_d + _DISTANCE_ATOL * max(1.0, curve._scale)
+    # Keep the minimizers within the tolerance that are apart from every better one.
+    keep = np.zeros((m, K), dtype=bool)
+    keep[:, 0] = True
+    for k in range(1, K):
+        gap = np.abs(s_sorted[:, :k] - s_sorted[:, k:k + 1])
+        if curve.closed:
+            gap = np.minimum(gap, span - gap)
+        apart = np.all(~keep[:, :k] | (gap > 0.5 * ds), axis=1)
+        keep[:, k] = np.isfinite(d_sorted[:, k]) & (d_sorted[:, k] - best_d <= tol) & apart
+    unique = ~np.any(keep[:, 1:], axis=1)
+    # Stable compaction: kept minimizers first, best first, NaN padded, MAX_CANDIDATES wide.
+    rank = np.argsort(~keep, axis=1, kind="stable")
+    cand = np.where(np.take_along_axis(keep, rank, axis=1),
+                    np.take_along_axis(s_sorted, rank, axis=1), np.nan)[:, :MAX_CANDIDATES]
+    return _FlatClosest(curve, q, t, best_s, unique, cand)
+
+
+def _slope(curve: Curve, q, s, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``f = |e|^2 / 2``, ``f'`` and ``f''`` in ``s``, with ``e = difference(q, r(s))``."""
+    r, d1, d2 = curve._eval(s, t, 2)
+    e = curve.difference(q, r)
+    f = 0.5 * np.sum(e * e, axis=-1)
+    g = -np.sum(d1 * e, axis=-1)
+    h = np.sum(d1 * d1, axis=-1) - np.sum(d2 * e, axis=-1)
+    return f, g, h
+
+
+def _newton_minimize(curve: Curve, q, s, lo, hi, t, ds) -> tuple[np.ndarray, np.ndarray]:
     """Minimize ``f(s) = |q - r(s)|^2 / 2`` on ``[lo, hi]``, vectorized.
 
-    Newton steps on ``f'(s) = -r'.(q - r)`` with ``f'' = |r'|^2 - r''.(q - r)``, safeguarded by
-    bisection on the sign of ``f'`` whenever Newton leaves the bracket or ``f'' <= 0``. The
-    bracket ends are candidates too (open-curve ends).
+    Where ``f' < 0`` at ``lo`` and ``f' > 0`` at ``hi`` a minimizer is bracketed, and Newton
+    steps on ``f' = -r'.(q - r)`` with ``f'' = |r'|^2 - r''.(q - r)`` find it, safeguarded by
+    bisection on the sign of ``f'`` whenever a step leaves the bracket or ``f'' <= 0``. Where
+    not, the better end with ``f`` increasing into the bracket is the minimizer.
+
+    Returns
+    -------
+    s : numpy.ndarray, shape (m,)
+        Minimizers in ``[lo, hi]``.
+    side : numpy.ndarray of int, shape (m,)
+        -1 where ``s = lo`` and ``f`` still decreases below ``lo``, +1 where ``s = hi`` and
+        ``f`` still decreases above ``hi``, 0 otherwise.
     """
-    s = np.clip(s.copy(), lo, hi)
-    lo = lo.copy()
-    hi = hi.copy()
-    done = np.zeros(s.shape, dtype=bool)
+    m = s.shape[0]
+    lo = np.asarray(lo, dtype=np.float64).copy()
+    hi = np.asarray(hi, dtype=np.float64).copy()
+    qq = np.concatenate([q, q])
+    f_e, g_e, _ = _slope(curve, qq, np.concatenate([lo, hi]), t)
+    f_lo, f_hi, g_lo, g_hi = f_e[:m], f_e[m:], g_e[:m], g_e[m:]
+    ends = ~((g_lo < 0) & (g_hi > 0))
+    use_lo = (g_lo >= 0) & ((g_hi > 0) | (f_lo <= f_hi))
+    out = np.where(use_lo, lo, hi)
+    side = np.where(ends & use_lo & (g_lo > 0), -1, np.where(ends & ~use_lo & (g_hi < 0), 1, 0))
+    act = np.nonzero(~ends)[0]
+    if act.size == 0:
+        return out, side
+    x = np.clip(s[act], lo[act], hi[act])
+    a, b = lo[act], hi[act]
+    x = np.where((x > a) & (x < b), x, 0.5 * (a + b))
+    qa = q[act]
     for _ in range(_NEWTON_MAX_ITER):
-        r, d1, d2 = curve._eval(s, t, 2)
-        e = curve.difference(q, r)
-        g = -np.sum(d1 * e, axis=-1)
-        h = np.sum(d1 * d1, axis=-1) - np.sum(d2 * e, axis=-1)
-        # Shrink the bracket with the sign of the derivative.
-        hi = np.where(g > 0, s, hi)
-        lo = np.where(g < 0, s, lo)
-        newton = s - g / np.where(h > 0, h, 1.0)
-        ok = (h > 0) & (newton >= lo) & (newton <= hi)
-        s_new = np.where(ok, newton, 0.5 * (lo + hi))
-        s_new = np.where(done, s, s_new)
-        step = np.abs(s_new - s)
-        s = s_new
-        # Converged when the step is below the tolerance or at the rounding level of s.
-        done |= step <= _NEWTON_STEP_TOL * ds + 8.0 * np.finfo(float).eps * (1.0 + np.abs(s))
-        if np.all(done):
+        _, g, h = _slope(curve, qa, x, t)
+        b = np.where(g > 0, x, b)
+        a = np.where(g < 0, x, a)
+        newton = x - g / np.where(h > 0, h, 1.0)
+        ok = (h > 0) & (newton > a) & (newton < b)
+        x_new = np.where(g == 0, x, np.where(ok, newton, 0.5 * (a + b)))
+        step = np.abs(x_new - x)
+        x = x_new
+        conv = (step <= _NEWTON_STEP_TOL * ds + _NEWTON_ULPS * np.spacing(np.abs(x))) | (
+            b - a <= _NEWTON_STEP_TOL * ds)
+        if np.all(conv):
             break
-    # Compare with the bracket ends (a minimizer may sit at an open curve's end).
-    best = s
-    d_best = np.sum(curve.difference(q, curve._eval(s, t, 0)[0]) ** 2, axis=-1)
-    for end in (lo, hi):
-        d_end = np.sum(curve.difference(q, curve._eval(end, t, 0)[0]) ** 2, axis=-1)
-        better = d_end < d_best
-        best = np.where(better, end, best)
-        d_best = np.where(better, d_end, d_best)
-    return best
+        # Carry on with the unconverged queries only.
+        done = np.nonzero(conv)[0]
+        if done.size:
+            out[act[done]] = x[done]
+            keep = np.nonzero(~conv)[0]
+            act, x, a, b, qa = act[keep], x[keep], a[keep], b[keep], qa[keep]
+    out[act] = x
+    return out, side
+
+
+def _follow_branch(curve: Curve, q, s, lo, hi, lim_lo, lim_hi, t, ds) -> np.ndarray:
+    """Minimize on ``[lo, hi]``; while the minimizer is an end beyond which ``f`` decreases,
+    search the next bracket that way (doubling its width, up to ``[lim_lo, lim_hi]``).
+
+    The best point met is returned, so following a branch never makes a candidate worse.
+    """
+    s, side = _newton_minimize(curve, q, s, lo, hi, t, ds)
+    if not np.any(side):
+        return s
+    f_best = _half_square(curve, q, s, t)
+    lo, hi = lo.copy(), hi.copy()
+    width = hi - lo
+    period = curve.interval[1] - curve.interval[0]
+    for _ in range(_MAX_EXPANSIONS):
+        move = np.nonzero(((side < 0) & (lo > lim_lo)) | ((side > 0) & (hi < lim_hi)))[0]
+        if move.size == 0:
+            break
+        left = side[move] < 0
+        width[move] *= 2.0
+        new_lo = np.where(left, np.maximum(lo[move] - width[move], lim_lo[move]), hi[move])
+        new_hi = np.where(left, lo[move], np.minimum(hi[move] + width[move], lim_hi[move]))
+        lo[move], hi[move] = new_lo, new_hi
+        s_m, side_m = _newton_minimize(curve, q[move], 0.5 * (new_lo + new_hi), new_lo, new_hi,
+                                       t, ds)
+        f_m = _half_square(curve, q[move], s_m, t)
+        better = f_m < f_best[move]
+        s[move[better]] = s_m[better]
+        f_best[move[better]] = f_m[better]
+        # Stop where the way got worse, or after a whole turn of a closed curve.
+        side[move] = np.where(better & (width[move] <= 2.0 * period), side_m, 0)
+    return s
+
+
+def _half_square(curve: Curve, q, s, t) -> np.ndarray:
+    """``|difference(q, r(s))|^2 / 2``."""
+    e = curve.difference(q, curve._eval(s, t, 0)[0])
+    return 0.5 * np.sum(e * e, axis=-1)
+
+
+def _pair_ratio(curve: Curve, sa: np.ndarray, sb: np.ndarray, t: float) -> np.ndarray:
+    """Federer's ratio ``|y - x|^2 / (2 dist(y - x, T_x))`` for ``x = r(sa)``, ``y = r(sb)``."""
+    m = sa.shape[0]
+    pts, d1 = curve._eval(np.concatenate([sa, sb]), t, 1)
+    x, y = pts[:m], pts[m:]
+    v = curve.difference(y, x)
+    T = d1[:m] / np.linalg.norm(d1[:m], axis=-1, keepdims=True)
+    perp = v - np.sum(v * T, axis=-1, keepdims=True) * T
+    num = np.sum(v * v, axis=-1)
+    den = 2.0 * np.linalg.norm(perp, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den > 0, num / den, np.where(num > 0, np.inf, 0.0))
 
 
 def _reach(curve: Curve, t: float) -> float:
-    """min(1/kappa_max, shortest double normal / 2), see :meth:`Curve.reach`."""
+    """Federer's reach, see :meth:`Curve.reach`."""
     kmax = curve.max_curvature(t)
     local = np.inf if kmax <= 0 else 1.0 / kmax
-    m = min(curve.samples, 1024)
-    s, pts = curve.sample(m, t)
-    d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1)
+    s, pts, T = curve._reach_frame(min(curve.samples, _REACH_SAMPLES), t)
+    m = len(s)
+    ratio = np.empty((m, m))
+    for a in range(0, m, _REACH_ROWS):  # rows in blocks: the (rows, m, n) differences
+        b = min(m, a + _REACH_ROWS)
+        v = curve.difference(pts[None, :, :], pts[a:b, None, :])  # v[i, j] = r_j - r_i
+        along = np.einsum("ijk,ik->ij", v, T[a:b])
+        num = np.einsum("ijk,ijk->ij", v, v)
+        perp = np.sqrt(np.maximum(num - along**2, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio[a:b] = np.where(perp > 0, num / (2.0 * perp), np.where(num > 0, np.inf, 0.0))
     idx = np.arange(m)
     sep = np.abs(idx[:, None] - idx[None, :])
     if curve.closed:
         sep = np.minimum(sep, m - sep)
-    # Strict local minima of the pairwise distance over the grid, away from the diagonal.
-    pad = np.pad(d, 1, mode="wrap" if curve.closed else "edge")
-    center = pad[1:-1, 1:-1]
-    is_min = np.ones_like(d, dtype=bool)
+    # Pairs a few samples apart tend to the radius of curvature, which kappa_max covers; the
+    # grid ratio of a distant pair is itself an upper bound of the reach (Federer).
+    far = sep > _REACH_MIN_SEPARATION
+    ratio = np.where(far, ratio, np.inf)
+    best = float(np.min(ratio))
+    if not np.isfinite(best) or not curve.smooth:
+        return float(max(0.0, min(local, best)))
+    # Refine the smallest local minima of the grid ratio on the exact curve.
+    # (Interior minima only: the pairs next to the excluded band slide towards the diagonal.)
+    if curve.closed:
+        pad, pad_far = np.pad(ratio, 1, mode="wrap"), np.pad(far, 1, mode="wrap")
+    else:
+        pad = np.pad(ratio, 1, mode="constant", constant_values=np.inf)
+        pad_far = np.pad(far, 1, mode="constant", constant_values=False)
+    is_min = np.isfinite(ratio)
     for di in (-1, 0, 1):
         for dj in (-1, 0, 1):
-            if di == 0 and dj == 0:
-                continue
-            nb = pad[1 + di: 1 + di + m, 1 + dj: 1 + dj + m]
-            is_min &= center <= nb
-    is_min &= sep > 2
-    if not curve.closed:
-        is_min[[0, -1], :] = False
-        is_min[:, [0, -1]] = False
-    ii, jj = np.nonzero(np.triu(is_min))
-    if len(ii) == 0:
-        return float(local)
-    order = np.argsort(d[ii, jj])[:16]
+            if di or dj:
+                nb = (slice(1 + di, 1 + di + m), slice(1 + dj, 1 + dj + m))
+                is_min &= (ratio <= pad[nb]) & pad_far[nb]
+    ii, jj = np.nonzero(is_min)
+    order = np.argsort(ratio[ii, jj], kind="stable")[:_REACH_REFINE]
     from scipy.optimize import minimize
 
-    best = np.inf
-    span = curve.interval[1] - curve.interval[0]
-    ds = span / m
-    for k in order:
-        x0 = np.array([s[ii[k]], s[jj[k]]])
+    ds = curve._grid_step(m)
+    s0, s1 = curve.interval
+    span = s1 - s0
+    fatol = _DISTANCE_ATOL * max(1.0, curve._scale)
 
-        def f(x: np.ndarray) -> float:
-            a = curve.point(x[:1], t)[0] - curve.point(x[1:], t)[0]
-            return float(a @ a)
-
-        sol = minimize(f, x0, method="Nelder-Mead",
-                       options={"xatol": 1e-12 * span, "fatol": 1e-30, "maxiter": 2000,
-                                "initial_simplex": np.array([x0, x0 + [ds, 0], x0 + [0, ds]])})
-        gap = abs(sol.x[0] - sol.x[1])
+    def f(x: np.ndarray) -> float:
+        # Pairs stay at least a sample apart (closer, the ratio is the curvature term's, and
+        # 0/0 in floating point), and inside the interval of an open curve.
+        gap = abs(x[0] - x[1])
         if curve.closed:
             gap = min(gap % span, span - gap % span)
-        if gap > 2 * ds:
-            best = min(best, np.sqrt(max(sol.fun, 0.0)))
-    return float(min(local, 0.5 * best))
+        elif min(x) < s0 or max(x) > s1:
+            return np.inf
+        if gap < ds:
+            return np.inf
+        return float(_pair_ratio(curve, x[:1], x[1:], t)[0])
+
+    for k in order:
+        x0 = np.array([s[ii[k]], s[jj[k]]])
+        sol = minimize(f, x0, method="Nelder-Mead",
+                       options={"xatol": _REACH_XATOL * span, "fatol": fatol, "maxiter": 400,
+                                "initial_simplex": np.array([x0, x0 + [ds, 0], x0 + [0, ds]])})
+        if np.isfinite(sol.fun):
+            best = min(best, float(sol.fun))
+    reach = min(local, best)
+    return 0.0 if reach <= _REACH_ZERO_RTOL * curve._scale else float(reach)

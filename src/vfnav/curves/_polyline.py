@@ -6,20 +6,32 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, as_points, as_positive, expected
+from .._validation import as_finite_array, as_finite_scalar, as_points, as_positive, expected
 from . import _segments
-from ._base import DEFAULT_UNIQUE_RTOL, MAX_CANDIDATES, ClosestPoint, Curve
+from ._base import (
+    _DISTANCE_ATOL,
+    DEFAULT_UNIQUE_RTOL,
+    MAX_CANDIDATES,
+    ClosestPoint,
+    Curve,
+    _broadcast_parameter,
+)
 
 __all__ = ["Polyline"]
 
 #: Two consecutive points closer than this fraction of the curve's extent are one point.
 _REPEAT_RTOL = 1e-12
 
+#: A corner tangent made orthogonal to ``D`` shorter than this is degenerate (``D`` along the
+#: mean direction): the segment's direction is kept.
+_TANGENT_EPS = 1e-12
 
-def _clean_points(points: np.ndarray, closed: bool) -> np.ndarray:
+
+def _clean_points(points: np.ndarray, closed: bool, name: str = "points") -> np.ndarray:
+    """Drop consecutive repeated points (and a closing repeat of the first point)."""
     extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
     if extent == 0.0:
-        raise expected("points", "contain at least 2 distinct points", "all points equal")
+        raise expected(name, "contain at least 2 distinct points", "all points equal")
     step = np.linalg.norm(np.diff(points, axis=0), axis=-1)
     keep = np.concatenate([[True], step > _REPEAT_RTOL * extent])
     pts = points[keep]
@@ -27,8 +39,8 @@ def _clean_points(points: np.ndarray, closed: bool) -> np.ndarray:
         pts = pts[:-1]
     need = 3 if closed else 2
     if len(pts) < need:
-        raise expected("points", f"contain at least {need} distinct points for a "
-                       f"{'closed' if closed else 'open'} polyline", f"{len(pts)}")
+        raise expected(name, f"contain at least {need} distinct points for a "
+                       f"{'closed' if closed else 'open'} curve", f"{len(pts)}")
     return np.ascontiguousarray(pts)
 
 
@@ -162,6 +174,11 @@ class Polyline(Curve):
         """Vertices, shape (N, n)."""
         return self._vertices
 
+    @property
+    def _atol(self) -> float:
+        """Absolute distance slack of the kernel's minimizers (rounding, relative to length)."""
+        return _DISTANCE_ATOL * max(1.0, float(self._cum[-1]))
+
     # ------------------------------------------------------------------ evaluation
     def _locate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         k = np.clip(np.searchsorted(self._cum, s, side="right") - 1, 0, len(self._lengths) - 1)
@@ -220,8 +237,107 @@ class Polyline(Curve):
         cross2 = np.maximum((la * lb) ** 2 - np.sum(u * w, axis=-1) ** 2, 0.0)
         return float(np.max(2.0 * np.sqrt(cross2) / (la * lb * lc)))
 
+    def _corner_tangent(self, seg: np.ndarray, u: np.ndarray, vec: np.ndarray,
+                        dist: np.ndarray) -> np.ndarray:
+        """Unit tangent at closest points ``(seg, u)`` with distance vectors ``vec``.
+
+        Inside a segment, its direction. At a vertex joining two segments, the tangent of the
+        rounded corner: the mean of the two directions, made orthogonal to ``D`` (Lemma 2,
+        (3.13)); on the vertex itself (``D = 0``) the mean alone. At the end vertex of an open
+        polyline, the direction of its one segment (a closest point there is not a critical
+        point, and ``D`` need not be orthogonal to the curve).
+        """
+        nseg = len(self._lengths)
+        tan = self._directions[seg].copy()
+        at_start, at_end = u <= 0.0, u >= 1.0
+        if self.closed:
+            other = np.where(at_start, (seg - 1) % nseg, (seg + 1) % nseg)
+            corner = at_start | at_end
+        else:
+            other = np.clip(np.where(at_start, seg - 1, seg + 1), 0, nseg - 1)
+            corner = (at_start & (seg > 0)) | (at_end & (seg < nseg - 1))
+        avg = np.where(corner[:, None], tan + self._directions[other], tan)
+        dhat = vec / np.where(dist > 0, dist, 1.0)[:, None]
+        proj = avg - np.sum(avg * dhat, axis=-1, keepdims=True) * dhat
+        pn = np.linalg.norm(proj, axis=-1)
+        an = np.linalg.norm(avg, axis=-1)
+        off = corner & (dist > 0) & (pn > _TANGENT_EPS * np.maximum(an, 1.0))
+        on = corner & (dist == 0) & (an > _TANGENT_EPS)
+        tan = np.where(off[:, None], proj / np.where(off, pn, 1.0)[:, None], tan)
+        return np.where(on[:, None], avg / np.where(on, an, 1.0)[:, None], tan)
+
+    # ------------------------------------------------------------------ length
+    def length(self, t: float = 0.0) -> float:
+        """Length of the polyline, the sum of its segment lengths.
+
+        Parameters
+        ----------
+        t : float
+            Time, s (unused).
+
+        Returns
+        -------
+        float
+            Length, in the units of the points.
+        """
+        as_finite_scalar(t, "t")
+        return float(self._cum[-1])
+
+    def arc_length(self, s: Any, t: float = 0.0) -> np.ndarray:
+        """Arc length from the first point to ``s``, which is ``s`` itself (clipped).
+
+        Parameters
+        ----------
+        s : array_like, shape (...)
+            Parameters inside the interval.
+        t : float
+            Time, s (unused).
+
+        Returns
+        -------
+        numpy.ndarray, shape (...)
+            Arc length, in the units of the points.
+        """
+        as_finite_scalar(t, "t")
+        return np.clip(np.asarray(s, dtype=np.float64), 0.0, self._cum[-1])
+
+    def parameter_at_length(self, ell: Any, t: float = 0.0) -> np.ndarray:
+        """Inverse of :meth:`arc_length`: the parameter is the arc length already.
+
+        Parameters
+        ----------
+        ell : array_like, shape (...)
+            Arc lengths in ``[0, length]``.
+        t : float
+            Time, s (unused).
+
+        Returns
+        -------
+        numpy.ndarray, shape (...)
+            Parameters ``s = ell``.
+        """
+        as_finite_scalar(t, "t")
+        ell = as_finite_array(ell, "ell")
+        total = self._cum[-1]
+        if ell.size and (ell.min() < 0.0 or ell.max() > total):
+            raise expected("ell", f"lie in [0, {total:.6g}]", (float(ell.min()), float(ell.max())))
+        return ell.copy()
+
+    def _reach_frame(self, m: int, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vertices (at most ``m``, evenly picked) and the tangents of the rounded corners."""
+        v = self._vertices
+        d = self._directions
+        if self.closed:
+            T = d + np.roll(d, 1, axis=0)
+        else:
+            T = np.vstack([d[:1], d[:-1] + d[1:], d[-1:]])
+        T /= np.linalg.norm(T, axis=-1, keepdims=True)
+        idx = np.unique(np.linspace(0, len(v) - 1, min(m, len(v))).round().astype(np.int64))
+        return self._cum[idx], v[idx], T[idx]
+
     # ------------------------------------------------------------------ closest point
-    def closest(self, p: Any, t: float = 0.0, *, unique_rtol: float = DEFAULT_UNIQUE_RTOL) -> ClosestPoint:
+    def closest(self, p: Any, t: float = 0.0, *,
+                unique_rtol: float = DEFAULT_UNIQUE_RTOL) -> ClosestPoint:
         """Exact global closest point (3.1)-(3.4) to each query point.
 
         Parameters
@@ -240,9 +356,9 @@ class Polyline(Curve):
         """
         p = as_points(p, self.dim, "p")
         as_finite_scalar(t, "t")
-        as_positive(unique_rtol, "unique_rtol")
+        unique_rtol = as_positive(unique_rtol, "unique_rtol")
         q = np.ascontiguousarray(p.reshape(-1, self.dim))
-        res = _segments.closest(self._index, q, rtol=unique_rtol, atol=1e-12 * self._cum[-1],
+        res = _segments.closest(self._index, q, rtol=unique_rtol, atol=self._atol,
                                 max_candidates=MAX_CANDIDATES)
         return self._record(q, res, p.shape[:-1])
 
@@ -277,15 +393,16 @@ class Polyline(Curve):
         """
         p = as_points(p, self.dim, "p")
         as_finite_scalar(t, "t")
+        unique_rtol = as_positive(unique_rtol, "unique_rtol")
         lead = p.shape[:-1]
         q = np.ascontiguousarray(p.reshape(-1, self.dim))
-        s_prev = np.broadcast_to(np.asarray(s_previous, dtype=np.float64), lead).reshape(-1)
-        if not np.all(np.isfinite(s_prev)):
-            raise expected("s_previous", "contain only finite values", "NaN or infinite value(s)")
+        s_prev = _broadcast_parameter(s_previous, lead, "s_previous")
         width = self._cum[-1] / 20.0 if window is None else as_positive(window, "window")
         center, _ = self._locate(self.wrap(s_prev))
         half = max(1, int(np.ceil(width / np.mean(self._lengths))))
-        res = _segments.closest_window(self._index, q, center.astype(np.int64), half)
+        res = _segments.closest_window(self._index, q, center.astype(np.int64), half,
+                                       rtol=unique_rtol, atol=self._atol,
+                                       max_candidates=MAX_CANDIDATES)
         return self._record(q, res, lead)
 
     def _record(self, q: np.ndarray, res: Any, lead: tuple[int, ...]) -> ClosestPoint:
@@ -294,29 +411,14 @@ class Polyline(Curve):
         point = self._vertices[seg] + (u * self._lengths[seg])[:, None] * self._directions[seg]
         vec = q - point
         dist = np.linalg.norm(vec, axis=-1)
-        tan = self._directions[seg].copy()
-        # Vertex minimizers: tangent of the rounded corner, orthogonal to D (Lemma 2).
-        at_start, at_end = u <= 0.0, u >= 1.0
-        nseg = len(self._lengths)
-        prev = seg - 1 if self.closed else np.maximum(seg - 1, 0)
-        nxt = (seg + 1) % nseg if self.closed else np.minimum(seg + 1, nseg - 1)
-        avg = np.where(at_start[:, None], self._directions[prev % nseg] + tan,
-                       np.where(at_end[:, None], tan + self._directions[nxt], tan))
-        corner = (at_start | at_end) & (dist > 0)
-        dhat = vec / np.where(dist > 0, dist, 1.0)[:, None]
-        proj = avg - np.sum(avg * dhat, axis=-1, keepdims=True) * dhat
-        pn = np.linalg.norm(proj, axis=-1)
-        ok = corner & (pn > 1e-12)
-        tan = np.where(ok[:, None], proj / np.where(pn > 0, pn, 1.0)[:, None], tan)
-        an = np.linalg.norm(avg, axis=-1)
-        on_vertex = (at_start | at_end) & (dist == 0) & (an > 0)
-        tan = np.where(on_vertex[:, None], avg / np.where(an > 0, an, 1.0)[:, None], tan)
+        tan = self._corner_tangent(seg, u, vec, dist)
         cand_valid = res.cand_seg >= 0
         cs = np.where(cand_valid, res.cand_seg, 0)
         cand = np.where(cand_valid, self._cum[cs] + res.cand_u * self._lengths[cs], np.nan)
         s = self._cum[seg] + u * self._lengths[seg]
         if self.closed:
             s = np.where(s >= self._cum[-1], s - self._cum[-1], s)
+            cand = np.where(cand >= self._cum[-1], cand - self._cum[-1], cand)
         return ClosestPoint(
             s=s.reshape(lead),
             point=point.reshape(lead + (n,)),

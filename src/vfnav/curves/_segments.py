@@ -284,11 +284,11 @@ def build_index(vertices: np.ndarray, closed: bool, leaf_size: int = DEFAULT_LEA
 
 
 @njit(cache=True)
-def _box_d2(x, box, k):
-    """Squared distance from ``x`` to box ``k`` of ``box`` (zero inside)."""
+def _box_d2(points, q, box, k):
+    """Squared distance from ``points[q]`` to box ``k`` of ``box`` (zero inside)."""
     s = 0.0
-    for a in range(x.shape[0]):
-        xa = x[a]
+    for a in range(points.shape[1]):
+        xa = points[q, a]
         lo = box[k, 0, a]
         if xa < lo:
             t = lo - xa
@@ -302,7 +302,7 @@ def _box_d2(x, box, k):
 
 
 @njit(cache=True)
-def _projection(x, vertices, i, j):
+def _projection(points, q, vertices, i, j):
     """Numerator ``(x - a) . (b - a)`` and denominator ``|b - a|^2`` of the projection.
 
     The segment is ``a = vertices[i]`` to ``b = vertices[j]``. Every test of whether a
@@ -310,31 +310,31 @@ def _projection(x, vertices, i, j):
     """
     tn = 0.0
     l2 = 0.0
-    for a in range(x.shape[0]):
+    for a in range(points.shape[1]):
         va = vertices[i, a]
         d = vertices[j, a] - va
-        tn += (x[a] - va) * d
+        tn += (points[q, a] - va) * d
         l2 += d * d
     return tn, l2
 
 
 @njit(cache=True)
-def _vertex_d2(x, vertices, i):
-    """Squared distance from ``x`` to ``vertices[i]``."""
+def _vertex_d2(points, q, vertices, i):
+    """Squared distance from ``points[q]`` to ``vertices[i]``."""
     s = 0.0
-    for a in range(x.shape[0]):
-        t = x[a] - vertices[i, a]
+    for a in range(points.shape[1]):
+        t = points[q, a] - vertices[i, a]
         s += t * t
     return s
 
 
 @njit(cache=True)
-def _foot_d2(x, vertices, i, j, u):
-    """Squared distance from ``x`` to ``a + u (b - a)``, ``a, b = vertices[i], vertices[j]``."""
+def _foot_d2(points, q, vertices, i, j, u):
+    """Squared distance from ``points[q]`` to ``a + u (b - a)``, ``a, b = vertices[i], vertices[j]``."""
     s = 0.0
-    for a in range(x.shape[0]):
+    for a in range(points.shape[1]):
         va = vertices[i, a]
-        t = x[a] - (va + u * (vertices[j, a] - va))
+        t = points[q, a] - (va + u * (vertices[j, a] - va))
         s += t * t
     return s
 
@@ -375,7 +375,7 @@ def _insert(buf_d2, buf_u, buf_int, n_buf, d2, u, seg, set_first, set_count):
 
 
 @njit(cache=True)
-def _scan(x, vertices, s0, s1, nseg, lo, width, wrap, rtol, atol, best, buf_d2, buf_u,
+def _scan(points, q, vertices, s0, s1, nseg, lo, width, wrap, rtol, atol, best, buf_d2, buf_u,
           buf_int, n_buf):
     """Evaluate segments ``[s0, s1)`` and record their local minima.
 
@@ -389,19 +389,19 @@ def _scan(x, vertices, s0, s1, nseg, lo, width, wrap, rtol, atol, best, buf_d2, 
         j = i + 1
         if j == n_vert:
             j = 0
-        tn, l2 = _projection(x, vertices, i, j)
+        tn, l2 = _projection(points, q, vertices, i, j)
         if tn <= 0.0:
             state = 0
             u = 0.0
-            d2 = _vertex_d2(x, vertices, i)
+            d2 = _vertex_d2(points, q, vertices, i)
         elif tn >= l2:
             state = 2
             u = 1.0
-            d2 = _vertex_d2(x, vertices, j)
+            d2 = _vertex_d2(points, q, vertices, j)
         else:
             state = 1
             u = tn / l2
-            d2 = _foot_d2(x, vertices, i, j, u)
+            d2 = _foot_d2(points, q, vertices, i, j, u)
         if d2 < best[0]:
             best[0] = d2
             best[1] = _radius2(d2, rtol, atol)
@@ -417,7 +417,7 @@ def _scan(x, vertices, s0, s1, nseg, lo, width, wrap, rtol, atol, best, buf_d2, 
         elif state == 0:  # start vertex: a minimum if the previous segment clamps to it too
             if wrap or pos > 0:
                 p = i - 1 if i > 0 else nseg - 1
-                tp, lp = _projection(x, vertices, p, i)
+                tp, lp = _projection(points, q, vertices, p, i)
                 if not (tp > 0.0 and tp >= lp):
                     continue
                 set_first, set_count = p, 2
@@ -509,7 +509,6 @@ def _closest_rows(q0, q1, points, vertices, closed, node_box, node_right, node_s
     accepted = np.empty((n_cand, 2), dtype=np.int64)
     best = np.empty(4)
     for q in range(q0, q1):
-        x = points[q]
         best[0] = np.inf
         best[1] = np.inf
         best[2] = 0.0
@@ -526,13 +525,13 @@ def _closest_rows(q0, q1, points, vertices, closed, node_box, node_right, node_s
             while True:  # descend into the nearer child, push the farther one
                 right = node_right[node]
                 if right < 0:
-                    n_buf = _scan(x, vertices, node_segments[node, 0], node_segments[node, 1],
+                    n_buf = _scan(points, q, vertices, node_segments[node, 0], node_segments[node, 1],
                                   nseg, 0, nseg, closed, rtol, atol, best, buf_d2, buf_u,
                                   buf_int, n_buf)
                     break
                 left = node + 1
-                d_left = _box_d2(x, node_box, left)
-                d_right = _box_d2(x, node_box, right)
+                d_left = _box_d2(points, q, node_box, left)
+                d_right = _box_d2(points, q, node_box, right)
                 if d_right < d_left:
                     near, d_near, far, d_far = right, d_right, left, d_left
                 else:
@@ -589,7 +588,6 @@ def _window_rows(q0, q1, points, vertices, closed, leaf_size, leaf_box, center_s
     best = np.empty(4)
     piece = np.empty((n_leaf + 2, 2), dtype=np.int64)
     for q in range(q0, q1):
-        x = points[q]
         h = max(half_width[q], 0)
         c = center_seg[q]
         if closed:
@@ -632,9 +630,9 @@ def _window_rows(q0, q1, points, vertices, closed, leaf_size, leaf_box, center_s
                 p = p_left
                 p_left -= 1
             s0 = piece[p, 0]
-            if _box_d2(x, leaf_box, s0 // leaf_size) > best[1]:
+            if _box_d2(points, q, leaf_box, s0 // leaf_size) > best[1]:
                 continue
-            n_buf = _scan(x, vertices, s0, piece[p, 1], nseg, lo, width, wrap, rtol, atol, best,
+            n_buf = _scan(points, q, vertices, s0, piece[p, 1], nseg, lo, width, wrap, rtol, atol, best,
                           buf_d2, buf_u, buf_int, n_buf)
         _finish(q, best, buf_d2, buf_u, buf_int, n_buf, nseg, closed, rtol, atol, accepted,
                 out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu)

@@ -79,22 +79,32 @@ class Spline(Curve):
         if parametrization not in _PARAMETRIZATIONS:
             raise TypeError(f"Unknown parametrization {parametrization!r}; expected one of "
                             f"{sorted(_PARAMETRIZATIONS)}")
-        pts = _clean_points(pts, bool(closed))
+        pts = _clean_points(pts, bool(closed), "waypoints")
+        if int(samples) != samples or samples < 8:
+            raise expected("samples", "be an integer >= 8", samples)
         if closed:
             pts = np.vstack([pts, pts[:1]])
+        elif len(pts) == 2:
+            # Two waypoints leave the end conditions one degree of freedom: the midpoint fixes
+            # it, and the spline is the straight segment at uniform speed.
+            pts = np.vstack([pts[0], 0.5 * (pts[0] + pts[1]), pts[1]])
         steps = np.linalg.norm(np.diff(pts, axis=0), axis=-1)
         alpha = _PARAMETRIZATIONS[parametrization]
-        knots = np.concatenate([[0.0], np.cumsum(steps**alpha)])
-        knots *= steps.sum() / knots[-1]
+        sites = np.concatenate([[0.0], np.cumsum(steps**alpha)])
+        sites *= steps.sum() / sites[-1]
         if closed:
-            spl = make_interp_spline(knots, pts, k=degree, bc_type="periodic")
+            spl = make_interp_spline(sites, pts, k=degree, bc_type="periodic")
         else:
+            # Zero third and fourth derivatives at both ends (the two conditions a quintic
+            # needs at each end). A quartic would need three in all; with its knots at the
+            # midpoints of the sites (one knot fewer) it takes the same four, symmetrically.
             zero = np.zeros(pts.shape[1])
-            if degree == 5:
-                bc = ([(3, zero), (4, zero)], [(3, zero), (4, zero)])
-            else:
-                bc = ([(3, zero)], [(3, zero)])
-            spl = make_interp_spline(knots, pts, k=degree, bc_type=bc)
+            bc = ([(3, zero), (4, zero)], [(3, zero), (4, zero)])
+            knots = None
+            if degree == 4:
+                knots = np.concatenate([np.full(5, sites[0]), 0.5 * (sites[1:] + sites[:-1]),
+                                        np.full(5, sites[-1])])
+            spl = make_interp_spline(sites, pts, k=degree, t=knots, bc_type=bc)
         return cls(spl, bool(closed), samples)
 
     def derivatives(self, s: np.ndarray, t: float = 0.0, order: int = 2) -> tuple[np.ndarray, ...]:

@@ -4,3 +4,7 @@ from . import gains
 from ._field import FieldRecord, SpeedAssumptionError, VectorField
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError", "gains"]
+
+from .augmented import AugmentedField, AugmentedRecord  # noqa: E402
+
+__all__ += ["AugmentedField", "AugmentedRecord"]

@@ -1,4 +1,11 @@
-"""The Euclidean distance vector field Phi of (3.30), its Jacobian and its time derivative."""
+"""The Euclidean distance vector field Phi of (3.30), its Jacobian and its time derivative.
+
+Everything is computed on flat ``(m, n)`` batches and reshaped to the caller's leading shape
+at the end, so one point is the batch of one. The closest point comes from the curve; given
+it, the field and its derivatives are closed-form (Lemma 3, generalized to any regular
+parameter and to time-varying curves), except for polylines and the ends of open curves,
+where a central difference that keeps the closest point on its branch is used.
+"""
 
 from __future__ import annotations
 
@@ -13,13 +20,34 @@ from .gains import Gain, SingularAwareGain, atan
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError"]
 
-#: Spatial step of the branch-keeping central differences, relative to the curve's size.
+#: Spatial step of the branch-keeping central differences, relative to max(1, curve size).
 _FD_SPACE = 1e-6
-#: Time step of the branch-keeping central differences, s.
+#: Time step of the central differences in time (relative to max(1, |t|)), s.
 _FD_TIME = 1e-5
-#: Time samples per second (and parameter samples) used to bound v_m over a window.
+#: Parameter step of the central difference giving d(dr/dt)/ds, relative to the interval.
+_FD_PARAM = 1e-5
+#: Parameter and time samples used to bound v_m over a window (then refined).
 _VM_SAMPLES_S = 512
 _VM_SAMPLES_T = 200
+#: An open curve's closest parameter within this fraction of the interval of an end is at
+#: that end (the foot is the end point, not an interior foot of a perpendicular).
+_END_RTOL = 1e-12
+#: Gauss-Legendre nodes per panel and panels for the remaining arc length of the stop ramp.
+_RAMP_NODES = 8
+_RAMP_PANELS = 4
+#: Distinct minimizers of the tie-break: refined distance within this relative tolerance (plus
+#: the absolute one, relative to the curve size) of the smallest distance.
+_TIE_RTOL = 1e-6
+_TIE_ATOL = 1e-9
+#: Bisection steps of the singular-set sampler (a grid step / 2**40 ~ 1e-14 of it), and
+#: subdivisions of a cell around an isolated singular point (a grid step / 2**24).
+_SINGULAR_BISECTIONS = 40
+_SINGULAR_SUBDIVISIONS = 24
+#: A bisected grid edge is kept when the closest point still jumps by more than this
+#: (relative to the curve size) across it: a discontinuity, not a steep continuous change.
+_SINGULAR_JUMP_RTOL = 1e-6
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(_RAMP_NODES)
 
 
 class SpeedAssumptionError(ValueError):
@@ -33,21 +61,22 @@ class FieldRecord:
     Attributes
     ----------
     velocity : numpy.ndarray, shape (..., n)
-        The field ``Phi`` (3.30), units/s; ``||Phi|| = v_r`` (except near an open curve's stop).
+        The field ``Phi`` (3.30), units/s; ``||Phi|| = v_r`` except near the final end of an
+        open curve, where the stop ramp slows it down (see :class:`VectorField`).
     distance : numpy.ndarray, shape (...)
         ``D`` (3.4).
     vector : numpy.ndarray, shape (..., n)
         Distance vector ``D = x - x*`` (3.3).
     s : numpy.ndarray, shape (...)
-        Closest parameter ``s*`` used.
+        Closest parameter ``s*`` used (the chosen minimizer where the tie-break chose).
     point : numpy.ndarray, shape (..., n)
         Closest point ``x*``.
     tangent : numpy.ndarray, shape (..., n)
         Unit tangent in the direction of travel (``-T*`` when reversed).
     convergent : numpy.ndarray, shape (..., n)
-        ``-eta G grad D`` (3.24) scaled by eta.
+        ``-eta G grad D`` ((3.24) scaled by eta).
     traversal : numpy.ndarray, shape (..., n)
-        ``eta H T*`` (3.25) scaled by eta.
+        ``eta H T*`` ((3.25) scaled by eta; times the stop ramp of an open curve).
     feedforward : numpy.ndarray, shape (..., n)
         ``Phi_T = -Pi_T dD/dt = Pi_T dr/dt`` (3.26).
     eta : numpy.ndarray, shape (...)
@@ -57,8 +86,9 @@ class FieldRecord:
     unique : numpy.ndarray of bool, shape (...)
         Whether the closest point was unique (the point is in U).
     choice : numpy.ndarray of int, shape (...)
-        Which minimizer was used (0: the best; >0: another one chosen by the tie-break on the
-        previous velocity, Section 3.3.1).
+        0 where the closest point of the global query is used; 1 where the point has several
+        closest points and the tie-break on the previous velocity chose another minimizer
+        (Section 3.3.1), whose parameter is then in ``s``.
     speed_ok : numpy.ndarray of bool, shape (...)
         False where ``||Phi_T|| >= v_r`` and the best-effort mode produced the value.
     """
@@ -79,12 +109,27 @@ class FieldRecord:
     speed_ok: np.ndarray
 
 
+_FIELDS = tuple(FieldRecord.__dataclass_fields__)
+
+
 class VectorField:
     """The Euclidean distance vector field ``Phi(x, t)`` of (3.30) for a curve.
 
     ``Phi = -eta G(D) grad D + eta H(D) T* + Phi_T``, with ``Phi_T = Pi_T dr/dt`` at the closest
-    point and ``eta`` from (3.29), so that ``||Phi|| = v_r`` exactly, for static and
-    time-varying curves alike.
+    point (3.26) and ``eta`` from (3.29), so that ``||Phi|| = v_r`` for static and time-varying
+    curves alike. The part ``Phi_S = -G grad D + H T*`` is normalized to unit length, which it
+    is in exact arithmetic (Lemma 7), so the norm holds to rounding whatever the accuracy of
+    the closest point.
+
+    Open curves. Before the first end (the closest point is the start point, so ``grad D`` is
+    not orthogonal to ``T*``), ``Phi_S`` is normalized, and the field keeps the norm ``v_r``.
+    Over the last ``stop_distance`` of arc length the traversal is multiplied by the ramp
+    ``w = x (2 - x)``, ``x`` the remaining arc length over ``stop_distance`` (C1 where the ramp
+    begins, linear at the end), and past the final end the field is ``-v_r G grad D``: a robot
+    moving with the field slows down, reaches the end point (the remaining arc length decays
+    like ``exp(-2 v_r t / stop_distance)``) and stops there, where ``Phi = 0``. With
+    ``stop_distance=0`` the field is the plain formula (3.30) everywhere; past the final end
+    its norm is then below ``v_r`` and it vanishes on the curve's extension where ``G = H``.
 
     Parameters
     ----------
@@ -93,18 +138,17 @@ class VectorField:
     speed : float
         ``v_r``, the field's constant speed, units/s.
     gain : Gain or SingularAwareGain, optional
-        G-type function; ``gains.atan(k_f=1)`` by default.
+        G-type function; ``gains.atan(k_f=1)`` by default. The gain (3.45),
+        :func:`vfnav.gains.singular_aware`, needs a static curve.
     reverse : bool
         Travel towards decreasing ``s``.
     strict : bool
         Raise :class:`SpeedAssumptionError` where ``||Phi_T|| >= v_r`` (Assumption 3). With
-        ``strict=False`` (best effort) the field there is ``Phi_T`` clipped to ``v_r`` and the
-        record's ``speed_ok`` is False.
+        ``strict=False`` (best effort) the field there is ``Phi_T`` scaled to the norm ``v_r``
+        and the record's ``speed_ok`` is False.
     stop_distance : float, optional
-        Open curves only: over this arc length before the final end the traversal component
-        fades out, so the robot converges to the end point and stops there. Defaults to
-        ``min(length / 10, speed * 1 s)``. Use ``stop_distance=0`` for the plain formula (the
-        robot then overshoots the end and circles back to it).
+        Open curves only: arc length of the stop ramp before the final end. Defaults to
+        ``min(length / 10, speed * 1 s)``; 0 gives the plain formula.
     singular_set : numpy.ndarray, shape (k, n), optional
         Samples of the set of points with several closest points, needed by the gain (3.45);
         computed with :meth:`singular_set` when that gain is used and none is given.
@@ -143,6 +187,10 @@ class VectorField:
         self.reverse = bool(reverse)
         self.strict = bool(strict)
         self._sign = -1.0 if self.reverse else 1.0
+        s0, s1 = curve.interval
+        self._span = s1 - s0
+        self._s_final = s0 if self.reverse else s1
+        self._s_first = s1 if self.reverse else s0
         if curve.closed:
             self.stop_distance = 0.0
         elif stop_distance is None:
@@ -151,13 +199,27 @@ class VectorField:
             self.stop_distance = float(stop_distance)
             if not np.isfinite(self.stop_distance) or self.stop_distance < 0:
                 raise expected("stop_distance", "be >= 0", stop_distance)
+        self._ramp = (not curve.closed) and self.stop_distance > 0
+        self._s_ramp = None
+        if self._ramp and not curve.time_varying:
+            # Parameter where the ramp begins (remaining arc length = stop_distance).
+            L = curve.length()
+            ell = max(L - self.stop_distance, 0.0) if not self.reverse else min(
+                self.stop_distance, L)
+            self._s_ramp = float(curve.parameter_at_length(np.array(ell)))
         self._singular_tree = None
         if isinstance(gain, SingularAwareGain):
+            if curve.time_varying:
+                raise expected("gain", "be a G(D) gain for a time-varying curve (the singular "
+                               "set of (3.45) is computed once, for a static curve)", gain.name)
             pts = self.singular_set() if singular_set is None else as_points(
                 singular_set, curve.dim, "singular_set")
+            pts = pts.reshape(-1, curve.dim)
+            if len(pts) == 0:
+                raise expected("singular_set", "contain at least one point", "none")
             from scipy.spatial import cKDTree
 
-            self._singular_tree = cKDTree(pts.reshape(-1, curve.dim))
+            self._singular_tree = cKDTree(pts)
 
     @property
     def dim(self) -> int:
@@ -176,7 +238,7 @@ class VectorField:
             Time, s.
         previous : array_like, shape (..., n), optional
             A previous velocity; where the closest point is not unique, the minimizer whose
-            field is closest to it is used (Section 3.3.1), otherwise the best one.
+            field is closest to it is used (Section 3.3.1), otherwise the global query's one.
 
         Returns
         -------
@@ -185,8 +247,19 @@ class VectorField:
         """
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
+        prev = None
+        if previous is not None:
+            prev = as_points(previous, self.dim, "previous")
+            try:
+                prev = np.broadcast_to(prev, p.shape)
+            except ValueError as exc:
+                raise expected("previous", f"broadcast to the shape of `p` {p.shape}",
+                               prev.shape) from exc
         cp = self.curve.closest(p, t)
-        return self._tie_break(p, t, cp, previous)
+        rec = self.from_closest(p, t, cp)
+        if prev is None or np.all(cp.unique):
+            return rec
+        return self._tie_break(p, t, rec, prev)
 
     def evaluate_local(self, p: Any, s_previous: Any, t: float = 0.0,
                        window: float | None = None) -> FieldRecord:
@@ -234,34 +307,6 @@ class VectorField:
         """
         return self.evaluate(p, t, previous).velocity
 
-    def _tie_break(self, p: np.ndarray, t: float, cp: ClosestPoint, previous: Any) -> FieldRecord:
-        rec = self.from_closest(p, t, cp)
-        if previous is None or np.all(cp.unique):
-            return rec
-        prev = np.broadcast_to(as_points(previous, self.dim, "previous"), p.shape)
-        best_err = np.linalg.norm(rec.velocity - prev, axis=-1)
-        out = {f: np.array(getattr(rec, f), copy=True) for f in rec.__dataclass_fields__}
-        for k in range(1, cp.candidates.shape[-1]):
-            s_k = cp.candidates[..., k]
-            use = ~cp.unique & np.isfinite(s_k)
-            if not np.any(use):
-                continue
-            q = p[use]
-            alt_cp = self.curve.closest_near(q, s_k[use], t)
-            alt = self.from_closest(q, t, alt_cp)
-            err = np.linalg.norm(alt.velocity - prev[use], axis=-1)
-            better = err < best_err[use]
-            idx = tuple(ix[better] for ix in np.nonzero(use))
-            for f in out:
-                if f == "choice":
-                    continue
-                val = getattr(alt, f)
-                out[f][idx] = val[better]
-            out["choice"][idx] = k
-            out["unique"][idx] = False
-            best_err[idx] = err[better]
-        return FieldRecord(**out)
-
     def from_closest(self, p: np.ndarray, t: float, cp: ClosestPoint) -> FieldRecord:
         """Build the field record from a closest-point record (shared by all queries).
 
@@ -279,67 +324,174 @@ class VectorField:
         FieldRecord
             Record with the leading shape of ``p``.
         """
-        D = cp.distance
-        Dv = cp.vector
-        T = self._sign * cp.tangent
-        safe = np.where(D > 0, D, 1.0)
-        grad = Dv / safe[..., None]                      # grad D = D / ||D|| (3.19)
-        G = self._G(p, D)
-        H = np.sqrt(np.maximum(1.0 - G * G, 0.0))
-        H = H * self._end_weight(cp.s)
-        phi_s = -G[..., None] * grad + H[..., None] * T    # (3.24) + (3.25)
-        if self.curve.time_varying:
-            drdt = self.curve.dr_dt(cp.s.reshape(-1), t).reshape(Dv.shape)
-            phi_t = drdt - np.sum(drdt * T, axis=-1, keepdims=True) * T   # Pi_T dr/dt (3.26)
-        else:
-            phi_t = np.zeros_like(Dv)
-        b = np.sum(phi_s * phi_t, axis=-1)
-        disc = b * b + self.speed**2 - np.sum(phi_t * phi_t, axis=-1)
-        ft = np.linalg.norm(phi_t, axis=-1)
-        speed_ok = ft < self.speed
-        if self.strict and not np.all(speed_ok):
-            raise SpeedAssumptionError(
-                f"The curve moves faster than the field speed: ||Pi_T dr/dt|| = {ft.max():.4g} "
-                f">= speed = {self.speed:g} at t = {t:g} (Assumption 3). Raise `speed`, slow the "
-                "curve, or pass strict=False for a best-effort field flagged in `speed_ok`.")
-        eta = -b + np.sqrt(np.maximum(disc, 0.0))           # (3.29)
-        eta = np.where(speed_ok, eta, 0.0)
-        phi_t_used = np.where(speed_ok[..., None], phi_t,
-                              phi_t * (self.speed / np.where(ft > 0, ft, 1.0))[..., None])
-        conv = -(eta * G)[..., None] * grad
-        trav = (eta * H)[..., None] * T
-        vel = conv + trav + phi_t_used                    # (3.30)
+        n = self.dim
+        lead = np.shape(cp.distance)
+        f = self._forward(np.reshape(p, (-1, n)), t, np.reshape(cp.s, -1),
+                          np.reshape(cp.vector, (-1, n)), np.reshape(cp.tangent, (-1, n)))
         return FieldRecord(
-            velocity=vel, distance=D, vector=Dv, s=cp.s, point=cp.point, tangent=T,
-            convergent=conv, traversal=trav, feedforward=phi_t_used, eta=eta, G=G,
-            unique=cp.unique, choice=np.zeros(D.shape, dtype=np.int64), speed_ok=speed_ok)
+            velocity=f["vel"].reshape(lead + (n,)), distance=np.asarray(cp.distance),
+            vector=np.asarray(cp.vector), s=np.asarray(cp.s), point=np.asarray(cp.point),
+            tangent=f["T"].reshape(lead + (n,)), convergent=f["conv"].reshape(lead + (n,)),
+            traversal=f["trav"].reshape(lead + (n,)),
+            feedforward=f["phi_t_used"].reshape(lead + (n,)), eta=f["eta"].reshape(lead),
+            G=f["G"].reshape(lead), unique=np.asarray(cp.unique),
+            choice=np.zeros(lead, dtype=np.int64), speed_ok=f["speed_ok"].reshape(lead))
 
-    def _G(self, p: np.ndarray, D: np.ndarray) -> np.ndarray:
+    # ------------------------------------------------------------------ the formula
+    def _forward(self, q: np.ndarray, t: float, s: np.ndarray, Dv: np.ndarray,
+                 T0: np.ndarray) -> dict[str, np.ndarray]:
+        """Field (3.24)-(3.30) on a flat batch; returns the intermediates the derivatives use."""
+        D = np.linalg.norm(Dv, axis=-1)
+        pos = D > 0
+        Dsafe = np.where(pos, D, 1.0)
+        nhat = Dv / Dsafe[:, None]                      # grad D = D / ||D|| (3.19); 0 at D = 0
+        T = self._sign * T0
+        out: dict[str, Any] = {"D": D, "Dsafe": Dsafe, "pos": pos, "nhat": nhat, "T": T, "s": s}
         if self._singular_tree is not None:
-            E, _ = self._singular_tree.query(p.reshape(-1, self.dim))
-            return self.gain(D, E.reshape(D.shape))
-        return self.gain(D)
+            E, idx = self._singular_tree.query(q)
+            out["E"], out["E_idx"] = E, idx
+            G = self.gain(D, E)
+        else:
+            G = self.gain(D)
+        H = np.sqrt(np.maximum(1.0 - G * G, 0.0))
+        out["G"], out["H"] = G, H
+        at_final = at_first = None
+        if not self.curve.closed:
+            tol = _END_RTOL * self._span
+            at_final = np.abs(s - self._s_final) <= tol
+            at_first = np.abs(s - self._s_first) <= tol
+        out["at_final"], out["at_first"] = at_final, at_first
+        w = self._ramp_weight(q, t, s, out) if self._ramp else None
+        out["w"] = w
+        # Phi_S normalized (Lemma 7 makes it unit in exact arithmetic); past the final end it
+        # is left as it is (the stop, or the plain formula with stop_distance = 0).
+        raw = -G[:, None] * nhat + H[:, None] * T
+        nrm = np.linalg.norm(raw, axis=-1)
+        if at_final is not None:
+            nrm = np.where(at_final, 1.0, nrm)
+        nrm = np.where(nrm > 0, nrm, 1.0)
+        Hw = H if w is None else H * w
+        out["nrm"] = nrm
+        phi_s = (-G[:, None] * nhat + Hw[:, None] * T) / nrm[:, None]
+        out["phi_s"] = phi_s
+        v = self.speed
+        if self.curve.time_varying:
+            rt = self.curve.dr_dt(self.curve.wrap(s), t)
+            phi_t = rt - np.sum(rt * T, axis=-1, keepdims=True) * T     # Pi_T dr/dt (3.26)
+            out["rt"] = rt
+            b = np.sum(phi_s * phi_t, axis=-1)
+            c = np.sum(phi_t * phi_t, axis=-1)
+            ft = np.sqrt(c)
+            speed_ok = ft < v
+            if self.strict and not np.all(speed_ok):
+                raise SpeedAssumptionError(
+                    f"The curve moves faster than the field speed: ||Pi_T dr/dt|| = "
+                    f"{ft.max():.4g} >= speed = {v:g} at t = {t:g} (Assumption 3). Raise "
+                    "`speed`, slow the curve, or pass strict=False for a best-effort field "
+                    "flagged in `speed_ok`.")
+            sq = np.sqrt(np.maximum(b * b + v * v - c, 0.0))
+            # (3.29), in the form without cancellation when b > 0.
+            eta = np.where(b > 0, (v * v - c) / np.where(b > 0, b + sq, 1.0), sq - b)
+            eta = np.where(speed_ok, eta, 0.0)
+            ft_safe = np.where(ft > 0, ft, 1.0)
+            phi_t_used = np.where(speed_ok[:, None], phi_t, phi_t * (v / ft_safe)[:, None])
+            out.update(phi_t=phi_t, b=b, sq=sq, ft=ft)
+        else:
+            eta = np.full(D.shape, v)
+            speed_ok = np.ones(D.shape, dtype=bool)
+            phi_t_used = np.zeros_like(Dv)
+        conv = -((eta * G) / nrm)[:, None] * nhat
+        trav = ((eta * Hw) / nrm)[:, None] * T
+        out.update(eta=eta, speed_ok=speed_ok, phi_t_used=phi_t_used, conv=conv, trav=trav,
+                   vel=conv + trav + phi_t_used)
+        return out
 
-    def _end_weight(self, s: np.ndarray) -> np.ndarray:
-        """Traversal weight of an open curve: 1 away from the final end, fading to 0 there."""
-        if self.curve.closed or self.stop_distance <= 0:
-            return np.ones(np.shape(s))
-        s0, s1 = self.curve.interval
-        end = s0 if self.reverse else s1
-        remaining = np.abs(self.curve.arc_length(np.full(np.shape(s), end))
-                           - self.curve.arc_length(s))
-        x = np.clip(remaining / self.stop_distance, 0.0, 1.0)
-        return x * x * (3.0 - 2.0 * x)   # smoothstep: C1 at both ends of the ramp
+    def _remaining(self, s: np.ndarray, t: float) -> np.ndarray:
+        """Arc length from ``s`` to the final end, composite Gauss-Legendre (flat ``s``)."""
+        a = s[:, None, None]
+        b = self._s_final
+        k = np.arange(_RAMP_PANELS)[None, :, None]
+        u = a + (b - a) * (k + 0.5 * (1.0 + _GL_X[None, None, :])) / _RAMP_PANELS
+        d1 = self.curve._eval(u.reshape(-1), t, 1)[1]
+        sp = np.linalg.norm(d1, axis=-1).reshape(u.shape)
+        return np.abs(b - s) / (2 * _RAMP_PANELS) * np.sum(sp * _GL_W, axis=(1, 2))
+
+    def _ramp_weight(self, q: np.ndarray, t: float, s: np.ndarray,
+                     out: dict[str, Any]) -> np.ndarray:
+        """Stop ramp ``w = x (2 - x)`` of an open curve, ``x = remaining / stop_distance``."""
+        m = len(s)
+        x = np.ones(m)
+        if self._s_ramp is not None:
+            near = (s > self._s_ramp) if not self.reverse else (s < self._s_ramp)
+        else:
+            # Time-varying: the arc is at least the chord, so only short chords can be near.
+            end = self.curve._eval(np.array([self._s_final]), t, 0)[0][0]
+            pts = self.curve._eval(s, t, 0)[0]
+            near = np.linalg.norm(pts - end, axis=-1) < self.stop_distance
+        idx = np.nonzero(near)[0]
+        if len(idx):
+            x[idx] = np.clip(self._remaining(s[idx], t) / self.stop_distance, 0.0, 1.0)
+        x = np.where(out["at_final"], 0.0, x)
+        out["ramp_x"], out["ramp_idx"] = x, idx
+        return x * (2.0 - x)
+
+    # ------------------------------------------------------------------ tie-break
+    def _tie_break(self, p: np.ndarray, t: float, rec: FieldRecord,
+                   prev: np.ndarray) -> FieldRecord:
+        """Section 3.3.1: at points with several closest points, the minimizer whose field is
+        closest to ``prev``. All minimizers are searched: every sample of the curve within a
+        chord of the smallest distance is refined on its branch."""
+        n = self.dim
+        lead = rec.distance.shape
+        flat = {f: np.array(getattr(rec, f), copy=True).reshape((-1,) + np.shape(getattr(
+            rec, f))[len(lead):]) for f in _FIELDS}
+        q = p.reshape(-1, n)
+        pv = prev.reshape(-1, n)
+        rows = np.nonzero(~flat["unique"])[0]
+        s_grid = self.curve.parameter_grid(max(self.curve.samples, 512))
+        pts = self.curve._eval(s_grid, t, 0)[0]
+        steps = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]) if self.curve.closed else pts,
+                                       axis=0), axis=-1)
+        band = float(steps.max())
+        d = np.linalg.norm(self.curve.difference(q[rows, None, :], pts[None, :, :]), axis=-1)
+        D0 = flat["distance"][rows]
+        ri, ki = np.nonzero(d <= D0[:, None] + band)
+        alt_cp = self.curve.closest_near(q[rows[ri]], s_grid[ki], t)
+        alt = self._forward(q[rows[ri]], t, alt_cp.s, alt_cp.vector, alt_cp.tangent)
+        tol = _TIE_RTOL * D0[ri] + _TIE_ATOL * max(1.0, self.curve._scale)
+        is_min = alt_cp.distance <= D0[ri] + tol
+        err = np.linalg.norm(alt["vel"] - pv[rows[ri]], axis=-1)
+        err = np.where(is_min, err, np.inf)
+        table = np.full(d.shape, np.inf)
+        table[ri, ki] = err
+        pick = np.full(d.shape, -1)
+        pick[ri, ki] = np.arange(len(ri))
+        k_best = np.argmin(table, axis=1)
+        e_best = table[np.arange(len(rows)), k_best]
+        e_default = np.linalg.norm(flat["velocity"][rows] - pv[rows], axis=-1)
+        better = e_best < e_default
+        j = pick[np.arange(len(rows)), k_best][better]
+        r = rows[better]
+        vals = {"velocity": alt["vel"], "distance": alt_cp.distance, "vector": alt_cp.vector,
+                "s": alt_cp.s, "point": alt_cp.point, "tangent": alt["T"],
+                "convergent": alt["conv"], "traversal": alt["trav"],
+                "feedforward": alt["phi_t_used"], "eta": alt["eta"], "G": alt["G"],
+                "speed_ok": alt["speed_ok"]}
+        for key, val in vals.items():
+            flat[key][r] = val[j]
+        flat["choice"][r] = 1
+        return FieldRecord(**{f: flat[f].reshape(np.shape(getattr(rec, f))) for f in _FIELDS})
 
     # ------------------------------------------------------------------ derivatives
     def jacobian(self, p: Any, t: float = 0.0) -> np.ndarray:
         """Jacobian ``J_Phi = dPhi/dx``.
 
-        Analytic for static smooth curves, from Lemma 3 generalized to any regular parameter:
-        ``ds*/dx = r' / (|r'|^2 - r''.D)`` (the thesis' ``T*/Omega`` in arc length). Otherwise
-        (time-varying curves, polylines, open-curve stops, the gain (3.45)) a central finite
-        difference in which every perturbed point keeps the closest point on the branch of
-        ``s*`` (a warm-started local search), so the derivative is the one of the smooth branch.
+        Closed-form for smooth curves, static or time-varying: Lemma 3 generalized to any
+        regular parameter, ``ds*/dx = r' / (|r'|^2 - r''.D)`` (the thesis' ``T*/Omega`` in arc
+        length), through every term of (3.30) including ``eta`` and ``Phi_T`` (whose
+        derivative in ``s`` is a central difference of ``dr/dt``). For polylines and where the
+        closest point is an end of an open curve, a central difference in which every perturbed
+        point keeps the closest point on the branch of ``s*``.
 
         Parameters
         ----------
@@ -356,62 +508,14 @@ class VectorField:
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
         rec = self.evaluate(p, t)
-        return self._jacobian_from(p, t, rec)
-
-    def _analytic(self) -> bool:
-        return (self.curve.smooth and not self.curve.time_varying
-                and self._singular_tree is None
-                and (self.curve.closed or self.stop_distance <= 0))
-
-    def _jacobian_from(self, p: np.ndarray, t: float, rec: FieldRecord) -> np.ndarray:
-        if self._analytic():
-            return self._jacobian_static(rec, t)
-        n = self.dim
-        h = _FD_SPACE * max(1.0, self.curve._scale)
-        J = np.empty(p.shape + (n,))
-        for j in range(n):
-            e = np.zeros(n)
-            e[j] = h
-            plus = self._branch_velocity(p + e, t, rec.s)
-            minus = self._branch_velocity(p - e, t, rec.s)
-            J[..., :, j] = (plus - minus) / (2 * h)
-        return J
-
-    def _branch_velocity(self, p: np.ndarray, t: float, s_star: np.ndarray) -> np.ndarray:
-        cp = self.curve.closest_near(p, s_star, t)
-        return self.from_closest(p, t, cp).velocity
-
-    def _jacobian_static(self, rec: FieldRecord, t: float) -> np.ndarray:
-        """Analytic ``J_Phi`` for a static smooth curve (``eta = v_r``, ``Phi_T = 0``)."""
-        n = self.dim
-        _, d1, d2 = self.curve._eval(rec.s, t, 2)
-        Dv, D = rec.vector, rec.distance
-        speed1 = np.linalg.norm(d1, axis=-1)
-        T0 = d1 / speed1[..., None]
-        omega = speed1**2 - np.sum(d2 * Dv, axis=-1)          # |r'|^2 Omega (3.16)
-        ds_dx = d1 / omega[..., None]                           # (3.15) in any parameter
-        eye = np.eye(n)
-        dD_dx = eye - d1[..., :, None] * ds_dx[..., None, :]    # I - dx*/dx (3.18)
-        dT_ds = (d2 - np.sum(d2 * T0, axis=-1, keepdims=True) * T0) / speed1[..., None]
-        dT_dx = self._sign * dT_ds[..., :, None] * ds_dx[..., None, :]
-        G = rec.G
-        dG = self.gain.dG(D)
-        H = np.sqrt(np.maximum(1.0 - G * G, 0.0))
-        dH = np.where(H > 0, -G * dG / np.where(H > 0, H, 1.0), 0.0)
-        safe = np.where(D > 0, D, 1.0)
-        g_over_d = np.where(D > 0, G / safe, self.gain.dG(np.zeros_like(D)))
-        nhat = Dv / safe[..., None]
-        # -G nhat = -(G/D) D: derivative -(G/D) dD/dx - (G' - G/D) nhat nhat^T (finite at D = 0)
-        conv = -(g_over_d[..., None, None] * dD_dx
-                 + (dG - g_over_d)[..., None, None] * nhat[..., :, None] * nhat[..., None, :])
-        trav = (dH[..., None, None] * rec.tangent[..., :, None] * nhat[..., None, :]
-                + H[..., None, None] * dT_dx)
-        return self.speed * (conv + trav)
+        return self._derivs(p, t, rec, want_t=False)[0]
 
     def time_derivative(self, p: Any, t: float = 0.0) -> np.ndarray:
         """Partial time derivative ``dPhi/dt`` at fixed ``x`` (zero for static curves).
 
-        A central difference in time in which the closest point stays on the branch of ``s*``.
+        Closed-form for smooth curves (with ``ds*/dt`` from the optimality condition (3.14)
+        and central differences of ``dr/dt`` in ``s`` and ``t``), otherwise a central
+        difference in time in which the closest point stays on the branch of ``s*``.
 
         Parameters
         ----------
@@ -430,18 +534,12 @@ class VectorField:
         if not self.curve.time_varying:
             return np.zeros_like(p)
         rec = self.evaluate(p, t)
-        return self._time_derivative_from(p, t, rec)
-
-    def _time_derivative_from(self, p: np.ndarray, t: float, rec: FieldRecord) -> np.ndarray:
-        if not self.curve.time_varying:
-            return np.zeros_like(p)
-        h = _FD_TIME
-        plus = self._branch_velocity(p, t + h, rec.s)
-        minus = self._branch_velocity(p, t - h, rec.s)
-        return (plus - minus) / (2 * h)
+        return self._derivs(p, t, rec, want_x=False)[1]
 
     def derivatives(self, p: Any, t: float = 0.0) -> tuple[FieldRecord, np.ndarray, np.ndarray]:
         """The record, the Jacobian and ``dPhi/dt`` at once, sharing one closest-point query.
+
+        This is what a controller calls every step ((4.3) needs all three).
 
         Parameters
         ----------
@@ -462,7 +560,211 @@ class VectorField:
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
         rec = self.evaluate(p, t)
-        return rec, self._jacobian_from(p, t, rec), self._time_derivative_from(p, t, rec)
+        J, dt = self._derivs(p, t, rec)
+        return rec, J, dt
+
+    def derivatives_from(self, p: Any, t: float, record: FieldRecord
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """Jacobian and ``dPhi/dt`` on the branch of an existing record (no new global query).
+
+        Use it with a record from :meth:`evaluate`, :meth:`evaluate_local` or the tie-break:
+        the derivatives are those of the field built on the record's closest parameter ``s``.
+
+        Parameters
+        ----------
+        p : array_like, shape (..., n)
+            The query points of ``record``.
+        t : float
+            Time of ``record``, s.
+        record : FieldRecord
+            The field at ``p``.
+
+        Returns
+        -------
+        J : numpy.ndarray, shape (..., n, n)
+            ``dPhi/dx``, 1/s.
+        dphi_dt : numpy.ndarray, shape (..., n)
+            ``dPhi/dt``, units/s^2.
+        """
+        p = as_points(p, self.dim, "p")
+        t = as_finite_scalar(t, "t")
+        if not isinstance(record, FieldRecord) or np.shape(record.s) != p.shape[:-1]:
+            raise expected("record", f"be the FieldRecord of `p` (leading shape {p.shape[:-1]})",
+                           type(record).__name__ if not isinstance(record, FieldRecord)
+                           else f"leading shape {np.shape(record.s)}")
+        return self._derivs(p, t, record)
+
+    def _derivs(self, p: np.ndarray, t: float, rec: FieldRecord, want_x: bool = True,
+                want_t: bool = True) -> tuple[np.ndarray | None, np.ndarray | None]:
+        n = self.dim
+        lead = p.shape[:-1]
+        q = p.reshape(-1, n)
+        s = np.reshape(rec.s, -1)
+        m = len(s)
+        want_t = want_t and self.curve.time_varying
+        J = np.zeros((m, n, n)) if want_x else None
+        dt = np.zeros((m, n)) if want_t else None
+        if m and (want_x or want_t):
+            if self.curve.smooth:
+                fd_rows = np.zeros(m, dtype=bool)
+                if not self.curve.closed:
+                    tol = _END_RTOL * self._span
+                    fd_rows = (np.abs(s - self._s_final) <= tol) | (np.abs(s - self._s_first)
+                                                                     <= tol)
+                Dv = np.reshape(rec.vector, (-1, n))
+                Ja, dta = self._analytic(q, t, s, Dv, want_x, want_t)
+                if want_x:
+                    J[:] = Ja
+                if want_t:
+                    dt[:] = dta
+            else:
+                fd_rows = np.ones(m, dtype=bool)
+            rows = np.nonzero(fd_rows)[0]
+            if len(rows):
+                Jf, dtf = self._finite_differences(q[rows], t, s[rows], want_x, want_t)
+                if want_x:
+                    J[rows] = Jf
+                if want_t:
+                    dt[rows] = dtf
+        if not self.curve.time_varying:
+            dt = np.zeros((m, n))
+        return (None if J is None else J.reshape(lead + (n, n)),
+                None if dt is None else dt.reshape(lead + (n,)))
+
+    def _finite_differences(self, q: np.ndarray, t: float, s: np.ndarray, want_x: bool,
+                            want_t: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Central differences with the closest point kept on the branch of ``s`` (flat)."""
+        m, n = q.shape
+        J = dt = None
+        if want_x:
+            h = _FD_SPACE * max(1.0, self.curve._scale)
+            E = h * np.eye(n)
+            pts = np.concatenate([q[None, :, :] + E[:, None, :],
+                                  q[None, :, :] - E[:, None, :]]).reshape(-1, n)
+            vel = self._branch_velocity(pts, t, np.tile(s, 2 * n)).reshape(2, n, m, n)
+            J = np.moveaxis((vel[0] - vel[1]) / (2 * h), 0, -1)
+        if want_t:
+            h = _FD_TIME * max(1.0, abs(t))
+            dt = (self._branch_velocity(q, t + h, s) - self._branch_velocity(q, t - h, s)) / (2 * h)
+        return J, dt
+
+    def _branch_velocity(self, q: np.ndarray, t: float, s_star: np.ndarray) -> np.ndarray:
+        cp = self.curve.closest_near(q, s_star, t)
+        return self._forward(q, t, cp.s, cp.vector, cp.tangent)["vel"]
+
+    def _analytic(self, q: np.ndarray, t: float, s: np.ndarray, Dv: np.ndarray, want_x: bool,
+                  want_t: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Closed-form dPhi/dx and dPhi/dt of (3.30) on a flat batch (interior closest points).
+
+        Every quantity is differentiated along ``k`` variations at once (the ``n`` coordinates
+        and, when wanted, time), carried on a trailing axis.
+        """
+        m, n = q.shape
+        curve = self.curve
+        tv = curve.time_varying
+        _, d1, d2 = curve._eval(s, t, 2)
+        sp = np.linalg.norm(d1, axis=-1)
+        T0 = d1 / sp[:, None]
+        f = self._forward(q, t, s, Dv, T0)
+        D, nhat, T, G, H = f["D"], f["nhat"], f["T"], f["G"], f["H"]
+        omega = sp**2 - np.sum(d2 * Dv, axis=-1)             # |r'|^2 Omega (3.16)
+        ds_dx = d1 / omega[:, None]                            # (3.15) in any parameter
+        k = (n if want_x else 0) + (1 if want_t else 0)
+        ds = np.zeros((m, k))
+        dDv = np.zeros((m, n, k))
+        dT_extra = np.zeros((m, n, k))
+        if want_x:
+            ds[:, :n] = ds_dx
+            dDv[:, :, :n] = np.eye(n)[None]
+        if tv:
+            rt = f["rt"]
+            hs = _FD_PARAM * self._span
+            both = curve.dr_dt(curve.wrap(np.concatenate([s + hs, s - hs])), t)
+            m1 = (both[:m] - both[m:]) / (2 * hs)              # d(dr/dt)/ds
+        if want_t:
+            ds[:, -1] = (np.sum(m1 * Dv, axis=-1) - np.sum(d1 * rt, axis=-1)) / omega
+            dDv[:, :, -1] = -rt
+            # dT/dt at fixed s
+            dT_extra[:, :, -1] = self._sign * (m1 - np.sum(m1 * T0, -1, keepdims=True) * T0) \
+                / sp[:, None]
+        dDv -= d1[:, :, None] * ds[:, None, :]                 # I - dx*/dx (3.18), -dx*/dt
+        dD = np.einsum("mi,mik->mk", nhat, dDv)
+        dT_ds = self._sign * (d2 - np.sum(d2 * T0, -1, keepdims=True) * T0) / sp[:, None]
+        dT = dT_ds[:, :, None] * ds[:, None, :] + dT_extra
+        # Gain and its variation.
+        if self._singular_tree is not None:
+            E, idx = f["E"], f["E_idx"]
+            G_D, G_E = self.gain.partials(D, E)
+            dG = G_D[:, None] * dD
+            if want_x:
+                Esafe = np.where(E > 0, E, 1.0)
+                grad_E = (q - self._singular_tree.data[idx]) / Esafe[:, None]
+                dG[:, :n] += G_E[:, None] * grad_E
+            g_over_d = np.where(f["pos"], G / f["Dsafe"], G_D)
+        else:
+            G_D = self.gain.dG(D)
+            dG = G_D[:, None] * dD
+            g_over_d = np.where(f["pos"], G / f["Dsafe"], self.gain.dG(np.zeros_like(D)))
+        Hsafe = np.where(H > 0, H, 1.0)
+        dH = np.where((H > 0)[:, None], -(G / Hsafe)[:, None] * dG, 0.0)
+        # Convergent part -G nhat = -(G/D) D, finite at D = 0.
+        dC = -(g_over_d[:, None, None] * dDv
+               + nhat[:, :, None] * (dG - g_over_d[:, None] * dD)[:, None, :])
+        # Traversal part w H T.
+        w = f["w"]
+        if w is None:
+            dHw = dH
+            Hw = H
+        else:
+            x = f["ramp_x"]
+            inside = (x > 0) & (x < 1)
+            dw_dx = np.where(inside, 2.0 - 2.0 * x, 0.0)
+            drem = np.zeros((m, k))
+            drem[:] = (-self._sign * sp)[:, None] * ds
+            if want_t and len(f["ramp_idx"]):
+                idx = f["ramp_idx"]
+                h = _FD_TIME * max(1.0, abs(t))
+                drem[idx, -1] += (self._remaining(s[idx], t + h)
+                                  - self._remaining(s[idx], t - h)) / (2 * h)
+            dw = (dw_dx / self.stop_distance)[:, None] * drem
+            Hw = H * w
+            dHw = dH * w[:, None] + H[:, None] * dw
+        dTr = T[:, :, None] * dHw[:, None, :] + Hw[:, None, None] * dT
+        nrm = f["nrm"]
+        dphi_s = (dC + dTr) / nrm[:, None, None]
+        phi_s = f["phi_s"]
+        eta = f["eta"]
+        if tv:
+            drt = m1[:, :, None] * ds[:, None, :]
+            if want_t:
+                h = _FD_TIME * max(1.0, abs(t))
+                sw = curve.wrap(s)
+                drt[:, :, -1] += (curve.dr_dt(sw, t + h) - curve.dr_dt(sw, t - h)) / (2 * h)
+            rtT = np.sum(rt * T, axis=-1)
+            dphi_t = (drt - T[:, :, None] * np.einsum("mi,mik->mk", T, drt)[:, None, :]
+                      - T[:, :, None] * np.einsum("mi,mik->mk", rt, dT)[:, None, :]
+                      - rtT[:, None, None] * dT)
+            phi_t = f["phi_t"]
+            b, sq = f["b"], f["sq"]
+            db = (np.einsum("mik,mi->mk", dphi_s, phi_t) + np.einsum("mi,mik->mk", phi_s,
+                                                                    dphi_t))
+            dc = 2.0 * np.einsum("mi,mik->mk", phi_t, dphi_t)
+            sqs = np.where(sq > 0, sq, 1.0)
+            deta = -db + (b[:, None] * db - 0.5 * dc) / sqs[:, None]
+            dvel = (phi_s[:, :, None] * deta[:, None, :] + eta[:, None, None] * dphi_s + dphi_t)
+            bad = ~f["speed_ok"]
+            if np.any(bad):
+                # Best effort: Phi = v_r Phi_T / ||Phi_T||.
+                ft = np.where(f["ft"] > 0, f["ft"], 1.0)
+                u = phi_t / ft[:, None]
+                proj = dphi_t - u[:, :, None] * np.einsum("mi,mik->mk", u, dphi_t)[:, None, :]
+                dvel = np.where(bad[:, None, None], (self.speed / ft)[:, None, None] * proj,
+                                dvel)
+        else:
+            dvel = eta[:, None, None] * dphi_s
+        J = dvel[:, :, :n] if want_x else None
+        dt = dvel[:, :, -1] if want_t else None
+        return J, dt
 
     # ------------------------------------------------------------------ curve motion
     def max_local_speed(self, t0: float = 0.0, t1: float | None = None) -> float:
@@ -489,12 +791,14 @@ class VectorField:
             raise expected("t1", f"be >= t0 = {t0:g}", t1)
         if not self.curve.time_varying:
             return 0.0
-        s = self.curve.parameter_grid(_VM_SAMPLES_S)
+        curve = self.curve
+        s = curve.parameter_grid(_VM_SAMPLES_S)
         times = np.linspace(t0, t1, _VM_SAMPLES_T if t1 > t0 else 1)
 
         def normal_speed(ss: np.ndarray, tt: float) -> np.ndarray:
-            v = self.curve.dr_dt(ss, tt)
-            T = self.curve.tangent(ss, tt)
+            ss = curve.wrap(ss)
+            v = curve.dr_dt(ss, tt)
+            T = curve.tangent(ss, tt)
             return np.linalg.norm(v - np.sum(v * T, axis=-1, keepdims=True) * T, axis=-1)
 
         best, arg = -1.0, (s[0], t0)
@@ -522,9 +826,12 @@ class VectorField:
     def singular_set(self, resolution: int = 400, margin: float = 0.5) -> np.ndarray:
         """Sample the set of points with several closest points (the complement of U).
 
-        Points of a grid over the curve's bounding box (grown by ``margin`` times its size)
-        whose closest point is not unique, refined onto the set by bisection between grid
-        neighbours whose closest parameters lie on different branches. 2D curves only.
+        On a grid over the curve's bounding box (grown by ``margin`` times its size), every
+        pair of neighbours whose closest points are far apart is bisected onto the jump, and
+        kept when the closest point still jumps there (a steep but continuous change, near a
+        centre of curvature, is dropped). For closed curves, every grid cell around which the
+        closest parameter winds once (an isolated singular point, such as a circle's centre) is
+        refined by subdivision. 2D curves only.
 
         Parameters
         ----------
@@ -536,11 +843,16 @@ class VectorField:
         Returns
         -------
         numpy.ndarray, shape (k, 2)
-            Points of the singular set.
+            Points of the singular set (about one per grid step along it).
         """
         if self.dim != 2:
             raise expected("curve", "be planar (dim 2) to sample its singular set", self.dim)
-        return _singular_set_2d(self.curve, int(resolution), float(margin))
+        if int(resolution) != resolution or resolution < 8:
+            raise expected("resolution", "be an integer >= 8", resolution)
+        margin = float(margin)
+        if not np.isfinite(margin) or margin < 0:
+            raise expected("margin", "be >= 0", margin)
+        return _singular_set_2d(self.curve, int(resolution), margin)
 
 
 def _singular_set_2d(curve: Curve, resolution: int, margin: float) -> np.ndarray:
@@ -551,29 +863,62 @@ def _singular_set_2d(curve: Curve, resolution: int, margin: float) -> np.ndarray
     h = float(np.max(hi - lo)) / resolution
     xs = np.arange(lo[0], hi[0] + h, h)
     ys = np.arange(lo[1], hi[1] + h, h)
-    X, Y = np.meshgrid(xs, ys)
-    grid = np.stack([X, Y], axis=-1)
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1)
     cp = curve.closest(grid)
     pt = cp.point
-    # Neighbours whose closest points are far apart compared with the grid step straddle the
-    # singular set (the closest point jumps there); bisect each such edge onto it.
-    out = []
+    jump_tol = _SINGULAR_JUMP_RTOL * max(1.0, curve._scale)
+    out = [grid[~cp.unique]]
+    # Edges: bisect onto the largest jump of the closest point, keep real discontinuities.
     for axis in (0, 1):
         a = [slice(None), slice(None)]
         b = [slice(None), slice(None)]
         a[axis], b[axis] = slice(None, -1), slice(1, None)
-        jump = np.linalg.norm(pt[tuple(a)] - pt[tuple(b)], axis=-1)
-        mask = jump > 4.0 * h
+        mask = np.linalg.norm(pt[tuple(a)] - pt[tuple(b)], axis=-1) > 4.0 * h
         pa, pb = grid[tuple(a)][mask], grid[tuple(b)][mask]
-        xa = cp.point[tuple(a)][mask]
-        for _ in range(30):
+        xa, xb = pt[tuple(a)][mask], pt[tuple(b)][mask]
+        for _ in range(_SINGULAR_BISECTIONS):
+            if len(pa) == 0:
+                break
             mid = 0.5 * (pa + pb)
-            pm = curve.closest(mid).point
-            same = np.linalg.norm(pm - xa, axis=-1) < 4.0 * h
-            pa = np.where(same[:, None], mid, pa)
-            xa = np.where(same[:, None], pm, xa)
-            pb = np.where(same[:, None], pb, mid)
-        out.append(0.5 * (pa + pb))
-    found = np.concatenate(out) if out else np.empty((0, 2))
-    non_unique = grid[~cp.unique]
-    return np.concatenate([found, non_unique])
+            xm = curve.closest(mid).point
+            left = (np.linalg.norm(xm - xa, axis=-1) >= np.linalg.norm(xm - xb, axis=-1))[:, None]
+            pb, xb = np.where(left, mid, pb), np.where(left, xm, xb)
+            pa, xa = np.where(left, pa, mid), np.where(left, xa, xm)
+        keep = np.linalg.norm(xa - xb, axis=-1) > jump_tol
+        out.append(0.5 * (pa + pb)[keep])
+    if curve.closed:
+        out.append(_winding_points(curve, grid, cp.s, h))
+    return np.concatenate(out)
+
+
+def _winding(curve: Curve, s_corners: np.ndarray) -> np.ndarray:
+    """Winding number of the closest parameter around cells, corners ``(..., 4)`` in order."""
+    s0, s1 = curve.interval
+    span = s1 - s0
+    ang = 2.0 * np.pi * (s_corners - s0) / span
+    d = np.diff(np.concatenate([ang, ang[..., :1]], axis=-1), axis=-1)
+    d = (d + np.pi) % (2.0 * np.pi) - np.pi
+    return np.rint(d.sum(axis=-1) / (2.0 * np.pi)).astype(int)
+
+
+def _winding_points(curve: Curve, grid: np.ndarray, s: np.ndarray, h: float) -> np.ndarray:
+    """Cells around which ``s*`` winds, refined by subdivision onto a singular point."""
+    corners = np.stack([s[:-1, :-1], s[:-1, 1:], s[1:, 1:], s[1:, :-1]], axis=-1)
+    wind = _winding(curve, corners) != 0
+    lo = grid[:-1, :-1][wind]                       # lower-left corner of each cell
+    if len(lo) == 0:
+        return np.empty((0, 2))
+    size = h
+    offs = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    sub = np.array([[0.0, 0.0], [0.5, 0.0], [0.5, 0.5], [0.0, 0.5]])
+    for _ in range(_SINGULAR_SUBDIVISIONS):
+        size *= 0.5
+        # Corners of the 4 subcells (a 3 x 3 lattice), then the first subcell that winds.
+        cand = lo[:, None, :] + 2.0 * size * sub[None, :, :]           # (c, 4, 2)
+        cpts = cand[:, :, None, :] + size * offs[None, None, :, :]     # (c, 4, 4, 2)
+        sc = curve.closest(cpts.reshape(-1, 2)).s.reshape(cpts.shape[:-1])
+        w = _winding(curve, sc) != 0
+        has = w.any(axis=1)
+        first = np.argmax(w, axis=1)
+        lo = np.where(has[:, None], cand[np.arange(len(lo)), first], lo)
+    return lo + 0.5 * size

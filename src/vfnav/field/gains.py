@@ -24,6 +24,15 @@ __all__ = ["Gain", "atan", "rational", "reach_quadratic", "custom", "singular_aw
 
 #: Points where a user's G is checked to be G-type (in units of the distance scale).
 _CHECK_DISTANCES = np.concatenate([[0.0], np.geomspace(1e-6, 1e6, 241)])
+#: A user's G may exceed 1 by rounding only.
+_G_MAX_SLACK = 1e-12
+#: Relative step of the central difference standing in for a user's missing dG.
+_FD_REL = 1e-6
+#: Bisection steps of a user's missing inverse: the bracket between two checked samples
+#: (a ratio of 1.12) shrinks by 2**-60, below the resolution of a double.
+_INVERSE_BISECTIONS = 60
+#: Distances above which (3.45) is 1 to rounding; expm1 is clipped there to avoid overflow.
+_SINGULAR_D_CLIP = 700.0
 
 
 @dataclass(frozen=True)
@@ -191,6 +200,10 @@ def custom(
 ) -> Gain:
     """A user's G-type function, checked on a wide range of distances.
 
+    The checks (Definition 10): ``G`` is vectorized with finite values, ``G(0) = 0``, values
+    in ``[0, 1]``, strictly increasing while below 1. A function that fails one raises a
+    ``ValueError`` that says which.
+
     Parameters
     ----------
     G : callable
@@ -198,7 +211,7 @@ def custom(
     dG : callable, optional
         Its derivative; a central finite difference is used when missing.
     inverse : callable, optional
-        Its inverse; a bisection on the checked samples is used when missing.
+        Its inverse; when missing, a bisection on ``G`` bracketed by the checked samples.
     name : str
         Description for reports.
     scale : float
@@ -211,27 +224,47 @@ def custom(
     """
     if not callable(G):
         raise expected("G", "be callable", type(G).__name__)
+    for label, fn in (("dG", dG), ("inverse", inverse)):
+        if fn is not None and not callable(fn):
+            raise expected(label, "be callable or None", type(fn).__name__)
     sc = as_positive(scale, "scale")
     d = _CHECK_DISTANCES * sc
-    g = np.asarray(G(d), dtype=np.float64)
+    try:
+        g = np.asarray(G(d), dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise expected("G", "be a vectorized function of a numpy array of distances",
+                       f"{type(exc).__name__}: {exc}") from exc
     if g.shape != d.shape or not np.all(np.isfinite(g)):
         raise expected("G", "be a vectorized function with finite values", f"shape {g.shape}")
     if g[0] != 0.0:
         raise expected("G", "be zero at D = 0 (G-type, Definition 10)", f"G(0) = {g[0]:.3g}")
-    if np.any(g < 0.0) or np.any(g > 1.0 + 1e-12):
+    if np.any(g < 0.0) or np.any(g > 1.0 + _G_MAX_SLACK):
         raise expected("G", "take values in [0, 1] (G-type)", f"range [{g.min():.3g}, {g.max():.3g}]")
     below = g[:-1] < 1.0
     if np.any(np.diff(g)[below] <= 0.0):
-        raise expected("G", "be strictly increasing while below 1 (G-type)", "a non-increasing step")
+        i = int(np.nonzero(below & (np.diff(g) <= 0.0))[0][0])
+        raise expected("G", "be strictly increasing while below 1 (G-type)",
+                       f"G({d[i]:.3g}) = {g[i]:.6g} >= G({d[i + 1]:.3g}) = {g[i + 1]:.6g}")
 
     def fd(D: np.ndarray) -> np.ndarray:
-        h = 1e-6 * np.maximum(np.abs(D), sc)
+        D = np.asarray(D, dtype=np.float64)
+        h = _FD_REL * np.maximum(np.abs(D), sc)
         lo = np.maximum(D - h, 0.0)
-        return (G(D + h) - G(lo)) / (D + h - lo)
+        return (np.asarray(G(D + h)) - np.asarray(G(lo))) / (D + h - lo)
+
+    g_top = float(g.max())
 
     def inv(y: np.ndarray) -> np.ndarray:
         y = np.asarray(y, dtype=np.float64)
-        return np.where(y < g.max(), np.interp(y, g, d), np.inf)
+        flat = np.clip(y.reshape(-1), 0.0, None)
+        ok = flat < g_top
+        i = np.clip(np.searchsorted(g, flat, side="right") - 1, 0, len(d) - 2)
+        a, b = d[i], d[i + 1]
+        for _ in range(_INVERSE_BISECTIONS):
+            mid = 0.5 * (a + b)
+            up = np.asarray(G(mid), dtype=np.float64) >= flat
+            a, b = np.where(up, a, mid), np.where(up, mid, b)
+        return np.where(ok, 0.5 * (a + b), np.inf).reshape(y.shape)
 
     return Gain(name=name, G=G, dG=dG or fd, inverse=inverse or inv)
 
@@ -242,9 +275,18 @@ class SingularAwareGain:
 
     ``E`` is the distance to that set (the complement of U). The field computes ``E`` from a
     sampled singular set (see :meth:`vfnav.VectorField.singular_set`).
+
+    Evaluated as ``a / (a + b)`` with ``a = e^D - 1`` and ``b = 1 - e^-E``, the same
+    function as (3.45) without its overflow for large ``D`` or ``E``.
     """
 
     name: str = "singular_aware"
+
+    @staticmethod
+    def _ab(D: Any, E: Any) -> tuple[np.ndarray, np.ndarray]:
+        D = np.minimum(np.asarray(D, dtype=np.float64), _SINGULAR_D_CLIP)
+        E = np.asarray(E, dtype=np.float64)
+        return np.expm1(D), -np.expm1(-E)
 
     def __call__(self, D: Any, E: Any) -> np.ndarray:
         """Evaluate (3.45): ``(e^D - 1) e^E / (e^D e^E - 1)``.
@@ -259,13 +301,34 @@ class SingularAwareGain:
         Returns
         -------
         numpy.ndarray
-            ``G-bar``, in ``[0, 1]``; 1 where ``E = 0`` and 0 where ``D = 0 < E``.
+            ``G-bar``, in ``[0, 1]``; 1 where ``E = 0 < D`` and 0 where ``D = 0``.
         """
-        D = np.asarray(D, dtype=np.float64)
-        E = np.asarray(E, dtype=np.float64)
-        num = np.expm1(D) * np.exp(E)
-        den = np.expm1(D + E)
-        return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+        a, b = self._ab(D, E)
+        den = a + b
+        return np.where(den > 0, a / np.where(den > 0, den, 1.0), 0.0)
+
+    def partials(self, D: Any, E: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Partial derivatives of (3.45) in ``D`` and in ``E``.
+
+        Parameters
+        ----------
+        D : array_like
+            Distance to the curve, m.
+        E : array_like
+            Distance to the singular set, m.
+
+        Returns
+        -------
+        dG_dD : numpy.ndarray
+            ``e^D b / (a + b)^2``, 1/m.
+        dG_dE : numpy.ndarray
+            ``-a e^-E / (a + b)^2``, 1/m.
+        """
+        a, b = self._ab(D, E)
+        den = a + b
+        ok = den > 0
+        inv2 = np.where(ok, (1.0 / np.where(ok, den, 1.0)) ** 2, 0.0)
+        return (1.0 + a) * b * inv2, -a * (1.0 - b) * inv2
 
 
 def singular_aware() -> SingularAwareGain:

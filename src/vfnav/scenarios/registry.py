@@ -1,0 +1,712 @@
+"""The registry: each ``type:`` name of a scenario file maps to one constructor.
+
+Sections and their types:
+
+- ``curve``: ``named``, ``points``, ``waypoints``, ``joint_circle``
+- ``field.gain``: ``atan``, ``rational``, ``reach_quadratic``, ``singular_aware``
+- ``robot``: ``single_integrator``, ``double_integrator``, ``quadcopter``, ``unicycle``,
+  ``skid_steer``, ``joint_arm``
+- ``controller``: ``velocity``, ``acceleration``, ``quadcopter``, ``feedback_linearization``,
+  ``joint_velocity``, ``trajectory_tracker``, ``augmented``
+- ``disturbances[]``: ``random_bounded``, ``constant``, ``sinusoid``, ``away_from_curve``
+- ``obstacles[]``: ``sphere``, ``box``, ``polygon``
+- ``bound``: ``velocity_tube``, ``quadcopter``
+
+Every constructor takes the parsed section (a frozen model) and returns library objects;
+nothing from the file is ever executed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import bounds as _bounds
+from .. import control, curves, sim
+from .. import obstacles as _obstacles
+from ..field import VectorField, gains
+from . import schema as S
+
+__all__ = [
+    "CURVES", "GAINS", "ROBOTS", "CONTROLLERS", "DISTURBANCES", "OBSTACLES", "BOUNDS",
+    "ROBOT_INPUTS", "CONTROLLERS_FOR", "BuiltCurve", "build_curve", "build_gain",
+    "build_field", "build_model", "build_disturbance", "build_obstacle", "build_policy",
+    "initial_states", "available", "missing_features",
+]
+
+
+# ----------------------------------------------------------------------- optional parts
+def _optional(module: str, name: str) -> Any:
+    """An object of a library module being written elsewhere, or None while it is missing."""
+    import importlib
+
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError):
+        return None
+
+
+def available() -> dict[str, bool]:
+    """Which optional library parts exist now (the scenarios fall back where one is missing).
+
+    Returns
+    -------
+    dict of str to bool
+        ``NavigationField``, ``AugmentedField``, ``AugmentedSingleIntegrator``, ``Torus``.
+    """
+    return {
+        "NavigationField": _optional("vfnav.field.navigation", "NavigationField") is not None,
+        "AugmentedField": _optional("vfnav.field.augmented", "AugmentedField") is not None,
+        "AugmentedSingleIntegrator": _optional("vfnav.control.augmented",
+                                               "AugmentedSingleIntegrator") is not None,
+        "Torus": getattr(curves, "Torus", None) is not None,
+    }
+
+
+def missing_features() -> list[str]:
+    """Names of the optional parts that are missing.
+
+    Returns
+    -------
+    list of str
+        Empty when everything is there.
+    """
+    return [k for k, v in available().items() if not v]
+
+
+# ----------------------------------------------------------------------------- curves
+@dataclass(frozen=True)
+class BuiltCurve:
+    """A curve and what the figures need beside it.
+
+    Attributes
+    ----------
+    curve : vfnav.curves.Curve
+        The curve the field follows.
+    notes : tuple of str
+        Fallbacks taken while building.
+    joint_curve : Any
+        For ``joint_circle``: the :class:`vfnav.kinematics.JointCurve` (tool path).
+    arm : Any
+        For ``joint_circle``: the :class:`vfnav.kinematics.SerialArm`.
+    """
+
+    curve: Any
+    notes: tuple[str, ...] = ()
+    joint_curve: Any = None
+    arm: Any = None
+
+
+def _named_curve(spec: S.NamedCurve) -> BuiltCurve:
+    return BuiltCurve(curves.named(spec.name, **spec.params))
+
+
+def _points_curve(spec: S.PointsCurve) -> BuiltCurve:
+    return BuiltCurve(curves.Polyline.from_points(np.array(spec.points), closed=spec.closed,
+                                                  densify=spec.densify, smooth=spec.smooth))
+
+
+def _waypoints_curve(spec: S.WaypointsCurve) -> BuiltCurve:
+    return BuiltCurve(curves.Spline.through(np.array(spec.waypoints), closed=spec.closed,
+                                            degree=spec.degree,
+                                            parametrization=spec.parametrization))
+
+
+def _joint_circle_curve(spec: S.JointCircleCurve) -> BuiltCurve:
+    from ..kinematics import SerialArm, joint_space_circle
+
+    arm = SerialArm.kr5()
+    jc = joint_space_circle(arm, center=spec.center, radius=spec.radius, normal=spec.normal,
+                            n_samples=spec.n_samples, laps=spec.laps, roll=spec.roll)
+    base = curves.Polyline.from_points(jc.q, closed=True)
+    torus = getattr(curves, "Torus", None)
+    if torus is not None:
+        try:
+            return BuiltCurve(torus(base, jc.periods), joint_curve=jc, arm=arm)
+        except TypeError:
+            return BuiltCurve(torus(base, periods=jc.periods), joint_curve=jc, arm=arm)
+    note = ("vfnav.curves.Torus is missing: the joint curve is a plain polyline of the "
+            "unwrapped IK samples (its winding is 0 for every joint, so the Euclidean "
+            "distance equals the torus distance (B.4) near the curve)")
+    return BuiltCurve(base, notes=(note,), joint_curve=jc, arm=arm)
+
+
+CURVES: dict[str, Callable[[Any], BuiltCurve]] = {
+    "named": _named_curve,
+    "points": _points_curve,
+    "waypoints": _waypoints_curve,
+    "joint_circle": _joint_circle_curve,
+}
+
+
+def build_curve(spec: Any) -> BuiltCurve:
+    """Build the curve of a ``curve:`` section.
+
+    Parameters
+    ----------
+    spec : CurveSpec
+        Parsed section.
+
+    Returns
+    -------
+    BuiltCurve
+        The curve and its extras.
+    """
+    import json
+
+    key = json.dumps(spec.model_dump(mode="json"), sort_keys=True)
+    if key not in _CURVE_CACHE:
+        if len(_CURVE_CACHE) >= _CURVE_CACHE_SIZE:
+            _CURVE_CACHE.pop(next(iter(_CURVE_CACHE)))
+        _CURVE_CACHE[key] = CURVES[spec.type](spec)
+    return _CURVE_CACHE[key]
+
+
+#: Curves built from identical sections are shared (building a joint-space curve solves IK).
+_CURVE_CACHE: dict[str, BuiltCurve] = {}
+_CURVE_CACHE_SIZE = 16
+
+
+# ------------------------------------------------------------------------------ gains
+GAINS: dict[str, Callable[[Any, Any], Any]] = {
+    "atan": lambda spec, curve: gains.atan(spec.k_f),
+    "rational": lambda spec, curve: gains.rational(spec.k_f),
+    "reach_quadratic": lambda spec, curve: gains.reach_quadratic(
+        curve.reach() if spec.delta_0 == "reach" else spec.delta_0),
+    "singular_aware": lambda spec, curve: gains.singular_aware(),
+}
+
+
+def build_gain(spec: Any, curve: Any) -> Any:
+    """The gain of a ``field.gain`` section.
+
+    Parameters
+    ----------
+    spec : GainSpec
+        Parsed section.
+    curve : Curve
+        The curve (for ``delta_0: reach``).
+
+    Returns
+    -------
+    Gain or SingularAwareGain
+        The G-type function.
+    """
+    return GAINS[spec.type](spec, curve)
+
+
+# ------------------------------------------------------------------------------ field
+def build_field(spec: S.FieldSpec, curve: Any, obstacle_set: Any = None,
+                singular_set: np.ndarray | None = None) -> tuple[Any, Any]:
+    """The field of a ``field:`` section, with the navigation field when it avoids obstacles.
+
+    Parameters
+    ----------
+    spec : FieldSpec
+        Parsed section.
+    curve : Curve
+        The curve.
+    obstacle_set : ObstacleSet, optional
+        Obstacles to contour (used when ``spec.avoidance`` is set).
+    singular_set : numpy.ndarray, optional
+        Samples of the singular set (gain ``singular_aware``).
+
+    Returns
+    -------
+    field : Any
+        ``VectorField`` or ``NavigationField``.
+    base : VectorField
+        The plain field to the curve.
+    """
+    gain = build_gain(spec.gain, curve)
+    base = VectorField(curve, speed=spec.speed, gain=gain, reverse=spec.reverse,
+                       singular_set=singular_set)
+    if spec.avoidance is None or obstacle_set is None:
+        return base, base
+    nav = _optional("vfnav.field.navigation", "NavigationField")
+    if nav is None:
+        return base, base
+    a = spec.avoidance
+    return nav(base, obstacle_set, lam=a.lam, D_in=a.D_in, D_in0=a.D_in0), base
+
+
+# ----------------------------------------------------------------------------- robots
+#: For each robot type, the named inputs a disturbance may act on: channel indices of the
+#: command vector, or ``"force"`` for the quadcopter's world-frame force (4.1b).
+def _inputs(robot: Any) -> dict[str, Any]:
+    if robot.type == "single_integrator":
+        return {"velocity": list(range(robot.dim))}
+    if robot.type == "double_integrator":
+        return {"acceleration": list(range(robot.dim))}
+    if robot.type == "quadcopter":
+        return {"thrust": [0], "body_rates": [1, 2, 3], "force": "force"}
+    if robot.type in ("unicycle",):
+        return {"body": [0, 1]}
+    if robot.type == "skid_steer":
+        return {"wheels": [0, 1]}
+    return {"joints": list(range(6))}
+
+
+ROBOT_INPUTS = _inputs
+
+#: Which controllers drive which robots.
+CONTROLLERS_FOR: dict[str, tuple[str, ...]] = {
+    "single_integrator": ("velocity", "trajectory_tracker", "augmented"),
+    "double_integrator": ("acceleration",),
+    "quadcopter": ("quadcopter",),
+    "unicycle": ("feedback_linearization", "trajectory_tracker"),
+    "skid_steer": ("feedback_linearization", "trajectory_tracker"),
+    "joint_arm": ("joint_velocity",),
+}
+
+
+def _model_single(spec: S.SingleIntegratorRobot, force: Any) -> Any:
+    return sim.SingleIntegrator(spec.dim)
+
+
+def _model_double(spec: S.DoubleIntegratorRobot, force: Any) -> Any:
+    return sim.DoubleIntegrator(spec.dim)
+
+
+def _model_quad(spec: S.QuadcopterRobot, force: Any) -> Any:
+    return sim.Quadcopter(spec.mass, g=spec.g, drag=spec.drag, floor=spec.floor,
+                          floor_height=spec.floor_height, force_disturbance=force)
+
+
+def _model_unicycle(spec: S.UnicycleRobot, force: Any) -> Any:
+    return sim.Unicycle(d=spec.d)
+
+
+def _model_skid(spec: S.SkidSteerRobot, force: Any) -> Any:
+    return sim.SkidSteer(a=spec.a, b=spec.b, d=spec.d,
+                         slip=[tuple(iv) for iv in spec.slip])
+
+
+def _model_arm(spec: S.JointArmRobot, force: Any) -> Any:
+    return sim.JointArm(6, spec.q_dot_max)
+
+
+ROBOTS: dict[str, Callable[[Any, Any], Any]] = {
+    "single_integrator": _model_single,
+    "double_integrator": _model_double,
+    "quadcopter": _model_quad,
+    "unicycle": _model_unicycle,
+    "skid_steer": _model_skid,
+    "joint_arm": _model_arm,
+}
+
+
+def build_model(spec: Any, force: Any = None) -> Any:
+    """The simulation model of a ``robot:`` section.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+        Parsed section.
+    force : callable, optional
+        World-frame force disturbance of the quadcopter (4.1b).
+
+    Returns
+    -------
+    vfnav.sim.Model
+        The model.
+    """
+    return ROBOTS[spec.type](spec, force)
+
+
+def robot_dim(spec: Any) -> int:
+    """Dimension of the space the robot's guided point lives in.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+        Parsed section.
+
+    Returns
+    -------
+    int
+        2 for ground robots, 3 for the quadcopter, 6 for the arm, ``dim`` for integrators.
+    """
+    if spec.type in ("single_integrator", "double_integrator"):
+        return spec.dim
+    return {"quadcopter": 3, "unicycle": 2, "skid_steer": 2, "joint_arm": 6}[spec.type]
+
+
+# ----------------------------------------------------------------------- disturbances
+def _delayed(fn: Callable[[float, np.ndarray], np.ndarray], start: float, dim: int
+             ) -> Callable[[float, np.ndarray], np.ndarray]:
+    if start <= 0:
+        return fn
+    zero = np.zeros(dim)
+
+    def d(t: float, x: np.ndarray) -> np.ndarray:
+        return fn(t, x) if t >= start else zero
+
+    return d
+
+
+class _Sinusoid:
+    def __init__(self, amplitude: np.ndarray, frequency: float, phase: float) -> None:
+        self.amplitude, self.w, self.phase = amplitude, 2 * math.pi * frequency, phase
+
+    def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
+        return self.amplitude * math.sin(self.w * t + self.phase)
+
+
+def _away(curve: Any, position: Callable[[np.ndarray], np.ndarray], bound: float
+          ) -> Callable[[float, np.ndarray], np.ndarray]:
+    def direction(t: float, x: np.ndarray) -> np.ndarray:
+        p = np.asarray(position(x), dtype=np.float64)
+        return curve.closest(p, t).vector
+
+    return sim.WorstCase(direction, bound)
+
+
+def build_disturbance(spec: Any, dim: int, curve: Any, position: Callable[[np.ndarray], Any]
+                      ) -> Callable[[float, np.ndarray], np.ndarray]:
+    """One disturbance of a ``disturbances:`` list, as ``d(t, x) -> (dim,)``.
+
+    Parameters
+    ----------
+    spec : DisturbanceSpec
+        Parsed item.
+    dim : int
+        Number of channels it acts on.
+    curve : Curve
+        The curve (for ``away_from_curve``).
+    position : callable
+        ``model.position`` (for ``away_from_curve``).
+
+    Returns
+    -------
+    callable
+        The disturbance.
+    """
+    if spec.type == "random_bounded":
+        fn: Any = sim.RandomBounded(spec.bound, dim, seed=spec.seed, hold=spec.hold,
+                                    on_sphere=spec.on_sphere)
+    elif spec.type == "constant":
+        fn = sim.Constant(np.array(spec.vector))
+    elif spec.type == "sinusoid":
+        fn = _Sinusoid(np.array(spec.amplitude), spec.frequency, spec.phase)
+    else:
+        fn = _away(curve, position, spec.bound)
+    return _delayed(fn, spec.start, dim)
+
+
+DISTURBANCES = ("random_bounded", "constant", "sinusoid", "away_from_curve")
+
+
+def combine_disturbances(specs: list[Any], robot: Any, input_dim: int, curve: Any,
+                         position: Callable[[np.ndarray], Any]) -> tuple[Any, Any]:
+    """Input disturbance for :func:`vfnav.sim.simulate` and the quadcopter's force.
+
+    Parameters
+    ----------
+    specs : list of DisturbanceSpec
+        The ``disturbances:`` list (checked).
+    robot : RobotSpec
+        The robot (names its inputs).
+    input_dim : int
+        Size of the model's input.
+    curve : Curve
+        The curve.
+    position : callable
+        ``model.position``.
+
+    Returns
+    -------
+    input_disturbance : callable or None
+        Sum over the items acting on the command.
+    force : callable or None
+        Sum over the items acting on the quadcopter's force.
+    """
+    names = _inputs(robot)
+    on_input: list[tuple[list[int], Any]] = []
+    on_force: list[Any] = []
+    for spec in specs:
+        target = names[spec.input]
+        if target == "force":
+            on_force.append(build_disturbance(spec, 3, curve, lambda x: np.asarray(x)[:3]))
+        else:
+            on_input.append((target, build_disturbance(spec, len(target), curve, position)))
+
+    def total_input(t: float, x: np.ndarray) -> np.ndarray:
+        out = np.zeros(input_dim)
+        for idx, fn in on_input:
+            out[idx] += np.asarray(fn(t, x), dtype=np.float64)
+        return out
+
+    def total_force(t: float, x: np.ndarray) -> np.ndarray:
+        out = np.zeros(3)
+        for fn in on_force:
+            out += np.asarray(fn(t, x), dtype=np.float64)
+        return out
+
+    return (total_input if on_input else None), (total_force if on_force else None)
+
+
+# -------------------------------------------------------------------------- obstacles
+def _sphere(spec: S.SphereObstacle) -> Any:
+    return _obstacles.Sphere(np.array(spec.center), spec.radius)
+
+
+def _box(spec: S.BoxObstacle) -> Any:
+    return _obstacles.Box(np.array(spec.center), np.array(spec.half_extents))
+
+
+def _polygon(spec: S.PolygonObstacle) -> Any:
+    return _obstacles.Polygon(np.array(spec.vertices))
+
+
+OBSTACLES: dict[str, Callable[[Any], Any]] = {"sphere": _sphere, "box": _box,
+                                              "polygon": _polygon}
+
+
+def build_obstacle(spec: Any) -> Any:
+    """The obstacle of one ``obstacles:`` item.
+
+    Parameters
+    ----------
+    spec : ObstacleSpec
+        Parsed item.
+
+    Returns
+    -------
+    vfnav.obstacles.Obstacle
+        The obstacle.
+    """
+    return OBSTACLES[spec.type](spec)
+
+
+def obstacle_geometry(spec: Any) -> dict[str, Any]:
+    """Plain description of an obstacle for the figures and the report.
+
+    Parameters
+    ----------
+    spec : ObstacleSpec
+        Parsed item.
+
+    Returns
+    -------
+    dict
+        ``kind`` and its numbers (``center``, ``radius``, ``half_extents``, ``vertices``),
+        ``appear_at``.
+    """
+    out = spec.model_dump(mode="json")
+    out["kind"] = out.pop("type")
+    return out
+
+
+# ----------------------------------------------------------------------------- bounds
+def _tube_bound(spec: S.VelocityTubeBound, ctx: dict[str, Any]) -> float:
+    v_m = ctx["v_m"] if spec.v_m == "field" else spec.v_m
+    gain = ctx["gain"]
+    if getattr(gain, "params", {}).get("k_f") is not None and gain.name.startswith("atan"):
+        return _bounds.atan_distance_bound(gain.params["k_f"], spec.delta_v, ctx["speed"], v_m)
+    return _bounds.distance_bound(gain, spec.delta_v, ctx["speed"], v_m)
+
+
+def _quad_bound(spec: S.QuadcopterBound, ctx: dict[str, Any]) -> float:
+    c = ctx["controller"]
+    return _bounds.quadcopter_distance_bound(
+        ctx["gain"], ctx["speed"], c.k_v, c.k_beta, ctx["mass"], spec.thrust_max,
+        spec.delta_tau, spec.delta_omega, ctx["v_m"])
+
+
+BOUNDS: dict[str, Callable[[Any, dict[str, Any]], float]] = {
+    "velocity_tube": _tube_bound,
+    "quadcopter": _quad_bound,
+}
+
+
+# ------------------------------------------------------------------------ controllers
+@dataclass
+class Policy:
+    """A built controller: the policy for :func:`vfnav.sim.simulate` and its first memory.
+
+    Attributes
+    ----------
+    policy : callable
+        ``policy(t, x, memory) -> Step``.
+    memory0 : Any
+        Memory of the first call.
+    notes : list of str
+        Fallbacks taken.
+    """
+
+    policy: Callable[..., Any]
+    memory0: Any = None
+    notes: list[str] = field(default_factory=list)
+
+
+def _search(fs: S.FieldSpec) -> dict[str, Any]:
+    return {"local_search": fs.closest == "local", "window": fs.window}
+
+
+def _velocity(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any) -> Policy:
+    return Policy(control.SingleIntegrator(fld, **_search(fs)).policy())
+
+
+def _acceleration(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any
+                  ) -> Policy:
+    return Policy(control.DoubleIntegrator(fld, c.k_v, **_search(fs)).policy())
+
+
+def _quadcopter(c: S.QuadcopterController, robot: S.QuadcopterRobot, fld: Any,
+                fs: S.FieldSpec, curve: Any, x0: Any) -> Policy:
+    ctl = control.Quadcopter(fld, mass=robot.mass, k_v=c.k_v, k_beta=c.k_beta, drag=robot.drag,
+                             heading=c.heading, g=robot.g, thrust_max=c.thrust_max,
+                             **_search(fs))
+    return Policy(ctl.policy())
+
+
+def _feedback(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any) -> Policy:
+    if robot.type == "skid_steer":
+        ctl: Any = control.SkidSteer(fld, robot.d, robot.a, robot.b, **_search(fs))
+    else:
+        ctl = control.DifferentialDrive(fld, robot.d, **_search(fs))
+    return Policy(ctl.policy())
+
+
+def _joint(c: Any, robot: S.JointArmRobot, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any
+           ) -> Policy:
+    return Policy(control.JointVelocity(fld, robot.q_dot_max, **_search(fs)).policy())
+
+
+def _tracker(c: S.TrajectoryTrackerController, robot: Any, fld: Any, fs: S.FieldSpec,
+             curve: Any, x0: Any) -> Policy:
+    tr = control.TrajectoryTracker(curve, speed=c.speed or fs.speed, k=c.k, start=c.start)
+    if robot.type == "single_integrator":
+        return Policy(tr.policy())
+    if robot.type == "skid_steer":
+        return Policy(tr.ground_policy(robot.d, robot.a, robot.b))
+    return Policy(tr.ground_policy(robot.d))
+
+
+def _augmented(c: S.AugmentedController, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any,
+               x0: Any) -> Policy:
+    aug_field = _optional("vfnav.field.augmented", "AugmentedField")
+    aug_ctl = _optional("vfnav.control.augmented", "AugmentedSingleIntegrator")
+    p0 = np.asarray(x0, dtype=np.float64)
+    s_star = float(curve.closest(p0).s)
+    s_v0 = s_star if c.s_v0 == "closest" else float(c.s_v0)
+    if aug_field is not None and aug_ctl is not None:
+        af = _make_augmented_field(aug_field, curve, fs, fld, c)
+        ctl = _make_augmented_controller(aug_ctl, af, c)
+        return Policy(ctl.policy(), memory0=s_v0)
+    # Fallback: the sequence-of-points version of the same idea (5.1): a warm-started local
+    # closest-point search from s_v(0).
+    pol = control.SingleIntegrator(fld, local_search=True, window=fs.window).policy()
+    return Policy(pol, memory0=s_v0, notes=[
+        "vfnav.field.augmented / vfnav.control.augmented are missing: the augmented field "
+        "(3.53) with (3.56) is replaced by the local closest-point search (5.1) started at "
+        "s_v(0); D_v is the local distance"])
+
+
+def _make_augmented_field(cls: Any, curve: Any, fs: S.FieldSpec, fld: Any, c: Any) -> Any:
+    import inspect
+
+    params = inspect.signature(cls).parameters
+    kw: dict[str, Any] = {}
+    if "speed" in params:
+        kw["speed"] = fs.speed
+    if "gain" in params:
+        kw["gain"] = fld.gain
+    if "k_s" in params:
+        kw["k_s"] = c.k_s
+    if "reverse" in params:
+        kw["reverse"] = fs.reverse
+    return cls(curve, **kw)
+
+
+def _make_augmented_controller(cls: Any, af: Any, c: Any) -> Any:
+    import inspect
+
+    params = inspect.signature(cls).parameters
+    kw: dict[str, Any] = {}
+    if "k_s" in params:
+        kw["k_s"] = c.k_s
+    return cls(af, **kw)
+
+
+CONTROLLERS: dict[str, Callable[..., Policy]] = {
+    "velocity": _velocity,
+    "acceleration": _acceleration,
+    "quadcopter": _quadcopter,
+    "feedback_linearization": _feedback,
+    "joint_velocity": _joint,
+    "trajectory_tracker": _tracker,
+    "augmented": _augmented,
+}
+
+
+def build_policy(controller: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any,
+                 x0: Any) -> Policy:
+    """The policy of a ``controller:`` section for a robot.
+
+    Parameters
+    ----------
+    controller : ControllerSpec
+        Parsed section.
+    robot : RobotSpec
+        Parsed section.
+    fld : Any
+        The field (``VectorField`` or navigation field).
+    fs : FieldSpec
+        The field section (closest-point search, speed).
+    curve : Curve
+        The curve (for the trajectory tracker).
+    x0 : numpy.ndarray
+        The guided point's initial position (for ``s_v(0)``).
+
+    Returns
+    -------
+    Policy
+        The policy and its first memory.
+    """
+    return CONTROLLERS[controller.type](controller, robot, fld, fs, curve, x0)
+
+
+# --------------------------------------------------------------------- initial states
+def _rot_z(psi: float) -> np.ndarray:
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def initial_states(spec: S.InitialSpec, robot: Any, model: Any) -> list[np.ndarray]:
+    """The initial state vectors of a run (one per start position).
+
+    Parameters
+    ----------
+    spec : InitialSpec
+        Parsed section (checked: dimensions match the robot).
+    robot : RobotSpec
+        The robot.
+    model : vfnav.sim.Model
+        Its model.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        One state per start.
+    """
+    starts = spec.positions if spec.positions is not None else [spec.position]
+    out = []
+    for p in starts:
+        p = np.array(p, dtype=np.float64)
+        if robot.type == "quadcopter":
+            v = np.zeros(3) if spec.velocity is None else np.array(spec.velocity)
+            out.append(model.make_state(p, v, _rot_z(spec.heading)))
+        elif robot.type == "double_integrator":
+            v = np.zeros(robot.dim) if spec.velocity is None else np.array(spec.velocity)
+            out.append(np.concatenate([p, v]))
+        elif robot.type in ("unicycle", "skid_steer"):
+            out.append(np.array([p[0], p[1], spec.heading]))
+        else:
+            out.append(p)
+    return out

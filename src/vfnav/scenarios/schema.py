@@ -1,0 +1,507 @@
+"""The scenario file format: frozen pydantic models that reject unknown keys.
+
+A scenario file is YAML data (never code): a curve given by a named curve with numeric
+parameters, points or waypoints; obstacles; a robot model; a controller and its gains; the
+field and its gain function; disturbances; the initial state; duration and rates; the claim of
+the thesis section as checks; outputs. :func:`vfnav.scenarios.parse` turns a mapping into a
+:class:`Scenario` and reports every mistake as ``key.path: message`` (see
+:class:`vfnav.scenarios.ScenarioError`).
+
+Top-level keys
+--------------
+``name``, ``title``, ``thesis``, ``description``, ``curve``, ``obstacles``, ``sensing``,
+``gates``, ``robot``, ``field``, ``controller``, ``disturbances``, ``failures``,
+``saturation``, ``initial``, ``time``, ``convergence``, ``bound``, ``runs``, ``checks``,
+``outputs``. Sections that take a ``type:`` pick their constructor from
+:mod:`vfnav.scenarios.registry`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = [
+    "Scenario", "RunCase", "CurveSpec", "GainSpec", "RobotSpec", "ControllerSpec",
+    "DisturbanceSpec", "ObstacleSpec", "FieldSpec", "Avoidance", "InitialSpec", "TimeSpec",
+    "ConvergenceSpec", "BoundSpec", "CheckSpec", "OutputSpec", "Gate", "ScannerSpec",
+    "SECTION_OVERRIDES",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+class _Model(BaseModel):
+    """Base of every section: frozen, strict types, unknown keys rejected."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+Real = Annotated[float, Field(allow_inf_nan=False)]
+Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Vector = Annotated[list[Real], Field(min_length=1)]
+Vector3 = Annotated[list[Real], Field(min_length=3, max_length=3)]
+Interval = Annotated[list[NonNeg], Field(min_length=2, max_length=2)]
+Slug = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=60)]
+
+
+# --------------------------------------------------------------------------- curves
+class NamedCurve(_Model):
+    """One of the thesis' named curves (``vfnav.curves.names()``) with numeric parameters."""
+
+    type: Literal["named"]
+    name: str
+    params: dict[str, Real] = {}
+
+
+class PointsCurve(_Model):
+    """A polyline through a sequence of points (exact closest points)."""
+
+    type: Literal["points"]
+    points: Annotated[list[Vector], Field(min_length=3)]
+    closed: bool = True
+    densify: Pos | None = None
+    smooth: Annotated[int, Field(ge=0)] = 0
+
+
+class WaypointsCurve(_Model):
+    """A C4 quintic (or C3 quartic) spline through waypoints (``Spline.through``)."""
+
+    type: Literal["waypoints"]
+    waypoints: Annotated[list[Vector], Field(min_length=3)]
+    closed: bool = True
+    degree: Literal[4, 5] = 5
+    parametrization: Literal["centripetal", "chord", "uniform"] = "centripetal"
+
+
+class JointCircleCurve(_Model):
+    """A closed curve in joint space whose tool draws a vertical circle (Section 5.3.3)."""
+
+    type: Literal["joint_circle"]
+    arm: Literal["kr5"] = "kr5"
+    center: Vector3 = [0.6, 0.0, 0.5]
+    radius: Pos = 0.15
+    normal: Vector3 = [1.0, 0.0, 0.0]
+    n_samples: Annotated[int, Field(ge=16, le=5000)] = 360
+    laps: Annotated[int, Field(ge=1, le=4)] = 1
+    roll: Real | None = 0.0
+
+
+CurveSpec = Annotated[NamedCurve | PointsCurve | WaypointsCurve | JointCircleCurve,
+                      Field(discriminator="type")]
+
+
+# ---------------------------------------------------------------------------- gains
+class AtanGain(_Model):
+    """``G = (2/pi) atan(k_f D)``."""
+
+    type: Literal["atan"]
+    k_f: Pos
+
+
+class RationalGain(_Model):
+    """``G = D / sqrt(D^2 + k_f)``."""
+
+    type: Literal["rational"]
+    k_f: Pos
+
+
+class ReachGain(_Model):
+    """(3.47) with ``delta_0`` (``"reach"``: the curve's own reach, computed)."""
+
+    type: Literal["reach_quadratic"]
+    delta_0: Pos | Literal["reach"] = "reach"
+
+
+class SingularGain(_Model):
+    """(3.45): ``G-bar(D, E)`` with ``E`` the distance to the singular set."""
+
+    type: Literal["singular_aware"]
+
+
+GainSpec = Annotated[AtanGain | RationalGain | ReachGain | SingularGain,
+                     Field(discriminator="type")]
+
+
+# ---------------------------------------------------------------------------- field
+class Avoidance(_Model):
+    """Obstacle contouring of Section 3.4 (the navigation field (3.72))."""
+
+    lam: Pos
+    D_in: Pos
+    D_in0: Pos
+
+
+class FieldSpec(_Model):
+    """The vector field: speed ``v_r``, gain, direction and closest-point search."""
+
+    speed: Pos
+    gain: GainSpec = AtanGain(type="atan", k_f=1.0)
+    reverse: bool = False
+    closest: Literal["global", "local"] = "global"
+    window: Pos | None = None
+    avoidance: Avoidance | None = None
+
+
+# ---------------------------------------------------------------------------- robots
+class SingleIntegratorRobot(_Model):
+    """``x' = u`` (velocity commands)."""
+
+    type: Literal["single_integrator"]
+    dim: Annotated[int, Field(ge=2, le=6)] = 2
+
+
+class DoubleIntegratorRobot(_Model):
+    """``x'' = u`` (acceleration commands)."""
+
+    type: Literal["double_integrator"]
+    dim: Annotated[int, Field(ge=2, le=6)] = 3
+
+
+class QuadcopterRobot(_Model):
+    """The quadcopter model (4.1) with thrust and body-rate inputs."""
+
+    type: Literal["quadcopter"]
+    mass: Pos
+    g: NonNeg = 9.81
+    drag: NonNeg = 0.0
+    floor: bool = False
+    floor_height: Real = 0.0
+
+
+class UnicycleRobot(_Model):
+    """Differential drive with a control point ``d`` ahead of the axle (2.1)."""
+
+    type: Literal["unicycle"]
+    d: Pos
+
+
+class SkidSteerRobot(_Model):
+    """Skid steer with the wheel map (5.9), optional slip intervals."""
+
+    type: Literal["skid_steer"]
+    d: Pos
+    a: NonNeg = 0.43
+    b: Pos = 0.36
+    slip: list[Interval] = []
+
+
+class JointArmRobot(_Model):
+    """A 6-DOF arm commanded by joint velocities."""
+
+    type: Literal["joint_arm"]
+    arm: Literal["kr5"] = "kr5"
+    q_dot_max: Pos | Annotated[list[Pos], Field(min_length=1)] = 2.0
+
+
+RobotSpec = Annotated[SingleIntegratorRobot | DoubleIntegratorRobot | QuadcopterRobot
+                      | UnicycleRobot | SkidSteerRobot | JointArmRobot,
+                      Field(discriminator="type")]
+
+
+# ------------------------------------------------------------------------ controllers
+class VelocityController(_Model):
+    """Single integrator: ``u = Phi``."""
+
+    type: Literal["velocity"]
+
+
+class AccelerationController(_Model):
+    """Double integrator (4.3)."""
+
+    type: Literal["acceleration"]
+    k_v: Pos
+
+
+class QuadcopterController(_Model):
+    """Thrust and body rates (4.9)-(4.18)."""
+
+    type: Literal["quadcopter"]
+    k_v: Pos
+    k_beta: Pos
+    heading: Real | Literal["field"] = 0.0
+    thrust_max: Pos | None = None
+
+
+class FeedbackLinearizationController(_Model):
+    """Ground robots: (2.1), and the wheel map (5.9) for a skid steer."""
+
+    type: Literal["feedback_linearization"]
+
+
+class JointVelocityController(_Model):
+    """Arm: joint velocities ``q_dot = Phi(q)``, scaled into the limits."""
+
+    type: Literal["joint_velocity"]
+
+
+class TrajectoryTrackerController(_Model):
+    """Baseline: ``u = r'(t) + k (r(t) - x)`` with a reference moving at ``speed``."""
+
+    type: Literal["trajectory_tracker"]
+    k: Pos = 1.0
+    speed: Pos | None = None
+    start: NonNeg = 0.0
+
+
+class AugmentedController(_Model):
+    """Augmented field (3.53) with the virtual parameter law (3.56)."""
+
+    type: Literal["augmented"]
+    k_s: Pos = 1.0
+    s_v0: Real | Literal["closest"] = "closest"
+
+
+ControllerSpec = Annotated[
+    VelocityController | AccelerationController | QuadcopterController
+    | FeedbackLinearizationController | JointVelocityController | TrajectoryTrackerController
+    | AugmentedController, Field(discriminator="type")]
+
+
+# ---------------------------------------------------------------------- disturbances
+class RandomDisturbance(_Model):
+    """Piecewise-constant random vector with norm ``<= bound``, new value every ``hold`` s."""
+
+    type: Literal["random_bounded"]
+    input: str
+    bound: NonNeg
+    hold: Pos = 0.1
+    seed: Annotated[int, Field(ge=0)] = 0
+    on_sphere: bool = False
+    start: NonNeg = 0.0
+
+
+class ConstantDisturbance(_Model):
+    """A constant vector."""
+
+    type: Literal["constant"]
+    input: str
+    vector: Vector
+    start: NonNeg = 0.0
+
+
+class SinusoidDisturbance(_Model):
+    """``amplitude * sin(2 pi frequency t + phase)``, per component."""
+
+    type: Literal["sinusoid"]
+    input: str
+    amplitude: Vector
+    frequency: Pos
+    phase: Real = 0.0
+    start: NonNeg = 0.0
+
+
+class AwayDisturbance(_Model):
+    """Norm ``bound`` along ``grad D`` (pushes away from the curve): the worst case of (3.38)."""
+
+    type: Literal["away_from_curve"]
+    input: str
+    bound: NonNeg
+    start: NonNeg = 0.0
+
+
+DisturbanceSpec = Annotated[RandomDisturbance | ConstantDisturbance | SinusoidDisturbance
+                            | AwayDisturbance, Field(discriminator="type")]
+
+
+# ------------------------------------------------------------------------- obstacles
+class SphereObstacle(_Model):
+    """A ball (a disc in 2D: a cone seen from above)."""
+
+    type: Literal["sphere"]
+    center: Vector
+    radius: Pos
+    appear_at: NonNeg = 0.0
+
+
+class BoxObstacle(_Model):
+    """An axis-aligned box."""
+
+    type: Literal["box"]
+    center: Vector
+    half_extents: Vector
+    appear_at: NonNeg = 0.0
+
+
+class PolygonObstacle(_Model):
+    """A simple planar polygon."""
+
+    type: Literal["polygon"]
+    vertices: Annotated[list[Vector], Field(min_length=3)]
+    appear_at: NonNeg = 0.0
+
+
+ObstacleSpec = Annotated[SphereObstacle | BoxObstacle | PolygonObstacle,
+                         Field(discriminator="type")]
+
+
+class ScannerSpec(_Model):
+    """Obstacles seen through a simulated planar range scanner (2D only)."""
+
+    type: Literal["range_scanner"]
+    n_beams: Annotated[int, Field(ge=4, le=4096)] = 360
+    max_range: Pos = 4.0
+    fov: Annotated[float, Field(gt=0, le=_TWO_PI)] = _TWO_PI
+    noise_std: NonNeg = 0.0
+    seed: Annotated[int, Field(ge=0)] = 0
+
+
+class Gate(_Model):
+    """A racing gate: a rectangle centred on the path (for the figures and the pass check)."""
+
+    center: Vector3
+    yaw: Real = 0.0
+    width: Pos = 1.5
+    height: Pos = 1.5
+
+
+# --------------------------------------------------------------------- initial, time
+class InitialSpec(_Model):
+    """Initial state. ``position`` (or several ``positions``: one run from each)."""
+
+    position: Vector | None = None
+    positions: Annotated[list[Vector], Field(min_length=1)] | None = None
+    velocity: Vector | None = None
+    heading: Real = 0.0
+
+
+class TimeSpec(_Model):
+    """Duration, controller rate and integration substeps (``dt = 1/(rate substeps)``)."""
+
+    duration: Pos
+    control_rate: Annotated[float, Field(gt=0, le=10000, allow_inf_nan=False)] = 100.0
+    substeps: Annotated[int, Field(ge=1, le=100)] = 5
+
+
+class ConvergenceSpec(_Model):
+    """``D`` at or below ``distance`` counts as converged (first entry, then ``settle`` s)."""
+
+    distance: Pos | Literal["bound"] = 0.1
+    settle: NonNeg = 0.0
+
+
+class VelocityTubeBound(_Model):
+    """Proposition 3 / (5.4): the tube ``G^-1(Delta_v / (v_r - v_m))``."""
+
+    type: Literal["velocity_tube"]
+    delta_v: NonNeg
+    v_m: NonNeg | Literal["field"] = "field"
+
+
+class QuadcopterBound(_Model):
+    """Proposition 5 (4.29) from ``Delta_tau`` and ``Delta_omega``."""
+
+    type: Literal["quadcopter"]
+    delta_tau: NonNeg
+    delta_omega: NonNeg
+    thrust_max: Pos
+
+
+BoundSpec = Annotated[VelocityTubeBound | QuadcopterBound, Field(discriminator="type")]
+
+
+# ---------------------------------------------------------------------- checks, outputs
+Limit = Real | str
+
+
+class CheckSpec(_Model):
+    """One claim: ``metric`` compared with ``max``, ``min`` or ``equals``.
+
+    A limit that is a string names another metric (``distance_bound``) or ``RUN/metric``.
+    ``min_duration``: the check applies only to runs at least that long (others skip it).
+    """
+
+    metric: str
+    name: Slug | None = None
+    run: str | None = None
+    max: Limit | None = None
+    min: Limit | None = None
+    equals: bool | int | str | list[str] | None = None
+    min_duration: NonNeg | None = None
+    note: str = ""
+
+
+class OutputSpec(_Model):
+    """What the run folder gets besides metrics and time series."""
+
+    figures: list[str] = []
+    animation: bool = True
+    frames: Annotated[int, Field(ge=10, le=400)] = 100
+    dpi: Annotated[int, Field(ge=30, le=300)] = 100
+    snapshots: list[NonNeg] | None = None
+    tube: bool = False
+    animate_runs: list[str] | None = None
+
+
+# --------------------------------------------------------------------------- runs
+class RunCase(_Model):
+    """One case of a scenario: a label and the sections it replaces (whole sections)."""
+
+    label: Slug
+    title: str = ""
+    role: Literal["follower", "baseline"] = "follower"
+    group: str | None = None
+    curve: CurveSpec | None = None
+    field: FieldSpec | None = None
+    robot: RobotSpec | None = None
+    controller: ControllerSpec | None = None
+    disturbances: list[DisturbanceSpec] | None = None
+    failures: list[Interval] | None = None
+    saturation: Pos | None = None
+    initial: InitialSpec | None = None
+    obstacles: list[ObstacleSpec] | None = None
+
+
+#: Sections a run case may replace.
+SECTION_OVERRIDES = ("curve", "field", "robot", "controller", "disturbances", "failures",
+                     "saturation", "initial", "obstacles")
+
+
+class Scenario(_Model):
+    """A whole scenario file."""
+
+    name: Slug
+    title: str
+    thesis: str = ""
+    description: str = ""
+    curve: CurveSpec
+    obstacles: list[ObstacleSpec] = []
+    sensing: ScannerSpec | None = None
+    gates: list[Gate] = []
+    robot: RobotSpec
+    field: FieldSpec
+    controller: ControllerSpec
+    disturbances: list[DisturbanceSpec] = []
+    failures: list[Interval] = []
+    saturation: Pos | None = None
+    initial: InitialSpec
+    time: TimeSpec
+    convergence: ConvergenceSpec = ConvergenceSpec()
+    bound: BoundSpec | None = None
+    runs: list[RunCase] = []
+    checks: list[CheckSpec] = []
+    outputs: OutputSpec = OutputSpec()
+
+    def with_duration(self, duration: float) -> Scenario:
+        """A copy with another ``time.duration`` (the ``--duration`` option).
+
+        Parameters
+        ----------
+        duration : float
+            New duration, s (> 0).
+
+        Returns
+        -------
+        Scenario
+            The same scenario, shortened or lengthened.
+        """
+        return self.model_copy(update={"time": self.time.model_copy(
+            update={"duration": float(duration)})})
+
+
+def _dump(model: Any) -> Any:
+    """Plain data of a model (for the run folder's copy of the scenario)."""
+    return model.model_dump(mode="json", exclude_none=True)
