@@ -153,7 +153,8 @@ def acceleration_bound(delta_tau: float, delta_omega: float, mass: float, thrust
     """
     m = as_positive(mass, "mass")
     tmax = as_positive(thrust_max, "thrust_max")
-    return tmax / m * attitude_bound(delta_omega, k_beta) + as_nonnegative(delta_tau, "delta_tau") / m
+    dtau = as_nonnegative(delta_tau, "delta_tau")
+    return tmax / m * attitude_bound(delta_omega, k_beta) + dtau / m
 
 
 def quadcopter_distance_bound(gain: Gain, speed: float, k_v: float, k_beta: float, mass: float,

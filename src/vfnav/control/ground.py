@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_nonnegative, as_positive, expected
+from .._validation import as_finite_array, as_nonnegative, as_positive, expected
 from ..field import VectorField
 from ._guidance import Guidance, check_field
 from .integrators import field_signals
@@ -101,7 +101,9 @@ class DifferentialDrive:
         memory : Any
             Memory for the next call.
         """
-        pose = np.asarray(pose, dtype=np.float64)
+        pose = as_finite_array(pose, "pose")
+        if pose.shape != (3,):
+            raise expected("pose", "have shape (3,) ([x, y, psi])", pose.shape)
         rec, memory = self.guidance.evaluate(self.control_point(pose), t, memory)
         return feedback_linearization(rec.velocity, pose[2], self.d), rec, memory
 

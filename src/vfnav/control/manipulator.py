@@ -38,7 +38,11 @@ class JointVelocity:
                  window: float | None = None) -> None:
         check_field(field)
         self.guidance = Guidance(field, local_search, window)
-        lim = np.broadcast_to(as_finite_array(q_dot_max, "q_dot_max"), (field.dim,)).copy()
+        lim = as_finite_array(q_dot_max, "q_dot_max")
+        if lim.ndim == 0:
+            lim = np.full(field.dim, float(lim))
+        if lim.shape != (field.dim,):
+            raise expected("q_dot_max", f"be a scalar or have shape ({field.dim},)", lim.shape)
         if np.any(lim <= 0):
             raise expected("q_dot_max", "be > 0 for every joint", lim)
         self.q_dot_max = lim
@@ -67,7 +71,11 @@ class JointVelocity:
         rec, memory = self.guidance.evaluate(np.asarray(q, dtype=np.float64), t, memory)
         u = rec.velocity
         scale = float(np.max(np.abs(u) / self.q_dot_max))
-        return (u / scale if scale > 1.0 else u), rec, memory
+        if scale > 1.0:
+            # the clip only removes the rounding of the division (|u_i| could exceed its limit
+            # by an ulp, and the robot's own clipping would then bend the direction)
+            u = np.clip(u / scale, -self.q_dot_max, self.q_dot_max)
+        return u, rec, memory
 
     def policy(self) -> Callable[[float, np.ndarray, Any], Any]:
         """Policy for :func:`vfnav.sim.simulate` with :class:`vfnav.sim.JointArm`.

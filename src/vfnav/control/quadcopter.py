@@ -22,9 +22,11 @@ from ._guidance import Guidance, acceleration_reference, check_field
 __all__ = ["Quadcopter", "QuadcopterCommand", "heading_along_field", "reference_attitude"]
 
 #: Step of the central difference of R_r along the predicted motion for omega_r (4.15), s.
-#: R_r is smooth (C1 in time for a C3 curve); the truncation error is O(h^2 |R_r'''|) and the
-#: rounding error O(eps / h), both below 1e-6 rad/s for the thesis' curves.
-_RR_STEP = 1e-3
+#: The truncation error is h^2/6 |d3R_r/dt3|: measured to scale as h^2 down to h = 3e-5 s on
+#: the knot, eight and saddle curves (analytic and finite-difference field derivatives alike),
+#: 3e-6 rad/s at h = 1e-4 for the most agile state met (|omega_r| = 10 rad/s on the knot at
+#: 4 m/s), where rounding, O(eps |R_r| / h), is still far below.
+_RR_STEP = 1e-4
 #: Norm of ``a_r`` (m/s^2) under which the thrust axis is undefined (free fall is asked for):
 #: the reference keeps the body's current z axis there.
 _FREE_FALL_ACCEL = 1e-9
@@ -173,7 +175,7 @@ class Quadcopter:
     ``omega = omega_r + k_beta sin(beta) n``, with ``(n, beta)`` the axis-angle of
     ``R_e = R^T R_r`` (4.16) and ``omega_r`` from (4.15), ``S(omega_r) = R^T dR_r/dt R_e^T``.
 
-    ``dR_r/dt`` is a central difference (step 1e-3 s) of ``R_r`` along the vehicle's motion
+    ``dR_r/dt`` is a central difference (step 1e-4 s) of ``R_r`` along the vehicle's motion
     predicted with this command (``p +- h v + h^2/2 a``, ``v +- h a``, ``t +- h``, with ``a`` the
     acceleration the thrust gives), an O(h^2) approximation of the derivative along the real
     trajectory. The two predicted states are evaluated on the branch of the current closest

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, as_positive
+from .._validation import as_finite_scalar, as_positive, expected
 from ..curves import Curve
 from .ground import feedback_linearization
 
@@ -42,6 +42,9 @@ class TrajectoryTracker:
                  start: float = 0.0) -> None:
         if not isinstance(curve, Curve):
             raise TypeError(f"Expected `curve` to be a vfnav Curve, got {type(curve).__name__}")
+        if curve.time_varying:
+            raise expected("curve", "be static (the reference's arc-length table is built at "
+                           "t = 0)", "a time-varying curve")
         self.curve = curve
         self.speed = as_positive(speed, "speed")
         self.k = as_positive(k, "k")

@@ -669,7 +669,8 @@ class Curve(ABC):
         base = s_grid[seg]
         if self._closed:  # express the candidates in the frame of the limits (local windows)
             span = self._interval[1] - self._interval[0]
-            ref = np.where(np.isfinite(lim_lo), lim_lo, base[:, 0])[:, None]
+            # (half a sample below the window's start: its first vertex may round below it)
+            ref = np.where(np.isfinite(lim_lo), lim_lo - 0.5 * ds, base[:, 0])[:, None]
             shift = span * np.floor((base - ref) / span)
             base, s_c = base - shift, s_c - shift
         # The minimizer of the branch is near the segment found: start with that segment and

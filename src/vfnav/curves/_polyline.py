@@ -383,6 +383,8 @@ class Polyline(Curve):
             Time, s (unused).
         window : float, optional
             Half width of the searched window, in arc length; defaults to 1/20 of the length.
+            The searched segments cover ``[s_previous - window, s_previous + window]``, and at
+            most one segment more.
         unique_rtol : float
             Relative tolerance under which a second minimizer makes the point non-unique.
 
@@ -398,12 +400,33 @@ class Polyline(Curve):
         q = np.ascontiguousarray(p.reshape(-1, self.dim))
         s_prev = _broadcast_parameter(s_previous, lead, "s_previous")
         width = self._cum[-1] / 20.0 if window is None else as_positive(window, "window")
-        center, _ = self._locate(self.wrap(s_prev))
-        half = max(1, int(np.ceil(width / np.mean(self._lengths))))
-        res = _segments.closest_window(self._index, q, center.astype(np.int64), half,
+        center, half = self._window_segments(s_prev, width)
+        res = _segments.closest_window(self._index, q, center, half,
                                        rtol=unique_rtol, atol=self._atol,
                                        max_candidates=MAX_CANDIDATES)
         return self._record(q, res, lead)
+
+    def _window_segments(self, s_prev: np.ndarray, width: float
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """Centre and half width, in segments, of windows covering ``s_prev +- width``.
+
+        The segments holding both ends of the arc-length window are found; the centre is
+        the middle segment between them, so the window covers them with at most one segment
+        more (segments need not be of equal length).
+        """
+        nseg = len(self._lengths)
+        total = self._cum[-1]
+        if self.closed:
+            k_lo, _ = self._locate(self.wrap(s_prev - width))
+            k_hi, _ = self._locate(self.wrap(s_prev + width))
+            count = np.mod(k_hi - k_lo, nseg)
+            count = np.where(2.0 * width >= total, nseg, count)
+        else:
+            k_lo, _ = self._locate(np.clip(s_prev - width, 0.0, total))
+            k_hi, _ = self._locate(np.clip(s_prev + width, 0.0, total))
+            count = k_hi - k_lo
+        half = np.maximum((count + 1) // 2, 1)
+        return (k_lo + count // 2).astype(np.int64), half.astype(np.int64)
 
     def _record(self, q: np.ndarray, res: Any, lead: tuple[int, ...]) -> ClosestPoint:
         seg, u = res.seg, res.u

@@ -56,6 +56,10 @@ __all__ = ["SegmentIndex", "ClosestSegments", "build_index", "closest", "closest
 #: a few ulps of the current radius.
 _PRUNE_SLACK = 16.0 * np.finfo(np.float64).eps
 
+#: Relative inflation of a leaf capsule's radius, and of the query's size, covering the
+#: rounding of the distance from the query to the capsule's chord.
+_CAPSULE_SLACK = 64.0 * np.finfo(np.float64).eps
+
 #: Local minima kept per query for each requested minimizer. An accepted minimizer lies on at
 #: most two segments; the minima merged into it lie on those segments or their neighbours (four
 #: segments, five vertices), at most 8 besides itself. Keeping the ``1 + 8`` smallest minima per
@@ -94,10 +98,18 @@ class SegmentIndex:
     node_segments : numpy.ndarray, shape (K, 2)
         Segments ``[start, stop)`` of a leaf node; for an internal node the smallest start and
         largest stop below it.
-    leaf_box : numpy.ndarray, shape (L, 2, n)
-        Box of leaf ``j`` in segment order (used by the window search).
     depth : int
         Number of levels of the tree (a root leaf has depth 1).
+    seg_data : numpy.ndarray, shape (S + 1, 2 n + 1)
+        Row ``i < S`` is segment ``i``: start vertex ``a``, direction ``d = b - a`` and
+        ``|d|^2``. Row ``S`` holds the end vertex of the last segment, so that the end vertex of
+        segment ``i`` is always ``seg_data[i + 1, :n]``.
+    node_capsule : numpy.ndarray, shape (K, 2 n + 2)
+        For a leaf: the chord ``a``, ``d`` and ``|d|^2`` from its first to its last vertex, and
+        a radius that covers the run (a capsule, a tighter bound than the box for a run along a
+        smooth curve). Zero for internal nodes.
+    dim_tag : tuple
+        ``n`` zeros; its length selects the kernel compiled for dimension ``n``.
     """
 
     vertices: np.ndarray
@@ -106,8 +118,10 @@ class SegmentIndex:
     node_box: np.ndarray
     node_right: np.ndarray
     node_segments: np.ndarray
-    leaf_box: np.ndarray
     depth: int
+    seg_data: np.ndarray
+    node_capsule: np.ndarray
+    dim_tag: tuple
 
     @property
     def n_segments(self) -> int:
@@ -243,7 +257,49 @@ def _build_kernel(vertices, closed, leaf_size):
             node_box[node, 1, a] = max(node_box[left, 1, a], node_box[right, 1, a])
         node_segments[node, 0] = min(node_segments[left, 0], node_segments[right, 0])
         node_segments[node, 1] = max(node_segments[left, 1], node_segments[right, 1])
-    return leaf_box, node_box, node_right, node_segments, depth
+    seg_data = np.zeros((nseg + 1, 2 * n + 1))
+    for i in range(nseg + 1):
+        for a in range(n):
+            seg_data[i, a] = vertices[i if i < n_vert else 0, a]
+    for i in range(nseg):
+        l2 = 0.0
+        for a in range(n):
+            d = seg_data[i + 1, a] - seg_data[i, a]
+            seg_data[i, n + a] = d
+            l2 += d * d
+        seg_data[i, 2 * n] = l2
+    # Capsule of each leaf: the chord from its first to its last vertex, and the largest
+    # distance of the run's vertices from it, inflated to cover rounding.
+    node_capsule = np.zeros((n_node, 2 * n + 2))
+    for node in range(n_node):
+        if node_right[node] >= 0:
+            continue
+        s0 = node_segments[node, 0]
+        s1 = node_segments[node, 1]
+        l2 = 0.0
+        size = 0.0
+        for a in range(n):
+            node_capsule[node, a] = seg_data[s0, a]
+            d = seg_data[s1, a] - seg_data[s0, a]
+            node_capsule[node, n + a] = d
+            l2 += d * d
+            size = max(size, abs(seg_data[s0, a]), abs(d))
+        node_capsule[node, 2 * n] = l2
+        r2 = 0.0
+        for v in range(s0 + 1, s1):
+            tn = 0.0
+            for a in range(n):
+                tn += (seg_data[v, a] - seg_data[s0, a]) * node_capsule[node, n + a]
+            u = min(max(tn / l2 if l2 > 0.0 else 0.0, 0.0), 1.0)
+            e2 = 0.0
+            for a in range(n):
+                e = seg_data[v, a] - (seg_data[s0, a] + u * node_capsule[node, n + a])
+                e2 += e * e
+            r2 = max(r2, e2)
+        r = math.sqrt(r2)
+        node_capsule[node, 2 * n + 1] = r * (1.0 + _CAPSULE_SLACK) + _CAPSULE_SLACK * (
+            math.sqrt(n) * size + r)
+    return node_box, node_right, node_segments, depth, seg_data, node_capsule
 
 
 def build_index(vertices: np.ndarray, closed: bool, leaf_size: int = DEFAULT_LEAF_SIZE
@@ -275,173 +331,53 @@ def build_index(vertices: np.ndarray, closed: bool, leaf_size: int = DEFAULT_LEA
     if leaf_size < 1:
         raise expected("leaf_size", "be >= 1", leaf_size)
     closed = bool(closed)
-    leaf_box, node_box, node_right, node_segments, depth = _build_kernel(v, closed, leaf_size)
-    return SegmentIndex(v, closed, leaf_size, node_box, node_right, node_segments, leaf_box,
-                        int(depth))
+    node_box, node_right, node_segments, depth, seg_data, node_capsule = _build_kernel(
+        v, closed, leaf_size)
+    return SegmentIndex(v, closed, leaf_size, node_box, node_right, node_segments, int(depth),
+                        seg_data, node_capsule, (0,) * v.shape[1])
 
 
 # --------------------------------------------------------------------------------- kernels
+# The query kernel is one function on purpose: numba reference-counts the arrays passed to a
+# function that it does not inline, which costs more than the geometry of a leaf. Only scalar
+# helpers are called from it.
 
 
 @njit(cache=True)
-def _box_d2(points, q, box, k):
-    """Squared distance from ``points[q]`` to box ``k`` of ``box`` (zero inside)."""
-    s = 0.0
-    for a in range(points.shape[1]):
-        xa = points[q, a]
-        lo = box[k, 0, a]
-        if xa < lo:
-            t = lo - xa
-            s += t * t
-        else:
-            hi = box[k, 1, a]
-            if xa > hi:
-                t = xa - hi
-                s += t * t
-    return s
-
-
-@njit(cache=True)
-def _projection(points, q, vertices, i, j):
-    """Numerator ``(x - a) . (b - a)`` and denominator ``|b - a|^2`` of the projection.
-
-    The segment is ``a = vertices[i]`` to ``b = vertices[j]``. Every test of whether a
-    projection clamps uses this one expression, so the tests on both sides of a vertex agree.
-    """
-    tn = 0.0
-    l2 = 0.0
-    for a in range(points.shape[1]):
-        va = vertices[i, a]
-        d = vertices[j, a] - va
-        tn += (points[q, a] - va) * d
-        l2 += d * d
-    return tn, l2
-
-
-@njit(cache=True)
-def _vertex_d2(points, q, vertices, i):
-    """Squared distance from ``points[q]`` to ``vertices[i]``."""
-    s = 0.0
-    for a in range(points.shape[1]):
-        t = points[q, a] - vertices[i, a]
-        s += t * t
-    return s
-
-
-@njit(cache=True)
-def _foot_d2(points, q, vertices, i, j, u):
-    """Squared distance from ``points[q]`` to ``a + u (b - a)``, ``a, b = vertices[i], vertices[j]``."""
-    s = 0.0
-    for a in range(points.shape[1]):
-        va = vertices[i, a]
-        t = points[q, a] - (va + u * (vertices[j, a] - va))
-        s += t * t
-    return s
-
-
-@njit(cache=True)
-def _radius2(d2, rtol, atol):
-    """Squared pruning radius ``(D + atol + rtol D)^2`` with the rounding slack."""
+def _radius(d2, rtol, atol):
+    """Pruning radius ``D + atol + rtol D`` for the best distance ``D = sqrt(d2)``."""
     d = math.sqrt(d2)
-    r = d + atol + rtol * d
-    return r * r * (1.0 + _PRUNE_SLACK)
+    return d + atol + rtol * d
 
 
 @njit(cache=True)
-def _insert(buf_d2, buf_u, buf_int, n_buf, d2, u, seg, set_first, set_count):
-    """Insert a local minimum into the buffer sorted by ``(d2, seg)``; keep the smallest."""
-    size = buf_d2.shape[0]
-    if n_buf == size:
-        last = size - 1
-        if d2 > buf_d2[last] or (d2 == buf_d2[last] and seg >= buf_int[last, 0]):
-            return n_buf
-        k = last
-    else:
-        k = n_buf
-        n_buf += 1
-    while k > 0 and (buf_d2[k - 1] > d2 or (buf_d2[k - 1] == d2 and buf_int[k - 1, 0] > seg)):
-        buf_d2[k] = buf_d2[k - 1]
-        buf_u[k] = buf_u[k - 1]
-        buf_int[k, 0] = buf_int[k - 1, 0]
-        buf_int[k, 1] = buf_int[k - 1, 1]
-        buf_int[k, 2] = buf_int[k - 1, 2]
-        k -= 1
-    buf_d2[k] = d2
-    buf_u[k] = u
-    buf_int[k, 0] = seg
-    buf_int[k, 1] = set_first
-    buf_int[k, 2] = set_count
-    return n_buf
+def _window(center, half, nseg, closed):
+    """Searched segments ``(lo, width, wrap)`` of a window (5.1) of half width ``half``.
 
-
-@njit(cache=True)
-def _scan(points, q, vertices, s0, s1, nseg, lo, width, wrap, rtol, atol, best, buf_d2, buf_u,
-          buf_int, n_buf):
-    """Evaluate segments ``[s0, s1)`` and record their local minima.
-
-    The searched part of the polyline is segments ``lo, lo + 1, ..., lo + width - 1`` (modulo
-    ``nseg``); ``wrap`` says it is a whole closed polyline, without end vertices. ``best``
-    holds ``[best d2, pruning radius^2, best segment, best u]`` and is updated in place.
-    Returns the new buffer length.
+    The window is segments ``lo, lo + 1, ..., lo + width - 1`` modulo ``nseg``; ``wrap`` is
+    True when it is a whole closed polyline (no end vertices).
     """
-    n_vert = vertices.shape[0]
-    for i in range(s0, s1):
-        j = i + 1
-        if j == n_vert:
-            j = 0
-        tn, l2 = _projection(points, q, vertices, i, j)
-        if tn <= 0.0:
-            state = 0
-            u = 0.0
-            d2 = _vertex_d2(points, q, vertices, i)
-        elif tn >= l2:
-            state = 2
-            u = 1.0
-            d2 = _vertex_d2(points, q, vertices, j)
-        else:
-            state = 1
-            u = tn / l2
-            d2 = _foot_d2(points, q, vertices, i, j, u)
-        if d2 < best[0]:
-            best[0] = d2
-            best[1] = _radius2(d2, rtol, atol)
-            best[2] = i
-            best[3] = u
-        if d2 > best[1]:
-            continue
-        pos = i - lo
-        if pos < 0:
-            pos += nseg
-        if state == 1:  # interior foot: always a local minimum
-            set_first, set_count = i, 1
-        elif state == 0:  # start vertex: a minimum if the previous segment clamps to it too
-            if wrap or pos > 0:
-                p = i - 1 if i > 0 else nseg - 1
-                tp, lp = _projection(points, q, vertices, p, i)
-                if not (tp > 0.0 and tp >= lp):
-                    continue
-                set_first, set_count = p, 2
-            else:
-                set_first, set_count = i, 1
-        else:  # end vertex: counted by the next segment, unless it ends the searched part
-            if wrap or pos < width - 1:
-                continue
-            set_first, set_count = i, 1
-        n_buf = _insert(buf_d2, buf_u, buf_int, n_buf, d2, u, i, set_first, set_count)
-    return n_buf
+    h = max(half, 0)
+    if closed:
+        if 2 * h + 1 >= nseg:
+            return 0, nseg, True
+        return (center - h) % nseg, 2 * h + 1, False
+    c = min(max(center, 0), nseg - 1)
+    lo = max(c - h, 0)
+    return lo, min(c + h, nseg - 1) - lo + 1, False
 
 
 @njit(cache=True)
 def _adjacent(f1, c1, f2, c2, nseg, cyclic):
-    """Whether two segment sets ``{f, f + 1}[:c]`` share or neighbour a segment."""
+    """Whether the segment sets ``{f1, f1 + 1}[:c1]`` and ``{f2, f2 + 1}[:c2]`` touch.
+
+    They touch when they share a segment or hold neighbouring ones (cyclically on a closed
+    polyline): their minimizers are then on one branch.
+    """
     for a in range(c1):
-        s1 = f1 + a
-        if s1 >= nseg:
-            s1 -= nseg
+        s1 = (f1 + a) % nseg
         for b in range(c2):
-            s2 = f2 + b
-            if s2 >= nseg:
-                s2 -= nseg
+            s2 = (f2 + b) % nseg
             d = abs(s1 - s2)
             if cyclic and nseg - d < d:
                 d = nseg - d
@@ -450,215 +386,239 @@ def _adjacent(f1, c1, f2, c2, nseg, cyclic):
     return False
 
 
-@njit(cache=True)
-def _finish(q, best, buf_d2, buf_u, buf_int, n_buf, nseg, cyclic, rtol, atol, accepted,
-            out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
-    """Merge the buffered minima into distinct minimizers and write row ``q`` of the output."""
-    n_cand = out_cseg.shape[1]
-    for k in range(n_cand):
-        out_cseg[q, k] = -1
-        out_cu[q, k] = np.nan
-    if n_buf == 0:  # cannot happen in exact arithmetic; keep the best segment
-        out_seg[q] = np.int64(best[2])
-        out_u[q] = best[3]
-        out_dist[q] = math.sqrt(best[0])
-        out_nmin[q] = 1
-        out_cseg[q, 0] = out_seg[q]
-        out_cu[q, 0] = best[3]
-        return
-    d = math.sqrt(best[0])
-    limit = d + atol + rtol * d
-    n_acc = 0
-    for e in range(n_buf):
-        if e > 0 and math.sqrt(buf_d2[e]) > limit:
-            break
-        merged = False
-        for k in range(n_acc):
-            if _adjacent(accepted[k, 0], accepted[k, 1], buf_int[e, 1], buf_int[e, 2], nseg,
-                         cyclic):
-                merged = True
-                break
-        if merged:
-            continue
-        accepted[n_acc, 0] = buf_int[e, 1]
-        accepted[n_acc, 1] = buf_int[e, 2]
-        out_cseg[q, n_acc] = buf_int[e, 0]
-        out_cu[q, n_acc] = buf_u[e]
-        n_acc += 1
-        if n_acc == n_cand:
-            break
-    out_seg[q] = buf_int[0, 0]
-    out_u[q] = buf_u[0]
-    out_dist[q] = math.sqrt(buf_d2[0])
-    out_nmin[q] = n_acc
+@njit(cache=True, error_model="numpy")
+def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_segments,
+                node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol,
+                out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
+    """Closest points of queries ``[q0, q1)`` by branch and bound over the tree.
 
+    Each query searches the segments ``lo, ..., lo + width - 1`` (modulo ``nseg``): all of them,
+    or with ``windowed`` the window of ``center_seg[q] +- half_width[q]`` (5.1). Nodes are
+    visited nearest box first; a node is skipped when its box is beyond the pruning radius
+    (the best distance plus the minimizer tolerance) or, for windows, when its segment hull
+    misses the window. Every local minimum within the radius goes into a buffer sorted by
+    distance, and the buffer is merged into distinct minimizers at the end.
 
-@njit(cache=True)
-def _closest_rows(q0, q1, points, vertices, closed, node_box, node_right, node_segments, depth,
-                  rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
-    """Global closest points of queries ``[q0, q1)`` by branch and bound over the tree."""
-    n_vert = vertices.shape[0]
-    nseg = n_vert if closed else n_vert - 1
+    ``dim_tag`` is a tuple of length ``n``: its length is a compile-time constant, so the loops
+    over coordinates are unrolled (one compiled specialization per dimension).
+    """
+    dim = len(dim_tag)
+    nseg = seg_data.shape[0] - 1
     n_cand = out_cseg.shape[1]
-    stack_node = np.empty(depth + 2, dtype=np.int64)
-    stack_lb = np.empty(depth + 2)
+    stack_node = np.empty(depth + 1, dtype=np.int64)
+    stack_lb = np.empty(depth + 1)
     size = _BUFFER_PER_CANDIDATE * n_cand
     buf_d2 = np.empty(size)
     buf_u = np.empty(size)
-    buf_int = np.empty((size, 3), dtype=np.int64)
+    buf_int = np.empty((size, 3), dtype=np.int64)  # segment, first segment of set, set size
     accepted = np.empty((n_cand, 2), dtype=np.int64)
-    best = np.empty(4)
+    x = np.empty(dim)
     for q in range(q0, q1):
-        best[0] = np.inf
-        best[1] = np.inf
-        best[2] = 0.0
-        best[3] = 0.0
+        x_size = 0.0
+        for a in range(dim):
+            x[a] = points[q, a]
+            x_size = max(x_size, abs(x[a]))
+        slack = _CAPSULE_SLACK * math.sqrt(dim) * x_size
+        if windowed:
+            lo, width, wrap = _window(center_seg[q], half_width[q], nseg, closed)
+        else:
+            lo, width, wrap = 0, nseg, closed
+        hi = min(lo + width, nseg)  # the window is [lo, hi) and, past the end, [0, wrap_stop)
+        wrap_stop = lo + width - nseg
+        best_d2 = np.inf
+        radius = np.inf
+        radius2 = np.inf
+        best_seg = 0
+        best_u = 0.0
         n_buf = 0
         stack_node[0] = 0
         stack_lb[0] = 0.0
         sp = 1
         while sp > 0:
             sp -= 1
-            if stack_lb[sp] > best[1]:
+            if stack_lb[sp] > radius2:
                 continue
             node = stack_node[sp]
-            while True:  # descend into the nearer child, push the farther one
-                right = node_right[node]
-                if right < 0:
-                    n_buf = _scan(points, q, vertices, node_segments[node, 0], node_segments[node, 1],
-                                  nseg, 0, nseg, closed, rtol, atol, best, buf_d2, buf_u,
-                                  buf_int, n_buf)
-                    break
+            # Descend to a leaf through the nearer children, pushing the farther ones.
+            while node >= 0 and node_right[node] >= 0:
                 left = node + 1
-                d_left = _box_d2(points, q, node_box, left)
-                d_right = _box_d2(points, q, node_box, right)
+                right = node_right[node]
+                d_left = 0.0
+                d_right = 0.0
+                for a in range(dim):
+                    t = max(node_box[left, 0, a] - x[a], x[a] - node_box[left, 1, a], 0.0)
+                    d_left += t * t
+                    t = max(node_box[right, 0, a] - x[a], x[a] - node_box[right, 1, a], 0.0)
+                    d_right += t * t
+                if windowed:  # skip subtrees whose segments all lie outside the window
+                    if not (node_segments[left, 1] > lo and node_segments[left, 0] < hi
+                            or node_segments[left, 0] < wrap_stop):
+                        d_left = np.inf
+                    if not (node_segments[right, 1] > lo and node_segments[right, 0] < hi
+                            or node_segments[right, 0] < wrap_stop):
+                        d_right = np.inf
                 if d_right < d_left:
                     near, d_near, far, d_far = right, d_right, left, d_left
                 else:
                     near, d_near, far, d_far = left, d_left, right, d_right
-                if d_far <= best[1]:
+                if d_far <= radius2:
                     stack_node[sp] = far
                     stack_lb[sp] = d_far
                     sp += 1
-                if d_near > best[1]:
-                    break
-                node = near
-        _finish(q, best, buf_d2, buf_u, buf_int, n_buf, nseg, closed, rtol, atol, accepted,
-                out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu)
-
-
-@njit(cache=True)
-def _closest_serial(points, vertices, closed, node_box, node_right, node_segments, depth, rtol,
-                    atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
-    """All queries on the calling thread."""
-    _closest_rows(0, points.shape[0], points, vertices, closed, node_box, node_right,
-                  node_segments, depth, rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg,
-                  out_cu)
-
-
-@njit(cache=True, parallel=True)
-def _closest_parallel(points, vertices, closed, node_box, node_right, node_segments, depth,
-                      rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
-    """Queries in chunks of ``_CHUNK``, the chunks spread over threads."""
-    m = points.shape[0]
-    n_chunk = (m + _CHUNK - 1) // _CHUNK
-    for c in prange(n_chunk):
-        _closest_rows(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, vertices, closed, node_box,
-                      node_right, node_segments, depth, rtol, atol, out_seg, out_u, out_dist,
-                      out_nmin, out_cseg, out_cu)
-
-
-@njit(cache=True)
-def _window_rows(q0, q1, points, vertices, closed, leaf_size, leaf_box, center_seg, half_width,
-                 rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
-    """Closest points of queries ``[q0, q1)`` within their windows of segments (5.1).
-
-    The pieces of the window (its intersections with the leaves) are searched from the centre
-    outwards, each skipped when its leaf box is beyond the pruning radius.
-    """
-    n_vert = vertices.shape[0]
-    nseg = n_vert if closed else n_vert - 1
-    n_leaf = leaf_box.shape[0]
-    n_cand = out_cseg.shape[1]
-    size = _BUFFER_PER_CANDIDATE * n_cand
-    buf_d2 = np.empty(size)
-    buf_u = np.empty(size)
-    buf_int = np.empty((size, 3), dtype=np.int64)
-    accepted = np.empty((n_cand, 2), dtype=np.int64)
-    best = np.empty(4)
-    piece = np.empty((n_leaf + 2, 2), dtype=np.int64)
-    for q in range(q0, q1):
-        h = max(half_width[q], 0)
-        c = center_seg[q]
-        if closed:
-            c %= nseg
-            if 2 * h + 1 >= nseg:
-                lo, width, wrap = 0, nseg, True
-            else:
-                lo, width, wrap = (c - h) % nseg, 2 * h + 1, False
-        else:
-            c = min(max(c, 0), nseg - 1)
-            lo = max(c - h, 0)
-            width = min(c + h, nseg - 1) - lo + 1
-            wrap = False
-        # Split the window into pieces [start, stop) that lie in one leaf each, in window order.
-        n_piece = 0
-        centre_piece = 0
-        start = lo
-        remaining = width
-        while remaining > 0:
-            stop = min(nseg, start + remaining, (start // leaf_size + 1) * leaf_size)
-            if start <= c < stop:
-                centre_piece = n_piece
-            piece[n_piece, 0] = start
-            piece[n_piece, 1] = stop
-            n_piece += 1
-            remaining -= stop - start
-            start = stop if stop < nseg else 0
-        best[0] = np.inf
-        best[1] = np.inf
-        best[2] = 0.0
-        best[3] = 0.0
-        n_buf = 0
-        p_right = centre_piece
-        p_left = centre_piece - 1
-        for _ in range(n_piece):  # centre, centre + 1, centre - 1, centre + 2, ...
-            if p_left < 0 or (p_right < n_piece and p_right + p_left <= 2 * centre_piece):
-                p = p_right
-                p_right += 1
-            else:
-                p = p_left
-                p_left -= 1
-            s0 = piece[p, 0]
-            if _box_d2(points, q, leaf_box, s0 // leaf_size) > best[1]:
+                node = near if d_near <= radius2 else -1
+            if node < 0:
                 continue
-            n_buf = _scan(points, q, vertices, s0, piece[p, 1], nseg, lo, width, wrap, rtol, atol, best,
-                          buf_d2, buf_u, buf_int, n_buf)
-        _finish(q, best, buf_d2, buf_u, buf_int, n_buf, nseg, closed, rtol, atol, accepted,
-                out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu)
+            # Skip the leaf when its capsule is beyond the radius.
+            tn = 0.0
+            for a in range(dim):
+                tn += (x[a] - node_capsule[node, a]) * node_capsule[node, dim + a]
+            l2 = node_capsule[node, 2 * dim]
+            u = min(max(tn / l2 if l2 > 0.0 else 0.0, 0.0), 1.0)
+            c2 = 0.0
+            for a in range(dim):
+                r = x[a] - (node_capsule[node, a] + u * node_capsule[node, dim + a])
+                c2 += r * r
+            reach = radius + node_capsule[node, 2 * dim + 1] + slack
+            if c2 > reach * reach:
+                continue
+            # Leaf: its run of segments within the window (two parts when the window wraps).
+            for part in range(2):
+                if part == 0:
+                    i0 = max(node_segments[node, 0], lo)
+                    i1 = min(node_segments[node, 1], hi)
+                else:
+                    i0 = node_segments[node, 0]
+                    i1 = min(node_segments[node, 1], wrap_stop)
+                for i in range(i0, i1):
+                    tn = 0.0
+                    for a in range(dim):
+                        tn += (x[a] - seg_data[i, a]) * seg_data[i, dim + a]
+                    l2 = seg_data[i, 2 * dim]
+                    u = tn / l2 if l2 > 0.0 else 0.0
+                    # Foot without branches: a + u d, clamped; the end vertex itself at u >= 1.
+                    uc = min(max(u, 0.0), 1.0)
+                    d2 = 0.0
+                    for a in range(dim):
+                        f = seg_data[i, a] + uc * seg_data[i, dim + a]
+                        r = x[a] - (seg_data[i + 1, a] if uc >= 1.0 else f)
+                        d2 += r * r
+                    if d2 > radius2:
+                        continue
+                    if d2 < best_d2:
+                        best_d2 = d2
+                        radius = _radius(d2, rtol, atol)
+                        radius2 = radius * radius * (1.0 + _PRUNE_SLACK)
+                        best_seg = i
+                        best_u = uc
+                    # Is it a local minimum along the polyline, and on which segments?
+                    pos = i - lo if i >= lo else i - lo + nseg
+                    if 0.0 < u < 1.0:  # interior foot: always
+                        set_first, set_count = i, 1
+                    elif u <= 0.0:  # start vertex: if the previous segment clamps to it too
+                        if wrap or pos > 0:
+                            p = i - 1 if i > 0 else nseg - 1
+                            tp = 0.0
+                            for a in range(dim):
+                                tp += (x[a] - seg_data[p, a]) * seg_data[p, dim + a]
+                            lp = seg_data[p, 2 * dim]
+                            if not (lp > 0.0 and tp / lp >= 1.0):
+                                continue
+                            set_first, set_count = p, 2
+                        else:
+                            set_first, set_count = i, 1
+                    else:  # end vertex: counted by the next segment unless it ends the search
+                        if wrap or pos < width - 1:
+                            continue
+                        set_first, set_count = i, 1
+                    # Insert into the buffer sorted by (d2, segment), keeping the smallest.
+                    if n_buf == size:
+                        k = size - 1
+                        if d2 > buf_d2[k] or (d2 == buf_d2[k] and i >= buf_int[k, 0]):
+                            continue
+                    else:
+                        k = n_buf
+                        n_buf += 1
+                    while k > 0 and (buf_d2[k - 1] > d2 or (buf_d2[k - 1] == d2
+                                                            and buf_int[k - 1, 0] > i)):
+                        buf_d2[k] = buf_d2[k - 1]
+                        buf_u[k] = buf_u[k - 1]
+                        buf_int[k, 0] = buf_int[k - 1, 0]
+                        buf_int[k, 1] = buf_int[k - 1, 1]
+                        buf_int[k, 2] = buf_int[k - 1, 2]
+                        k -= 1
+                    buf_d2[k] = d2
+                    buf_u[k] = uc
+                    buf_int[k, 0] = i
+                    buf_int[k, 1] = set_first
+                    buf_int[k, 2] = set_count
+        # Distinct minimizers: the buffered minima within the tolerance, in increasing
+        # distance, each merged into an accepted one on the same or a neighbouring segment.
+        for k in range(n_cand):
+            out_cseg[q, k] = -1
+            out_cu[q, k] = np.nan
+        if n_buf == 0:  # cannot happen in exact arithmetic; keep the best segment
+            out_seg[q] = best_seg
+            out_u[q] = best_u
+            out_dist[q] = math.sqrt(best_d2)
+            out_nmin[q] = 1
+            out_cseg[q, 0] = best_seg
+            out_cu[q, 0] = best_u
+            continue
+        d = math.sqrt(best_d2)
+        limit = d + atol + rtol * d
+        n_acc = 0
+        for e in range(n_buf):
+            if e > 0 and math.sqrt(buf_d2[e]) > limit:
+                break
+            merged = False
+            for k in range(n_acc):
+                if _adjacent(accepted[k, 0], accepted[k, 1], buf_int[e, 1], buf_int[e, 2],
+                             nseg, closed):
+                    merged = True
+                    break
+            if merged:
+                continue
+            accepted[n_acc, 0] = buf_int[e, 1]
+            accepted[n_acc, 1] = buf_int[e, 2]
+            out_cseg[q, n_acc] = buf_int[e, 0]
+            out_cu[q, n_acc] = buf_u[e]
+            n_acc += 1
+            if n_acc == n_cand:
+                break
+        out_seg[q] = buf_int[0, 0]
+        out_u[q] = buf_u[0]
+        out_dist[q] = math.sqrt(buf_d2[0])
+        out_nmin[q] = n_acc
 
 
 @njit(cache=True)
-def _window_serial(points, vertices, closed, leaf_size, leaf_box, center_seg, half_width, rtol,
-                   atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
-    """All window queries on the calling thread."""
-    _window_rows(0, points.shape[0], points, vertices, closed, leaf_size, leaf_box, center_seg,
-                 half_width, rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu)
+def _query_serial(points, seg_data, closed, node_box, node_right, node_segments, node_capsule,
+                  depth, dim_tag, windowed, center_seg, half_width, rtol, atol, out_seg, out_u,
+                  out_dist, out_nmin, out_cseg, out_cu):
+    """All queries on the calling thread."""
+    _query_rows(0, points.shape[0], points, seg_data, closed, node_box, node_right,
+                node_segments, node_capsule, depth, dim_tag, windowed, center_seg, half_width,
+                rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu)
 
 
 @njit(cache=True, parallel=True)
-def _window_parallel(points, vertices, closed, leaf_size, leaf_box, center_seg, half_width,
-                     rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
-    """Window queries in chunks of ``_CHUNK``, the chunks spread over threads."""
+def _query_parallel(points, seg_data, closed, node_box, node_right, node_segments,
+                    node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol,
+                    out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
+    """Queries in chunks of ``_CHUNK``, the chunks spread over threads (numba ``prange``)."""
     m = points.shape[0]
     n_chunk = (m + _CHUNK - 1) // _CHUNK
     for c in prange(n_chunk):
-        _window_rows(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, vertices, closed, leaf_size,
-                     leaf_box, center_seg, half_width, rtol, atol, out_seg, out_u, out_dist,
-                     out_nmin, out_cseg, out_cu)
+        _query_rows(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, seg_data, closed, node_box,
+                    node_right, node_segments, node_capsule, depth, dim_tag, windowed, center_seg,
+                    half_width, rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg,
+                    out_cu)
 
 
 # ------------------------------------------------------------------------------ interface
+
+
+_NO_WINDOW = np.zeros(0, dtype=np.int64)
 
 
 def _outputs(m: int, max_candidates: int) -> tuple[np.ndarray, ...]:
@@ -699,9 +659,10 @@ def closest(index: SegmentIndex, points: np.ndarray, rtol: float = 1e-9, atol: f
     """
     k = _check_query(index, points, max_candidates)
     out = _outputs(points.shape[0], k)
-    kernel = _closest_parallel if points.shape[0] >= _PARALLEL_MIN_QUERIES else _closest_serial
-    kernel(points, index.vertices, index.closed, index.node_box, index.node_right,
-           index.node_segments, index.depth, float(rtol), float(atol), *out)
+    kernel = _query_parallel if points.shape[0] >= _PARALLEL_MIN_QUERIES else _query_serial
+    kernel(points, index.seg_data, index.closed, index.node_box, index.node_right,
+           index.node_segments, index.node_capsule, index.depth, index.dim_tag, False,
+           _NO_WINDOW, _NO_WINDOW, float(rtol), float(atol), *out)
     return ClosestSegments(*out)
 
 
@@ -743,7 +704,8 @@ def closest_window(index: SegmentIndex, points: np.ndarray, center_seg: np.ndarr
     center = np.ascontiguousarray(np.broadcast_to(np.asarray(center_seg, dtype=np.int64), (m,)))
     half = np.ascontiguousarray(np.broadcast_to(np.asarray(half_width, dtype=np.int64), (m,)))
     out = _outputs(m, k)
-    kernel = _window_parallel if m >= _PARALLEL_MIN_QUERIES else _window_serial
-    kernel(points, index.vertices, index.closed, index.leaf_size, index.leaf_box, center, half,
-           float(rtol), float(atol), *out)
+    kernel = _query_parallel if m >= _PARALLEL_MIN_QUERIES else _query_serial
+    kernel(points, index.seg_data, index.closed, index.node_box, index.node_right,
+           index.node_segments, index.node_capsule, index.depth, index.dim_tag, True, center,
+           half, float(rtol), float(atol), *out)
     return ClosestSegments(*out)

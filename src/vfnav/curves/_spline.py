@@ -31,10 +31,14 @@ class Spline(Curve):
         Whether the spline is periodic.
     samples : int
         Number of samples of the dense polyline used by global queries.
+    sites : numpy.ndarray, shape (N,), optional
+        Parameters of the interpolated waypoints (set by :meth:`through`).
     """
 
-    def __init__(self, spline: BSpline, closed: bool, samples: int = 2048) -> None:
+    def __init__(self, spline: BSpline, closed: bool, samples: int = 2048,
+                 sites: np.ndarray | None = None) -> None:
         self._spl = [spline] + [spline.derivative(k) for k in (1, 2, 3)]
+        self._sites = None if sites is None else np.array(sites, dtype=np.float64)
         t = spline.t
         k = spline.k
         super().__init__(spline.c.shape[1], (float(t[k]), float(t[-k - 1])), closed, False,
@@ -105,7 +109,34 @@ class Spline(Curve):
                 knots = np.concatenate([np.full(5, sites[0]), 0.5 * (sites[1:] + sites[:-1]),
                                         np.full(5, sites[-1])])
             spl = make_interp_spline(sites, pts, k=degree, t=knots, bc_type=bc)
-        return cls(spl, bool(closed), samples)
+        return cls(spl, bool(closed), samples, sites[:-1] if closed else sites)
+
+    @property
+    def sites(self) -> np.ndarray | None:
+        """Parameters at which the spline passes through its waypoints, shape (N,).
+
+        ``point(sites)`` are the waypoints given to :meth:`through` (without repeats; for a
+        closed spline the first one again at the interval's end). None for a spline built
+        from a B-spline directly.
+        """
+        return None if self._sites is None else self._sites.copy()
+
+    @property
+    def degree(self) -> int:
+        """Degree of the spline (it is C^(degree - 1) at its knots)."""
+        return int(self._spl[0].k)
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """Distinct knots of the spline inside its interval, where the polynomial pieces join.
+
+        The derivative of order ``degree`` may jump there; lower ones are continuous.
+        """
+        k = self._spl[0].k
+        t = self._spl[0].t[k:-k]
+        s0, s1 = self.interval
+        u = np.unique(t)
+        return u[(u > s0) & (u < s1)]
 
     def derivatives(self, s: np.ndarray, t: float = 0.0, order: int = 2) -> tuple[np.ndarray, ...]:
         """Evaluate the spline and its derivatives.

@@ -54,6 +54,18 @@ _SAMPLE_SLACK = 0.55
 _BLOCK_ELEMENTS = 1 << 21
 
 
+def _wrap_in_place(d: np.ndarray, periods: np.ndarray) -> np.ndarray:
+    """``d - T floor(d / T + 1/2)`` in place: the formula of
+    :func:`vfnav.kinematics.torus.torus_difference` without its checks and temporaries, for
+    the brute-force search over (queries x samples x n) blocks of trusted values."""
+    k = d * (1.0 / periods)
+    k += 0.5
+    np.floor(k, out=k)
+    k *= periods
+    d -= k
+    return d
+
+
 class Torus(Curve):
     """A curve on the torus: coordinates taken modulo periods ``T_i`` (Appendix B).
 
@@ -281,7 +293,7 @@ class Torus(Curve):
         for a in range(0, m, rows):
             b = min(m, a + rows)
             sample = pts[None, :, :] if idx is None else pts[idx[a:b]]
-            e = self.difference(q[a:b, None, :], sample)
+            e = _wrap_in_place(q[a:b, None, :] - sample, self._periods)
             d = np.sqrt(np.einsum("ijk,ijk->ij", e, e))
             if valid is not None:
                 d = np.where(valid[a:b], d, np.inf)

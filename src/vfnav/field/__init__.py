@@ -8,3 +8,14 @@ __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError", "gains"]
 from .augmented import AugmentedField, AugmentedRecord  # noqa: E402
 
 __all__ += ["AugmentedField", "AugmentedRecord"]
+
+from .navigation import (  # noqa: E402
+    ContourRecord,
+    NavigationField,
+    NavigationMode,
+    NavigationRecord,
+    contouring_field,
+)
+
+__all__ += ["NavigationField", "NavigationRecord", "NavigationMode", "ContourRecord",
+            "contouring_field"]

@@ -39,9 +39,14 @@ _RAMP_PANELS = 4
 #: the absolute one, relative to the curve size) of the smallest distance.
 _TIE_RTOL = 1e-6
 _TIE_ATOL = 1e-9
-#: Bisection steps of the singular-set sampler (a grid step / 2**40 ~ 1e-14 of it), and
+#: ... and a foot of a perpendicular: |D . T*| below this fraction of D (the closest point is
+#: accurate to ~1e-12 there; a refinement stopped at its window's end is off by ~1e-3).
+_TIE_FOOT_RTOL = 1e-7
+#: Two minimizers whose points are closer than this (relative to the curve size) are one.
+_TIE_DISTINCT_RTOL = 1e-6
+#: Bisection steps of the singular-set sampler (to a grid step / 2**32 ~ 2e-10 of it), and
 #: subdivisions of a cell around an isolated singular point (a grid step / 2**24).
-_SINGULAR_BISECTIONS = 40
+_SINGULAR_BISECTIONS = 32
 _SINGULAR_SUBDIVISIONS = 24
 #: A bisected grid edge is kept when the closest point still jumps by more than this
 #: (relative to the curve size) across it: a discontinuity, not a steep continuous change.
@@ -126,10 +131,14 @@ class VectorField:
     Over the last ``stop_distance`` of arc length the traversal is multiplied by the ramp
     ``w = x (2 - x)``, ``x`` the remaining arc length over ``stop_distance`` (C1 where the ramp
     begins, linear at the end), and past the final end the field is ``-v_r G grad D``: a robot
-    moving with the field slows down, reaches the end point (the remaining arc length decays
-    like ``exp(-2 v_r t / stop_distance)``) and stops there, where ``Phi = 0``. With
+    moving with the field slows down, reaches the end point and stops there, where
+    ``Phi = 0``: on the curve the remaining arc length decays like
+    ``exp(-2 v_r t / stop_distance)``, and the distance to the curve (or past the end, to the
+    end point) like ``exp(-v_r G'(0) t)``. With
     ``stop_distance=0`` the field is the plain formula (3.30) everywhere; past the final end
     its norm is then below ``v_r`` and it vanishes on the curve's extension where ``G = H``.
+    (For a time-varying open curve, ``eta`` stays (3.29) in the ramp, so the norm there is
+    only approximately ``v_r`` times the ramp.)
 
     Parameters
     ----------
@@ -427,7 +436,7 @@ class VectorField:
             # Time-varying: the arc is at least the chord, so only short chords can be near.
             end = self.curve._eval(np.array([self._s_final]), t, 0)[0][0]
             pts = self.curve._eval(s, t, 0)[0]
-            near = np.linalg.norm(pts - end, axis=-1) < self.stop_distance
+            near = np.linalg.norm(self.curve.difference(pts, end), axis=-1) < self.stop_distance
         idx = np.nonzero(near)[0]
         if len(idx):
             x[idx] = np.clip(self._remaining(s[idx], t) / self.stop_distance, 0.0, 1.0)
@@ -459,7 +468,14 @@ class VectorField:
         alt_cp = self.curve.closest_near(q[rows[ri]], s_grid[ki], t)
         alt = self._forward(q[rows[ri]], t, alt_cp.s, alt_cp.vector, alt_cp.tangent)
         tol = _TIE_RTOL * D0[ri] + _TIE_ATOL * max(1.0, self.curve._scale)
-        is_min = alt_cp.distance <= D0[ri] + tol
+        # A minimizer: as close as the best, and a foot of a perpendicular (D . T* = 0, (3.13))
+        # or an end of an open curve (a refinement stopped short of its minimizer is neither).
+        foot = np.abs(np.sum(alt_cp.vector * alt_cp.tangent, axis=-1)) <= _TIE_FOOT_RTOL * (
+            alt_cp.distance + _TIE_ATOL * max(1.0, self.curve._scale))
+        if not self.curve.closed:
+            foot |= (np.abs(alt_cp.s - self._s_final) <= _END_RTOL * self._span) | (
+                np.abs(alt_cp.s - self._s_first) <= _END_RTOL * self._span)
+        is_min = (alt_cp.distance <= D0[ri] + tol) & foot
         err = np.linalg.norm(alt["vel"] - pv[rows[ri]], axis=-1)
         err = np.where(is_min, err, np.inf)
         table = np.full(d.shape, np.inf)
@@ -469,8 +485,11 @@ class VectorField:
         k_best = np.argmin(table, axis=1)
         e_best = table[np.arange(len(rows)), k_best]
         e_default = np.linalg.norm(flat["velocity"][rows] - pv[rows], axis=-1)
-        better = e_best < e_default
-        j = pick[np.arange(len(rows)), k_best][better]
+        j_all = pick[np.arange(len(rows)), k_best]
+        # Another minimizer only: a refinement of the default's own branch is no choice.
+        gap = np.linalg.norm(alt_cp.point[np.maximum(j_all, 0)] - flat["point"][rows], axis=-1)
+        better = (e_best < e_default) & (gap > _TIE_DISTINCT_RTOL * max(1.0, self.curve._scale))
+        j = j_all[better]
         r = rows[better]
         vals = {"velocity": alt["vel"], "distance": alt_cp.distance, "vector": alt_cp.vector,
                 "s": alt_cp.s, "point": alt_cp.point, "tangent": alt["T"],
@@ -768,7 +787,7 @@ class VectorField:
 
     # ------------------------------------------------------------------ curve motion
     def max_local_speed(self, t0: float = 0.0, t1: float | None = None) -> float:
-        """``v_m`` of (3.10)/(3.31): the largest ``||Pi_T dr/dt||`` over the curve and a time window.
+        """``v_m`` of (3.10)/(3.31): the largest ``||Pi_T dr/dt||`` over the curve and a window.
 
         Evaluated on the curve itself (``Pi_T dD/dt = -Pi_T dr/dt`` at the closest point), on a
         grid of parameters and times, then refined around the largest sample.

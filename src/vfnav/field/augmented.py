@@ -1,4 +1,4 @@
-"""The augmented-space vector field ``Phi_v(s_v, x)`` (3.53) and the propagation law of ``s_v`` (3.56).
+"""The augmented-space field ``Phi_v(s_v, x)`` (3.53) and the propagation law of ``s_v`` (3.56).
 
 Instead of the closest parameter ``s*`` (an optimization at every query), the field is computed
 from a virtual parameter ``s_v`` that is a state of the closed loop (Section 3.3.3): the
@@ -57,7 +57,9 @@ class AugmentedRecord:
     Attributes
     ----------
     velocity : numpy.ndarray, shape (..., n)
-        ``Phi_v`` (3.53), units/s; ``||Phi_v|| = v_r``.
+        ``Phi_v`` (3.53), units/s. ``||Phi_v|| = v_r`` where ``D_v^T T = 0`` (a local closest
+        point); elsewhere the two components are not orthogonal and
+        ``||Phi_v||^2 = v_r^2 (1 - 2 G H D_v^T T / D_v)`` (the thesis does not normalize).
     distance : numpy.ndarray, shape (...)
         Virtual distance ``D_v`` (3.52), units.
     vector : numpy.ndarray, shape (..., n)
@@ -173,8 +175,8 @@ class AugmentedField:
     >>> f = AugmentedField(curves.named("trefoil"), speed=1.0, gain=gains.atan(0.5), k_s=1.0)
     >>> s_v = f.initial_parameter([-3.0, -1.0])
     >>> rec = f.evaluate(s_v, [-3.0, -1.0])
-    >>> round(float(np.linalg.norm(rec.velocity)), 12), round(float(rec.orthogonality), 9)
-    (1.0, 0.0)
+    >>> round(float(np.linalg.norm(rec.velocity)), 12), bool(abs(rec.orthogonality) < 1e-9)
+    (1.0, True)
     """
 
     def __init__(

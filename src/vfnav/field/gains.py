@@ -239,7 +239,8 @@ def custom(
     if g[0] != 0.0:
         raise expected("G", "be zero at D = 0 (G-type, Definition 10)", f"G(0) = {g[0]:.3g}")
     if np.any(g < 0.0) or np.any(g > 1.0 + _G_MAX_SLACK):
-        raise expected("G", "take values in [0, 1] (G-type)", f"range [{g.min():.3g}, {g.max():.3g}]")
+        raise expected("G", "take values in [0, 1] (G-type)",
+                       f"range [{g.min():.3g}, {g.max():.3g}]")
     below = g[:-1] < 1.0
     if np.any(np.diff(g)[below] <= 0.0):
         i = int(np.nonzero(below & (np.diff(g) <= 0.0))[0][0])
@@ -278,6 +279,11 @@ class SingularAwareGain:
 
     Evaluated as ``a / (a + b)`` with ``a = e^D - 1`` and ``b = 1 - e^-E``, the same
     function as (3.45) without its overflow for large ``D`` or ``E``.
+
+    Parameters
+    ----------
+    name : str
+        Short description, for reports.
     """
 
     name: str = "singular_aware"

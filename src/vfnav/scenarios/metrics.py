@@ -196,16 +196,17 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
         out["singular_clearance_min"] = None
     s0, s1 = ctx["interval"]
     L = s1 - s0
-    if "s" in tr.signals and tr.role != "baseline":
-        s = np.asarray(tr.signals["s"], dtype=np.float64)[ok]
+    s_key = "s_v" if "s_v" in tr.signals else "s"
+    if s_key in tr.signals and tr.role != "baseline":
+        s = np.asarray(tr.signals[s_key], dtype=np.float64)[ok]
         ds = np.diff(s)
         if ctx.get("closed", True):
             ds = (ds + 0.5 * L) % L - 0.5 * L
         out["branch_switches"] = int(np.sum(np.abs(ds) > BRANCH_JUMP_FRACTION * L))
         small = ds[np.abs(ds) <= BRANCH_JUMP_FRACTION * L]
         out["laps"] = _f(abs(small.sum()) / L)
-        if "D" in tr.signals:
-            dv = np.asarray(tr.signals["D"], dtype=np.float64)[ok]
+        if "D_v" in tr.signals:
+            dv = np.asarray(tr.signals["D_v"], dtype=np.float64)[ok]
             agree = np.nonzero(np.abs(dv - D) <= DV_AGREEMENT)[0]
             out["dv_meets_d_time"] = _f(t[agree[0]]) if len(agree) else None
         else:

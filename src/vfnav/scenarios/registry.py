@@ -231,7 +231,9 @@ def build_field(spec: S.FieldSpec, curve: Any, obstacle_set: Any = None,
     if nav is None:
         return base, base
     a = spec.avoidance
-    return nav(base, obstacle_set, lam=a.lam, D_in=a.D_in, D_in0=a.D_in0), base
+    axis = None if a.fallback_axis is None else np.array(a.fallback_axis)
+    return nav(base, obstacle_set, lam=a.lam, D_in=a.D_in, D_in0=a.D_in0,
+               auxiliary=a.auxiliary, fallback_axis=axis), base
 
 
 # ----------------------------------------------------------------------------- robots
@@ -592,46 +594,21 @@ def _augmented(c: S.AugmentedController, robot: Any, fld: Any, fs: S.FieldSpec, 
                x0: Any) -> Policy:
     aug_field = _optional("vfnav.field.augmented", "AugmentedField")
     aug_ctl = _optional("vfnav.control.augmented", "AugmentedSingleIntegrator")
-    p0 = np.asarray(x0, dtype=np.float64)
-    s_star = float(curve.closest(p0).s)
-    s_v0 = s_star if c.s_v0 == "closest" else float(c.s_v0)
+    memory0 = None if c.s_v0 == "closest" else float(c.s_v0)
     if aug_field is not None and aug_ctl is not None:
-        af = _make_augmented_field(aug_field, curve, fs, fld, c)
-        ctl = _make_augmented_controller(aug_ctl, af, c)
-        return Policy(ctl.policy(), memory0=s_v0)
+        af = aug_field(curve, fs.speed, gain=build_gain(fs.gain, curve), k_s=c.k_s,
+                       reverse=fs.reverse)
+        ctl = aug_ctl(af, velocity=c.velocity)
+        return Policy(ctl.policy(), memory0=memory0)
     # Fallback: the sequence-of-points version of the same idea (5.1): a warm-started local
     # closest-point search from s_v(0).
+    p0 = np.asarray(x0, dtype=np.float64)
+    s_v0 = float(curve.closest(p0).s) if memory0 is None else memory0
     pol = control.SingleIntegrator(fld, local_search=True, window=fs.window).policy()
     return Policy(pol, memory0=s_v0, notes=[
         "vfnav.field.augmented / vfnav.control.augmented are missing: the augmented field "
         "(3.53) with (3.56) is replaced by the local closest-point search (5.1) started at "
         "s_v(0); D_v is the local distance"])
-
-
-def _make_augmented_field(cls: Any, curve: Any, fs: S.FieldSpec, fld: Any, c: Any) -> Any:
-    import inspect
-
-    params = inspect.signature(cls).parameters
-    kw: dict[str, Any] = {}
-    if "speed" in params:
-        kw["speed"] = fs.speed
-    if "gain" in params:
-        kw["gain"] = fld.gain
-    if "k_s" in params:
-        kw["k_s"] = c.k_s
-    if "reverse" in params:
-        kw["reverse"] = fs.reverse
-    return cls(curve, **kw)
-
-
-def _make_augmented_controller(cls: Any, af: Any, c: Any) -> Any:
-    import inspect
-
-    params = inspect.signature(cls).parameters
-    kw: dict[str, Any] = {}
-    if "k_s" in params:
-        kw["k_s"] = c.k_s
-    return cls(af, **kw)
 
 
 CONTROLLERS: dict[str, Callable[..., Policy]] = {

@@ -109,6 +109,7 @@ class Geometry:
     avoidance: dict[str, float] | None
     v_m: float | None
     speed: float
+    snapshots: list[float] = field(default_factory=list)
 
 
 @dataclass
@@ -186,10 +187,11 @@ def _build_run(rc: RunConfig, scn: S.Scenario, cache: dict[str, Any]) -> _Built:
     fs = rc.field
     obstacle_specs = list(rc.obstacles)
     present = [R.build_obstacle(o) for o in obstacle_specs if o.appear_at <= 0.0]
-    obs_set = _obstacles.ObstacleSet(present) if present else None
+    obs_set = _obstacles.ObstacleSet(present) if present and scn.sensing is None else None
     fld, base = R.build_field(fs, curve, obs_set,
                               singular if fs.gain.type == "singular_aware" else None)
-    if fs.avoidance is not None and fld is base and (obstacle_specs or scn.sensing):
+    if fs.avoidance is not None and obstacle_specs and R._optional(
+            "vfnav.field.navigation", "NavigationField") is None:
         notes.append("vfnav.field.navigation.NavigationField is missing: obstacles are not "
                      "avoided (the field ignores them); clearance is still measured")
     gain = base.gain
@@ -209,66 +211,49 @@ def _build_run(rc: RunConfig, scn: S.Scenario, cache: dict[str, Any]) -> _Built:
                   v_m, bound, gain, notes)
 
 
-def _epochs(specs: list[Any]) -> list[float]:
-    return sorted({0.0} | {float(o.appear_at) for o in specs})
+def _obstacle_argument(b: _Built, scn: S.Scenario) -> Any:
+    """What the navigation field gets as obstacles: a set, or a callable ``(t, p)`` when
+    obstacles appear during the run or are seen through the range scanner."""
+    specs = b.obstacle_specs
+    if not specs:
+        return None
+    built = [(float(o.appear_at), R.build_obstacle(o)) for o in specs]
+    if scn.sensing is not None:
+        sc = scn.sensing
+        scanner = _obstacles.RangeScanner(n_beams=sc.n_beams, max_range=sc.max_range,
+                                          fov=sc.fov, noise_std=sc.noise_std, seed=sc.seed)
+
+        def scanned(t: float, p: np.ndarray) -> Any:
+            world = [ob for t0, ob in built if t0 <= t]
+            if not world:
+                return None
+            scan = scanner.scan([float(p[0]), float(p[1]), 0.0], world, t)
+            return scan.as_point_cloud() if len(scan.points) else None
+
+        return scanned
+    times = sorted({t0 for t0, _ in built})
+    if times == [0.0]:
+        return _obstacles.ObstacleSet([ob for _, ob in built])
+    sets = {t0: _obstacles.ObstacleSet([ob for t1, ob in built if t1 <= t0]) for t0 in times}
+    tarr = np.array(times)
+
+    def appearing(t: float, p: np.ndarray) -> Any:
+        i = int(np.searchsorted(tarr, t, side="right")) - 1
+        return sets[float(tarr[i])] if i >= 0 else None
+
+    return appearing
 
 
 def _make_policy(b: _Built, scn: S.Scenario, x0: np.ndarray) -> tuple[Callable[..., Any], Any,
                                                                      list[str]]:
-    """The policy of a run, switching fields when obstacles appear or are scanned."""
+    """The policy of a run (with the navigation field when it avoids obstacles)."""
     rc = b.config
     p0 = np.asarray(b.model.position(x0), dtype=np.float64)
-    if scn.sensing is not None and b.obstacle_specs and rc.field.avoidance is not None:
-        return _scanning_policy(b, scn, p0)
-    times = _epochs(b.obstacle_specs)
-    if len(times) == 1 or rc.field.avoidance is None:
-        pol = R.build_policy(rc.controller, rc.robot, b.field, rc.field, b.curve, p0)
-        return pol.policy, pol.memory0, pol.notes
-    policies = []
-    notes: list[str] = []
-    memory0 = None
-    for t0 in times:
-        active = [R.build_obstacle(o) for o in b.obstacle_specs if o.appear_at <= t0]
-        fld, _ = R.build_field(rc.field, b.curve, _obstacles.ObstacleSet(active)
-                               if active else None)
-        pol = R.build_policy(rc.controller, rc.robot, fld, rc.field, b.curve, p0)
-        policies.append(pol.policy)
-        notes = pol.notes
-        if memory0 is None:
-            memory0 = pol.memory0
-    tarr = np.array(times)
-
-    def policy(t: float, x: np.ndarray, memory: Any) -> Any:
-        i = int(np.searchsorted(tarr, t, side="right") - 1)
-        return policies[max(i, 0)](t, x, memory)
-
-    return policy, memory0, notes
-
-
-def _scanning_policy(b: _Built, scn: S.Scenario, p0: np.ndarray
-                     ) -> tuple[Callable[..., Any], Any, list[str]]:
-    """Obstacles seen through the range scanner: the field is rebuilt from each scan."""
-    rc = b.config
-    sc = scn.sensing
-    assert sc is not None
-    scanner = _obstacles.RangeScanner(n_beams=sc.n_beams, max_range=sc.max_range, fov=sc.fov,
-                                      noise_std=sc.noise_std, seed=sc.seed)
-    built = [(float(o.appear_at), R.build_obstacle(o)) for o in b.obstacle_specs]
-    plain = R.build_policy(rc.controller, rc.robot, b.base_field, rc.field, b.curve, p0)
-    nav_missing = R._optional("vfnav.field.navigation", "NavigationField") is None
-
-    def policy(t: float, x: np.ndarray, memory: Any) -> Any:
-        active = [ob for t0, ob in built if t0 <= t]
-        if not active or nav_missing:
-            return plain.policy(t, x, memory)
-        scan = scanner.scan(x[:3], active, t)
-        if len(scan.points) == 0:
-            return plain.policy(t, x, memory)
-        fld, _ = R.build_field(rc.field, b.curve, _obstacles.PointCloud(scan.points))
-        return R.build_policy(rc.controller, rc.robot, fld, rc.field, b.curve, p0).policy(
-            t, x, memory)
-
-    return policy, plain.memory0, plain.notes
+    fld = b.field
+    if rc.field.avoidance is not None and b.obstacle_specs:
+        fld, _ = R.build_field(rc.field, b.curve, _obstacle_argument(b, scn))
+    pol = R.build_policy(rc.controller, rc.robot, fld, rc.field, b.curve, p0)
+    return pol.policy, pol.memory0, pol.notes
 
 
 # ------------------------------------------------------------------------- simulating
@@ -376,7 +361,12 @@ def _simulate_run(b: _Built, scn: S.Scenario, duration: float, bar: _Progress
                            failures=list(rc.failures), saturation=sat,
                            divergence_radius=1e4, progress=bar.callback(duration))
         pos = np.asarray(res.position(), dtype=np.float64)
-        D = _global_distance(b.curve, res.t, pos)
+        pure = (rc.field.closest == "global" and not (rc.field.avoidance and b.obstacle_specs)
+                and rc.controller.type not in ("trajectory_tracker",) and "D" in res.signals)
+        if pure:   # the field's own closest point is the global one: D is already logged
+            D = np.asarray(res.signals["D"], dtype=np.float64).copy()
+        else:
+            D = _global_distance(b.curve, res.t, pos)
         D_o = _obstacle_distance(b.obstacle_specs, res.t, pos)
         extras: dict[str, Any] = {}
         if D_o is not None:
@@ -385,12 +375,15 @@ def _simulate_run(b: _Built, scn: S.Scenario, duration: float, bar: _Progress
                                                                zone)
         if b.built_curve.arm is not None:
             extras["tool"] = b.built_curve.arm.position(pos)
-        if rc.controller.type == "augmented" and "s" in res.signals:
-            s = np.asarray(res.signals["s"], dtype=np.float64)
-            good = np.isfinite(s)
-            xv = np.full((len(s), b.curve.dim), np.nan)
-            xv[good] = b.curve.point(s[good])
-            extras["x_v"] = xv
+        if rc.controller.type == "augmented":
+            if "x_v" in res.signals:
+                extras["x_v"] = np.asarray(res.signals["x_v"], dtype=np.float64)
+            elif "s" in res.signals:
+                s = np.asarray(res.signals["s"], dtype=np.float64)
+                good = np.isfinite(s)
+                xv = np.full((len(s), b.curve.dim), np.nan)
+                xv[good] = b.curve.point(s[good])
+                extras["x_v"] = xv
         if "reference" in res.signals:
             extras["reference"] = np.asarray(res.signals["reference"])
         label = rc.label if len(b.states) == 1 else f"{rc.label}#{k}"
@@ -431,7 +424,12 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
     T = scn.time.duration
     runs = expand_runs(scn)
     cache: dict[str, Any] = {}
-    built = [_build_run(rc, scn, cache) for rc in runs]
+    try:
+        built = [_build_run(rc, scn, cache) for rc in runs]
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError([("", f"cannot build the scenario: {exc}")], scn.name) from exc
     total = sum(T * len(b.states) for b in built)
     bar = _Progress(total, progress, scn.name)
     traces: list[Trace] = []
@@ -530,9 +528,10 @@ def _jsonable(x: Any) -> Any:
 
 def _snapshot_times(scn: S.Scenario) -> list[float]:
     T = scn.time.duration
-    if scn.outputs.snapshots:
-        return [min(float(s), T) for s in scn.outputs.snapshots]
-    return [T / 8, T / 4, T / 2, T]
+    if scn.outputs.snapshots and max(scn.outputs.snapshots) <= T + 1e-9:
+        return [float(s) for s in scn.outputs.snapshots]
+    n = len(scn.outputs.snapshots) if scn.outputs.snapshots else 4
+    return [round(T * f, 2) for f in ((0.15, 0.5, 1.0) if n == 3 else (0.08, 0.2, 0.5, 1.0))]
 
 
 def _geometry(scn: S.Scenario, built: list[_Built], traces: list[Trace]) -> Geometry:
@@ -567,7 +566,7 @@ def _geometry(scn: S.Scenario, built: list[_Built], traces: list[Trace]) -> Geom
         obstacles=obst, gates=[g.model_dump(mode="json") for g in scn.gates], singular=sing,
         quiver=quiv, tube=primary.bound if scn.outputs.tube else None, circle=circle,
         avoidance=av.model_dump(mode="json") if av is not None else None,
-        v_m=primary.v_m, speed=primary.config.field.speed)
+        v_m=primary.v_m, speed=primary.config.field.speed, snapshots=_snapshot_times(scn))
 
 
 def _sample_curve(curve: Any, t: float, m: int = CURVE_SAMPLES) -> np.ndarray:

@@ -54,7 +54,7 @@ class NamedCurve(_Model):
 
     type: Literal["named"]
     name: str
-    params: dict[str, Real] = {}
+    params: dict[str, int | Real] = {}
 
 
 class PointsCurve(_Model):
@@ -133,6 +133,8 @@ class Avoidance(_Model):
     lam: Pos
     D_in: Pos
     D_in0: Pos
+    auxiliary: Literal["field", "tangent"] = "field"
+    fallback_axis: Vector | None = None
 
 
 class FieldSpec(_Model):
@@ -253,6 +255,7 @@ class AugmentedController(_Model):
     type: Literal["augmented"]
     k_s: Pos = 1.0
     s_v0: Real | Literal["closest"] = "closest"
+    velocity: Literal["command", "measured", "field"] = "command"
 
 
 ControllerSpec = Annotated[

@@ -1,0 +1,250 @@
+"""The ``vfnav`` command line: argument parsing only; the work is done by the library.
+
+Exit codes: 0 success, 2 bad input (the message on stderr, no traceback), 1 a run that
+diverged or failed its checks (``metrics.json`` says why).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+_MAIN_EPILOG = """\
+examples:
+  vfnav run                          run the default scenario (quad-knot) into runs/quad-knot
+  vfnav run quad-eight --duration 30 a built-in scenario, shortened to 30 s
+  vfnav run my.yaml --out runs/mine  your own scenario file
+  vfnav list                         the built-in scenarios, one line each
+  vfnav show quad-knot > my.yaml     a scenario's YAML, to copy and edit
+  vfnav field skidsteer-lemniscate   plot the vector field of a scenario's curve
+
+exit codes: 0 success, 1 a run diverged or failed its checks, 2 bad input
+"""
+
+_RUN_EPILOG = """\
+examples:
+  vfnav run
+  vfnav run quad-saddle --duration 40 --out runs/saddle-short
+  vfnav run path/to/scenario.yaml --no-animation
+
+The run folder gets metrics.json (with the checks of the thesis section), timeseries.npz,
+the figures as PNG, animation.gif and report.html (open it in a browser; it works offline).
+It is written to a temporary folder and renamed at the end, so a run that fails with an
+error leaves no folder that looks complete.
+exit codes: 0 all checks passed, 1 a run diverged or a check failed, 2 bad input
+"""
+
+_FIELD_EPILOG = """\
+examples:
+  vfnav field ellipse-singular               2D: arrows, streamlines, singular set (green)
+  vfnav field quad-knot --out knot-field.png 3D: arrows sampled around the curve
+  vfnav field integrator-letters --run letter-g
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``vfnav``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Parser with the sub-commands ``run``, ``list``, ``show`` and ``field``.
+    """
+    fmt = argparse.RawDescriptionHelpFormatter
+    p = argparse.ArgumentParser(
+        prog="vfnav", formatter_class=fmt, epilog=_MAIN_EPILOG,
+        description="Vector-field guidance (Rezende 2022): run the thesis' experiments as "
+                    "scenarios, with figures, metrics and an HTML report.")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"vfnav {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    r = sub.add_parser("run", help="run a scenario and write its run folder",
+                       formatter_class=fmt, epilog=_RUN_EPILOG,
+                       description="Run a scenario (a built-in name or a YAML file) and write "
+                                   "its run folder.")
+    r.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO|FILE",
+                   help="built-in scenario name (see `vfnav list`) or a YAML file; default: "
+                        "the quickstart scenario quad-knot")
+    r.add_argument("--out", metavar="DIR", default=None,
+                   help="run folder (default: runs/<scenario name>); an existing run folder "
+                        "is replaced")
+    r.add_argument("--duration", metavar="SECONDS", type=_positive_float, default=None,
+                   help="override the scenario's duration, s")
+    r.add_argument("--no-animation", action="store_true", help="skip the GIF (faster)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+
+    sub.add_parser("list", help="list the built-in scenarios", formatter_class=fmt,
+                   description="The built-in scenarios, one line each: name, thesis section "
+                               "and title.", epilog="example:\n  vfnav list\n")
+
+    s = sub.add_parser("show", help="print a scenario's YAML", formatter_class=fmt,
+                       description="Print the YAML of a built-in scenario (or a file), to copy "
+                                   "and edit.",
+                       epilog="examples:\n  vfnav show quad-knot\n"
+                              "  vfnav show quad-knot > my.yaml && vfnav run my.yaml\n")
+    s.add_argument("scenario", metavar="NAME|FILE")
+
+    f = sub.add_parser("field", help="plot the vector field of a scenario's curve",
+                       formatter_class=fmt, epilog=_FIELD_EPILOG,
+                       description="Plot the field of a scenario's curve: arrows and "
+                                   "streamlines with the singular set in green (2D), sampled "
+                                   "arrows (3D).")
+    f.add_argument("scenario", metavar="NAME|FILE")
+    f.add_argument("--out", metavar="PNG", default=None,
+                   help="image file (default: <scenario name>-field.png)")
+    f.add_argument("--run", metavar="LABEL", default=None,
+                   help="which run's curve and field (scenarios with several runs)")
+    f.add_argument("--dpi", type=int, default=110, help="resolution of the image")
+    return p
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not v > 0 or v != v or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return v
+
+
+def _error(msg: str) -> int:
+    print(f"vfnav: error: {msg}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def _cmd_list() -> int:
+    from . import scenarios
+
+    rows = []
+    for name in scenarios.names():
+        scn = scenarios.load(name)
+        rows.append((name, scn.thesis, scn.title))
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    for name, thesis, title in rows:
+        print(f"{name:<{w0}}  {thesis:<{w1}}  {title}")
+    return EXIT_OK
+
+
+def _cmd_show(source: str) -> int:
+    from . import scenarios
+    from .scenarios.loader import resolve_source
+
+    try:
+        text, _ = resolve_source(source)
+    except scenarios.ScenarioError as exc:
+        return _error(str(exc))
+    sys.stdout.write(text if text.endswith("\n") else text + "\n")
+    return EXIT_OK
+
+
+def _summary(outcome: object, out: Path) -> None:
+    m = outcome.metrics  # type: ignore[attr-defined]
+    print(f"scenario {m['scenario']}: {m['status']}  ({m['duration']:g} s simulated in "
+          f"{m['wall_time']:.1f} s)")
+    for key in ("distance_final", "distance_max_after_convergence", "distance_bound",
+                "time_to_converge", "speed_error_rms", "obstacle_clearance_min"):
+        v = m.get(key)
+        if v is not None:
+            print(f"  {key:32s} {v:.4g}" if isinstance(v, float) else f"  {key:32s} {v}")
+    for name, c in m["checks"].items():
+        word = "skipped" if c["passed"] is None else ("ok" if c["passed"] else "FAILED")
+        val = c["value"]
+        val = f"{val:.4g}" if isinstance(val, float) else val
+        lim = c["limit"]
+        lim = f"{lim:.4g}" if isinstance(lim, float) else lim
+        print(f"  check {name:40s} {word:7s} {val} {c['op']} {lim}")
+    for w in m.get("why", []):
+        print(f"  why: {w}")
+    print(f"report: {out / 'report.html'}")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from . import scenarios
+
+    source = args.scenario or scenarios.DEFAULT_SCENARIO
+    try:
+        scn = scenarios.load(source)
+    except scenarios.ScenarioError as exc:
+        return _error(str(exc))
+    out = Path(args.out) if args.out else Path("runs") / scn.name
+    try:
+        outcome = scenarios.run_scenario(scn, out, duration=args.duration,
+                                         progress=not args.quiet,
+                                         animation=False if args.no_animation else None)
+    except (scenarios.ScenarioError, scenarios.RunFolderError) as exc:
+        return _error(str(exc))
+    if not args.quiet:
+        _summary(outcome, out)
+    return EXIT_OK if outcome.passed else EXIT_FAILED
+
+
+def _cmd_field(args: argparse.Namespace) -> int:
+    from . import plotting, scenarios
+
+    try:
+        scn = scenarios.load(args.scenario)
+        data = scenarios.field_data(scn, run=args.run)
+    except scenarios.ScenarioError as exc:
+        return _error(str(exc))
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d" if data["dim"] == 3 else None)
+    plotting.field_figure(data, ax)
+    out = Path(args.out) if args.out else Path(f"{scn.name}-field.png")
+    if out.parent and not out.parent.exists():
+        return _error(f"--out: no such folder {out.parent}")
+    fig.savefig(out, dpi=args.dpi)
+    plt.close(fig)
+    print(f"field of {scn.name}: {out}")
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``vfnav`` command line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code: 0 success, 1 a run diverged or failed its checks, 2 bad input.
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: 0 for --help/--version, 2 for bad arguments
+        return int(exc.code or 0)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_OK
+    try:
+        if args.command == "list":
+            return _cmd_list()
+        if args.command == "show":
+            return _cmd_show(args.scenario)
+        if args.command == "field":
+            return _cmd_field(args)
+        return _cmd_run(args)
+    except KeyboardInterrupt:
+        print("vfnav: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
