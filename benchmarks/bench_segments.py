@@ -11,11 +11,18 @@ and N = 100000 vertices it prints medians of
 for query points near the curve (within about 0.05 of it) and uniform in the bounding box
 (most of them well inside the knot's loops, far from every vertex), plus the windowed search
 (5.1). The JIT is warmed up before anything is timed.
+
+Each time is given twice: wall clock, and CPU time (of the calling thread for single queries,
+of the whole process for batches, so ``cpu`` is the cost per query on one core). On a machine
+shared with other work the wall clock is inflated; the CPU times are not, and the load average
+is printed for reference. An idle machine with ``c`` cores reaches about ``c / cpu`` queries per
+second in batches.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import time
@@ -44,25 +51,27 @@ def queries(v: np.ndarray, m: int, kind: str, rng: np.random.Generator) -> np.nd
     return np.ascontiguousarray(lo + rng.random((m, 3)) * (hi - lo))
 
 
-def median_time(fn, repeat: int) -> float:
-    """Median wall time of ``fn()`` over ``repeat`` runs, in seconds."""
-    times = []
+def median_time(fn, repeat: int, clock=time.process_time) -> tuple[float, float]:
+    """Median wall time and median ``clock`` time of ``fn()`` over ``repeat`` runs, seconds."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = clock(), time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+        wall.append(time.perf_counter() - t0)
+        cpu.append(clock() - c0)
+    return float(np.median(wall)), float(np.median(cpu))
 
 
-def single_latency(index, x: np.ndarray, repeat: int) -> float:
-    """Median time of one ``closest`` call with one point, in seconds."""
+def single_latency(index, x: np.ndarray, repeat: int) -> tuple[float, float]:
+    """Median wall and thread-CPU time of one ``closest`` call with one point, seconds."""
     rows = [x[i:i + 1] for i in range(len(x))]
 
     def run():
         for r in rows:
             S.closest(index, r)
 
-    return median_time(run, repeat) / len(rows)
+    wall, cpu = median_time(run, repeat, time.thread_time)
+    return wall / len(rows), cpu / len(rows)
 
 
 def main() -> None:
@@ -85,34 +94,42 @@ def main() -> None:
         threads = numba.get_num_threads()
     except ImportError:  # pragma: no cover
         threads = 1
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"vfnav segment kernel, leaf_size={args.leaf_size}, {threads} thread(s), "
-          f"medians of {repeat} runs")
+          f"{os.cpu_count()} CPU(s), load average {load:.2f}; medians of {repeat} runs")
+    print("times per query: wall clock / CPU time (see the module docstring)")
     for n_vert, m_batch in ((1000, 1_000_000), (100_000, 100_000)):
         if args.quick:
             m_batch //= 10
         v = knot(n_vert)
-        t_build = median_time(lambda v=v: S.build_index(v, True, args.leaf_size), repeat)
+        t_build = median_time(functools.partial(S.build_index, v, True, args.leaf_size),
+                              repeat, time.thread_time)
         index = S.build_index(v, True, args.leaf_size)
-        t_build2000 = median_time(lambda: S.build_index(knot(2000), True, args.leaf_size),
-                                  repeat) if n_vert == 1000 else None
-        print(f"\nN = {n_vert}: build {t_build * 1e3:.3f} ms"
-              + (f" (N = 2000: {t_build2000 * 1e3:.3f} ms incl. sampling)"
-                 if t_build2000 else ""))
+        line = f"\nN = {n_vert}: build {t_build[0] * 1e3:.3f} / {t_build[1] * 1e3:.3f} ms"
+        if n_vert == 1000:
+            v2 = knot(2000)
+            t2 = median_time(functools.partial(S.build_index, v2, True, args.leaf_size),
+                             repeat, time.thread_time)
+            line += f" (N = 2000: {t2[0] * 1e3:.3f} / {t2[1] * 1e3:.3f} ms)"
+        print(line)
         for kind in ("near", "uniform"):
             x = queries(v, m_batch, kind, rng)
-            t_batch = median_time(lambda x=x: S.closest(index, x), repeat)
-            t_one = single_latency(index, x[:2000], repeat)
+            wall, cpu = median_time(functools.partial(S.closest, index, x), repeat)
+            one_wall, one_cpu = single_latency(index, x[:2000], repeat)
             res = S.closest(index, x)
-            print(f"  {kind:8s} batch {m_batch / t_batch / 1e6:7.2f} M queries/s "
-                  f"({t_batch / m_batch * 1e6:7.3f} us/query), single {t_one * 1e6:6.2f} us, "
+            print(f"  {kind:8s} batch of {m_batch}: {m_batch / wall / 1e6:6.2f} M queries/s "
+                  f"({wall / m_batch * 1e9:6.0f} / {cpu / m_batch * 1e9:6.0f} ns); "
+                  f"single {one_wall * 1e6:5.2f} / {one_cpu * 1e6:5.2f} us; "
                   f"mean D {res.distance.mean():.3f}")
         # Local search (5.1): warm start at the true segment, +-5% of the curve.
         x = queries(v, m_batch, "near", rng)
         centre = S.closest(index, x).seg
         half = max(1, n_vert // 20)
-        t_win = median_time(lambda x=x, c=centre: S.closest_window(index, x, c, half), repeat)
-        print(f"  window   batch {m_batch / t_win / 1e6:7.2f} M queries/s "
-              f"({t_win / m_batch * 1e6:7.3f} us/query), half width {half} segments")
+        wall, cpu = median_time(functools.partial(S.closest_window, index, x, centre, half),
+                                repeat)
+        print(f"  window   batch of {m_batch}: {m_batch / wall / 1e6:6.2f} M queries/s "
+              f"({wall / m_batch * 1e9:6.0f} / {cpu / m_batch * 1e9:6.0f} ns), half width "
+              f"{half} segments")
 
 
 if __name__ == "__main__":

@@ -42,7 +42,8 @@ DT = 0.01
 TREFOIL_FLOOR = 0.03
 #: "D_v meets D" (thesis: after about 2 s): |D_v - D| below this (1 cm) ...
 MEET_ATOL = 1e-2
-#: ... by this time. Measured: 1.3 s from s_v(0) = 0.5 (the thesis reports about 2 s).
+#: ... by this time. Measured: 1.51 s from s_v(0) = 0.5 (1.92 s for 1 mm; the thesis reports
+#: about 2 s).
 MEET_BY = 5.0
 
 
@@ -64,6 +65,7 @@ def test_norm_and_orthogonality_at_the_closest_parameter():
     # s_v = s* makes Phi_v the original field Phi (3.12) for a static curve.
     phi = VectorField(f.curve, TREFOIL_SPEED, gains.atan(0.5)).evaluate(P)
     unique = phi.unique
+    # Same formula on the same closest point; the two closest-point records agree to ~1e-12.
     np.testing.assert_allclose(rec.velocity[unique], phi.velocity[unique], atol=1e-9)
     # Any s_v: (3.53) is not normalized, its components are orthogonal only at a local
     # optimum: ||Phi_v||^2 = v_r^2 (1 - 2 G H grad D_v . T) (exact identity, roundings only).
@@ -87,6 +89,7 @@ def test_reverse_flips_the_traversal_only():
     fwd = AugmentedField(c, 1.0, gains.atan(0.5), 1.0)
     rev = AugmentedField(c, 1.0, gains.atan(0.5), 1.0, reverse=True)
     a, b = fwd.evaluate(2.0, TREFOIL_X0), rev.evaluate(2.0, TREFOIL_X0)
+    # Exact: the same arithmetic, with the sign of T flipped.
     np.testing.assert_allclose(a.convergent, b.convergent, atol=0)
     np.testing.assert_allclose(a.traversal, -b.traversal, atol=0)
     # (3.56) follows the local closest point whatever the direction of travel.
@@ -116,7 +119,7 @@ def test_corrective_term_sign_pulls_s_v_to_the_local_optimum():
     f = AugmentedField(c, 1.0, gains.atan(1.0), k_s=2.0)
     p = np.array([1.2, 0.0])                        # s* = 0
     zero = np.zeros(2)
-    assert f.s_v_rate(0.3, p, zero) < 0 < f.s_v_rate(-0.3, p, zero)
+    assert f.s_v_rate(0.3, p, zero) < 0 < f.s_v_rate(-0.3, p, zero)   # signs only
     assert f.s_v_rate(0.0, p, zero) == pytest.approx(0.0, abs=1e-15)   # D_v . T = 0 exactly
 
 
@@ -169,6 +172,7 @@ def test_measured_velocity_stops_s_v_with_the_robot_and_the_field_option_does_no
     f = AugmentedField(c, 1.0, gains.atan(1.0), k_s=1.0)
     p = np.array([1.1, 0.0])
     s0 = f.initial_parameter(p)
+    # No motion and D_v . T = 0 at s*: the rate is the closest point's rounding, ~1e-15/s.
     assert float(f.propagate(s0, p, p, 1.0)) == pytest.approx(float(s0), abs=1e-12)
     ahead = float(f.propagate(s0, p, p, 1.0, x_dot="field"))
     assert ahead > float(s0) + 0.1
@@ -202,7 +206,7 @@ def test_controller_memory_is_explicit():
     f = _trefoil_field()
     ctrl = AugmentedSingleIntegrator(f)
     u, rec, mem = ctrl(0.0, TREFOIL_X0)
-    assert isinstance(mem, AugmentedMemory) and mem.s_v == pytest.approx(
+    assert isinstance(mem, AugmentedMemory) and mem.s_v == pytest.approx(   # same query
         float(f.initial_parameter(TREFOIL_X0)))
     u2, rec2, mem2 = ctrl(0.0, TREFOIL_X0, mem)      # zero elapsed time: same s_v
     assert mem2.s_v == mem.s_v and np.array_equal(u, u2)
@@ -218,30 +222,30 @@ def test_controller_memory_is_explicit():
 def test_trefoil_from_the_closest_parameter_keeps_its_branch_through_the_crossings():
     """Figures 5.19-5.20: s_v(0) = s* (3.54); the robot converges and laps the trefoil."""
     f = _trefoil_field()
-    ctrl = AugmentedSingleIntegrator(f, substeps=1, global_signals=False)
+    ctrl = AugmentedSingleIntegrator(f, global_signals=False)
     res = sim.simulate(sim.SingleIntegrator(2), ctrl.policy(), TREFOIL_X0, 32.0, dt=DT)
     assert res.reason == sim.StopReason.FINISHED
     s_v, D_v = res.signals["s_v"], res.signals["D_v"]
     cp = f.curve.closest(res.x)                     # the global closest point, for comparison
     D = cp.distance
-    assert s_v[0] == pytest.approx(float(f.initial_parameter(TREFOIL_X0)))
+    assert s_v[0] == pytest.approx(float(f.initial_parameter(TREFOIL_X0)))   # (3.54), same query
     # s_v increases monotonically, through two full laps, without a jump.
     ds = np.diff(s_v)
     assert np.all(ds > 0) and ds.max() < 0.05       # ~|Phi_v| dt / |r'| <= 0.01 / 1
-    assert (s_v[-1] - s_v[0]) / (2 * np.pi) > 2.0
+    assert (s_v[-1] - s_v[0]) / (2 * np.pi) > 2.0   # two laps (2.1 measured)
     late = res.t >= 20.0
     assert D_v[late].max() < TREFOIL_FLOOR
     # Passing the triple point (the origin): the global s* jumps between branches, s_v does
     # not, and D stays small (it can only be below D_v, the local optimum).
-    at_x = np.linalg.norm(res.x, axis=-1) < 0.2
+    at_x = np.linalg.norm(res.x, axis=-1) < 0.2     # within 20 cm of the triple point
     crossing = late & at_x
-    assert crossing.sum() > 10
+    assert crossing.sum() > 10                      # 0.4 m at 1 m/s: ~40 samples a pass
     assert D[crossing].max() < TREFOIL_FLOOR
     assert np.all(D[late] <= D_v[late] + 1e-9)      # a global optimum; closest-point accuracy
     jumps = np.abs(np.diff(np.unwrap(cp.s[late])))
     assert jumps.max() > 1.0                        # the global closest point switched branch
     # Early on, before convergence, crossings make D drop to ~0 while D_v does not (Fig. 5.20).
-    early = (res.t < 20.0) & (np.abs(D - D_v) > 0.05)
+    early = (res.t < 20.0) & (np.abs(D - D_v) > 0.05)   # 5 cm: well above the floor
     assert early.any() and np.all(D[early] < D_v[early])
 
 
@@ -251,7 +255,7 @@ def test_trefoil_from_elsewhere_meets_the_closest_point():
     s0 = 0.5
     rec0 = f.evaluate(s0, TREFOIL_X0)
     assert abs(float(rec0.orthogonality)) > 1.0     # far from D_v^T T = 0
-    ctrl = AugmentedSingleIntegrator(f, substeps=1)  # logs the global D and s* as signals
+    ctrl = AugmentedSingleIntegrator(f)  # logs the global D and s* as signals
     res = sim.simulate(sim.SingleIntegrator(2), ctrl.policy(), TREFOIL_X0, 6.0, dt=DT,
                        memory0=s0)
     D_v, D = res.signals["D_v"], res.signals["D"]
@@ -261,7 +265,7 @@ def test_trefoil_from_elsewhere_meets_the_closest_point():
     k = met[0]
     # The local optimum reached is the global one: s_v = s* (mod 2 pi) there.
     gap = (res.signals["s_v"][k] - res.signals["s_star"][k] + np.pi) % (2 * np.pi) - np.pi
-    assert abs(gap) < 0.05
+    assert abs(gap) < 0.05      # D_v within 1 cm of D at a distance ~1 m: |s_v - s*| ~ 1e-2
     # ... and they stay together for the rest of the run (no crossing before t = 6 s).
     assert np.all(np.abs(D_v[k:] - D[k:]) < MEET_ATOL)
 

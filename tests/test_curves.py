@@ -368,21 +368,20 @@ def test_reach_circle_trefoil_eight_and_polyline_circle():
     np.testing.assert_allclose(poly.reach(), 2.0, rtol=1e-3)  # chord vs arc, (pi/500)^2 / 6
 
 
-def test_reach_bottleneck_of_open_curve():
-    # An open U of two parallel lines 2w apart joined by a half circle of radius w0 > w... the
-    # curve r(s) = (s, w) for the top, so use a smooth hairpin: x = L cos(s)... Instead: a
-    # stadium with the bend radius 1.0 and a waist narrowed to 2 * 0.3 by a smooth bump.
-    # Oracle: the waist's double normal, found independently by minimizing the vertical gap.
+def test_reach_bottleneck_of_a_waisted_curve():
+    # An ellipse-like curve pinched at x = 0 by a smooth bump: r = (3 cos s, sin s (1 - 0.7
+    # exp(-(x / 0.8)^2))). By symmetry its narrowest double normal joins (0, +-0.3), half
+    # length 0.3, while its radii of curvature stay above that: the bottleneck (a local
+    # minimum of the pair distance, not the curvature) sets the reach.
     def r(s):
         s = np.asarray(s, dtype=float)
         x = 3.0 * np.cos(s)
-        y = np.sin(s) * (1.0 - 0.7 * np.exp(-(x / 0.8) ** 2))
+        y = np.sin(s) * (1.0 - 0.7 * np.exp(-((x / 0.8) ** 2)))
         return np.c_[x, y]
 
     c = Parametric(r, (0.0, TWO_PI), True)
-    # By symmetry the waist is at x = 0 (s = pi/2 and 3 pi/2): half width 1 - 0.7 = 0.3.
     assert 1.0 / c.max_curvature() > 0.3
-    np.testing.assert_allclose(c.reach(), 0.3, rtol=1e-8)
+    np.testing.assert_allclose(c.reach(), 0.3, rtol=1e-8)  # Nelder-Mead on the pair, 1e-10 in s
 
 
 # ------------------------------------------------------------------------ lengths
@@ -447,6 +446,21 @@ def test_closest_local_keeps_the_branch_at_a_self_intersection(name, s_cross):
     assert np.max(np.abs(np.angle(np.exp(1j * (glob - s_path))))) > 0.5
 
 
+def window_distance(c, kind, r, window, p):
+    """Brute-force distance from ``p`` to the part of ``c`` with ``s`` in ``window``."""
+    if kind == "parametric":
+        return float(brute_closest(r, window, False, p[None, :], n_dense=20_000)[0][0])
+    # Polyline: the vertices inside the window and its two end points, exact segments.
+    a, b = window
+    L = c.length()
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(
+        np.diff(np.vstack([c.vertices, c.vertices[:1]]), axis=0), axis=-1))])[:-1]
+    inside = np.concatenate([cum + k * L for k in (-1, 0, 1)])
+    inside = np.sort(inside[(inside > a) & (inside < b)])
+    V = c.point(np.concatenate([[a], inside, [b]]))
+    return float(segment_distances(V, False, p[None, :]).min())
+
+
 @pytest.mark.parametrize("kind", ["parametric", "polyline"])
 def test_closest_local_matches_brute_force_in_the_window(kind):
     rng = np.random.default_rng(31)
@@ -465,28 +479,27 @@ def test_closest_local_matches_brute_force_in_the_window(kind):
     P = rng.uniform(-2.2, 2.2, size=(30, 2))
     s_prev = rng.uniform(*c.interval, size=30)
     cp = c.closest_local(P, s_prev, window=w)
-    # The search covers the window and at most one more sample (parametric) or segment
-    # (polyline) on each side.
+    # The search covers the window, made of whole samples (parametric) or segments (polyline):
+    # at most two more on each side.
     if kind == "parametric":
         ds = span / c.samples
     else:
         V = np.vstack([c.vertices, c.vertices[:1]])
         ds = float(np.max(np.linalg.norm(np.diff(V, axis=0), axis=-1)))
     for i in range(len(P)):
-        # Brute force over the nominal window and over it widened by that extra piece: the
+        # Brute force over the nominal window and over it widened by those extra pieces: the
         # result lies between the two.
         inner = (s_prev[i] - w, s_prev[i] + w)
-        outer = (s_prev[i] - w - ds, s_prev[i] + w + ds)
-        d_in, _ = brute_closest(r, inner, False, P[i:i + 1], n_dense=20_000)
-        d_out, _ = brute_closest(r, outer, False, P[i:i + 1], n_dense=20_000)
-        assert d_out[0] - atol <= cp.distance[i] <= d_in[0] + atol
+        outer = (s_prev[i] - w - 2 * ds, s_prev[i] + w + 2 * ds)
+        d_in, d_out = (window_distance(c, kind, r, win, P[i]) for win in (inner, outer))
+        assert d_out - atol <= cp.distance[i] <= d_in + atol
         gap = np.abs(np.angle(np.exp(1j * (cp.s[i] - s_prev[i]) * TWO_PI / span))) * span / TWO_PI
-        assert gap <= w + ds
+        assert gap <= w + 2 * ds
 
 
 def test_closest_near_stays_on_branch():
     c = curves.named("lemniscate")
-    p = np.array([0.0, 0.05])  # near the crossing (s = pi/2 and 3 pi/2): both branches close
+    p = np.array([0.02, 0.05])  # near the crossing (s = pi/2, 3 pi/2): both branches close
     found = []
     for s_guess in (np.pi / 2 + 0.01, 3 * np.pi / 2 - 0.01):
         cp = c.closest_near(p, s_guess, window=0.1)
@@ -562,10 +575,12 @@ def test_polyline_from_points_cleans_densifies_and_smooths():
     assert seg.max() <= 0.1 + 1e-15
     np.testing.assert_allclose(dense.length(), closed.length(), rtol=1e-14)  # same shape
     np.testing.assert_allclose(dense.closest(closed.vertices).distance, 0.0, atol=1e-15)
-    smooth = Polyline.from_points(P, closed=False, densify=0.05, smooth=20)
-    np.testing.assert_array_equal(smooth.vertices[[0, -1]], P[[0, 5]])  # ends stay
-    assert smooth.max_curvature() < dense.max_curvature()
-    assert smooth.length() < open_.length()  # a smoothed corner is a shortcut
+    smooth_open = Polyline.from_points(P, closed=False, densify=0.05, smooth=20)
+    np.testing.assert_array_equal(smooth_open.vertices[[0, -1]], P[[0, 5]])  # ends stay
+    assert smooth_open.length() < open_.length()  # a smoothed corner is a shortcut
+    smooth = Polyline.from_points(P, closed=True, densify=0.05, smooth=80)
+    fine = Polyline.from_points(P, closed=True, densify=0.05)
+    assert smooth.max_curvature() < 0.5 * fine.max_curvature()  # corners rounded
 
 
 # --------------------------------------------------------------------- bad inputs
@@ -620,7 +635,7 @@ def test_bad_parametric():
     with pytest.raises(ValueError, match="Expected `r` to return points of dimension n >= 2"):
         Parametric(lambda s: s[:, None], (0.0, 1.0), False)
     with pytest.raises(ValueError, match="Expected `r` to return finite values"):
-        Parametric(lambda s: np.c_[np.log(s), s], (0.0, 1.0), False)
+        Parametric(lambda s: np.c_[np.where(s > 0.5, np.nan, s), s], (0.0, 1.0), False)
     with pytest.raises(ValueError, match=r"Expected `dr` to map s of shape \(m,\) to an array "
                                          r"of shape \(m, 2\)"):
         Parametric(circle, (0.0, TWO_PI), True, dr=lambda s: np.c_[s, s, s])

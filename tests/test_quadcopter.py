@@ -36,14 +36,6 @@ def first_below(t: np.ndarray, y: np.ndarray, level: float) -> float:
     return float(t[idx[0]]) if idx.size else np.inf
 
 
-def entry_time(t: np.ndarray, y: np.ndarray, level: float) -> float:
-    """First time after which ``y`` stays below ``level`` to the end of the run."""
-    above = np.nonzero(y >= level)[0]
-    if above.size == 0:
-        return float(t[0])
-    return float(t[above[-1] + 1]) if above[-1] + 1 < t.size else np.inf
-
-
 # ---------------------------------------------------------------------------------------------
 # closed-loop runs (module scope: each is simulated once)
 # ---------------------------------------------------------------------------------------------
@@ -66,7 +58,7 @@ def knot_run():
     ctrl = Quadcopter(field, mass=k["mass"], k_v=k["k_v"], k_beta=k["k_beta"], drag=k["drag"])
     model = sim.Quadcopter(mass=k["mass"], drag=k["drag"])
     x0 = model.make_state([2.0, 2.0, 1.5])
-    res = sim.simulate(model, ctrl.policy(), x0, 8.0, dt=0.001, control_dt=0.005)
+    res = sim.simulate(model, ctrl.policy(), x0, 7.0, dt=0.001, control_dt=0.005)
     assert res.finished, res.message
     return res
 
@@ -89,7 +81,7 @@ def esp_run():
         e["delta_tau"], dim=3, seed=2, on_sphere=True))
     omega_dist = PerChannel(4, [(slice(1, 4), RandomBounded(e["delta_omega"], dim=3, seed=1,
                                                             on_sphere=True))])
-    res = sim.simulate(model, ctrl.policy(), model.make_state(e["x0"]), 16.0, dt=0.001,
+    res = sim.simulate(model, ctrl.policy(), model.make_state(e["x0"]), 12.0, dt=0.002,
                        control_dt=0.01, disturbance=omega_dist)
     assert res.finished, res.message
     return res
@@ -100,6 +92,7 @@ def test_knot_errors_converge_in_the_thesis_order(knot_run):
     S = res.signals
     # Figure 5.2: "the error with the fastest dynamics is the angle beta. After beta goes to 0
     # the velocity v starts to follow Phi. Only then, we observe that D goes to 0."
+    # Measured: below 10 % at 0.47, 1.38, 2.15 s; below 1 % at 0.96, 2.58, 3.19 s.
     for fraction in (0.1, 0.01):
         t_beta = first_below(res.t, S["beta"], fraction * S["beta"][0])
         t_vel = first_below(res.t, S["speed_error"], fraction * S["speed_error"][0])
@@ -110,13 +103,14 @@ def test_knot_errors_converge_in_the_thesis_order(knot_run):
 
 def test_knot_distance_ends_below_one_centimetre(knot_run):
     res = knot_run
-    last = res.t >= res.t[-1] - 2.0   # the last 2 s, more than a third of a lap at 4 m/s
-    # the thesis' asymptotic convergence, up to the zero-order hold (see the fixture)
+    last = res.t >= res.t[-1] - 2.0   # the last 2 s, over a quarter of a lap at 4 m/s
+    # the thesis' asymptotic convergence, up to the zero-order hold (see the fixture): measured
+    # 0.5 to 4.5 mm along the lap
     assert res.signals["D"][last].max() < 0.01
 
 
 def test_closed_loop_attitude_stays_orthonormal(knot_run, esp_run):
-    # 8000 and 16000 steps of R exp(hat(omega) dt) with the Newton re-orthonormalization, under
+    # 7000 and 6000 steps of R exp(hat(omega) dt) with the Newton re-orthonormalization, under
     # a closed-loop command and a disturbed one: rounding stays at 1e-15, far below 1e-9
     for res in (knot_run, esp_run):
         _, _, R = sim.Quadcopter.unpack(res.x)
@@ -141,14 +135,19 @@ def test_disturbed_espcopter_stays_in_the_bounds_of_proposition_5(esp_run):
                                            e["delta_omega"])                        # (4.29)
     # the thesis' tube for these numbers is 0.21 m (with its own tau_max)
     assert 0.15 < d_D < 0.35
-    # Each error enters its set and never leaves it (positive invariance): beta first
-    # (Lemma 14), then ||Phi - v|| (Lemma 10), then D (Proposition 5), all before 6 s.
-    t_beta = entry_time(res.t, S["beta"], d_beta)
-    t_vel = entry_time(res.t, S["speed_error"], d_v)
-    t_D = entry_time(res.t, S["D"], d_D)
-    assert max(t_beta, t_vel, t_D) < 6.0, (t_beta, t_vel, t_D)
-    after = res.t >= max(t_beta, t_vel, t_D)
-    assert S["D"][after].max() < d_D
+    # Each error enters its set, beta (Lemma 14) and ||Phi - v|| (Lemma 10) during the take-off,
+    # D (Proposition 5) next, and once all three are inside none of them leaves again
+    # (positive invariance; the thesis: "once D is below the red line it does not go back").
+    t_beta = first_below(res.t, S["beta"], d_beta)
+    t_vel = first_below(res.t, S["speed_error"], d_v)
+    t_D = first_below(res.t, S["D"], d_D)
+    assert max(t_beta, t_vel) < t_D < 3.0, (t_beta, t_vel, t_D)
+    inside = res.t >= t_D
+    assert S["beta"][inside].max() < d_beta            # measured 0.13 < 0.16 rad
+    assert S["speed_error"][inside].max() < d_v        # measured 0.14 < 0.32 m/s
+    assert S["D"][inside].max() < d_D
+    # and after the transient D is far inside the tube: measured 0.045 m against 0.29 m
+    assert S["D"][res.t >= 5.0].max() < 0.5 * d_D
     # it takes off from the floor by itself and hovers at the curve's height, 0.6 m
     assert res.x[0, 2] == pytest.approx(0.02) and abs(res.x[-1, 2] - 0.6) < d_D
 

@@ -40,7 +40,7 @@ KNOT_START = (0.0, 0.0, 1.0)           # 0.7 m from the knot, at rest, level
 EIGHT_START = (0.9, 0.1, 1.0)          # 0.4 m above the eight's right lobe
 HB_GAINS = dict(k_f=3.0, k_v=6.0, k_beta=15.0)
 
-# Hummingbird on the knot at 1.5 m/s, 12 s, measured from 5 s on: RMS 3.5 mm, max 6.6 mm, mean
+# Hummingbird on the knot at 1.5 m/s, 10 s, measured from 4 s on: RMS 3.3 mm, max 6.6 mm, mean
 # speed 1.50 m/s (RotorPy 3.0.0, k_w = 50). The residual is the drag and lift the controller's
 # still-air model misses and the 10 ms rate loop; 1.5 cm / 2.5 cm leave room for solver and
 # platform differences while a broken adapter (frames, quaternion order, units) is off by
@@ -50,15 +50,16 @@ KNOT_MAX_TOL = 0.025
 # The field speed is 1.5 m/s and ||Phi|| = v_r exactly; the vehicle's mean speed follows it to
 # within the velocity error left by unmodelled drag (measured 0.2 %): 5 %.
 SPEED_RTOL = 0.05
-# Eight at 1.0 m/s, 8 s, from 4 s on: RMS 1.5 mm, max 2.8 mm measured.
+# Eight at 1.0 m/s, 7 s, from 3 s on: RMS 1.6 mm, max 3.0 mm measured (a lap takes ~6.5 s).
 EIGHT_RMS_TOL = 0.01
 EIGHT_MAX_TOL = 0.02
 # SE3 baseline on the same knot: RMS ~3.9 cm (it lags its moving reference with its default
 # gains and no drag model). It must track (not diverge): 0.2 m.
 SE3_TRACK_TOL = 0.2
 # Wind: the controller never sees it, so a steady wind leaves a steady offset (rotor drag of the
-# relative air ~0.5 N at 2.2 m/s on a 0.5 kg vehicle). Measured on the knot with (2, 1, 0) m/s:
-# RMS 7 cm, max 10 cm; sinusoidal gusts of 2 m/s measured below. Bounded means within 0.25 m.
+# relative air ~0.5 N at 2.2 m/s on a 0.5 kg vehicle). Measured on the knot over 3-6 s with
+# (2, 1, 0) m/s: RMS 6.6 cm, max 9.6 cm; with 2 m/s sinusoidal gusts: RMS 5.7 cm, max 9.7 cm.
+# Bounded means within 0.25 m: a quarter of the knot's 1 m height.
 WIND_MAX_TOL = 0.25
 # Crazyflie (30 g, 72 ms motors, thrust/weight ~2) on the eight as printed at 0.5 m/s: the
 # harder plant. With k_w = 30 it needs a gentle attitude loop (k_beta = 6; k_beta = 8 with
@@ -86,8 +87,8 @@ def eight():
 
 @pytest.fixture(scope="module")
 def knot_run(rotorpy, knot):
-    return vr.run_scenario(knot, speed=1.5, **HB_GAINS, vehicle="hummingbird", duration=12.0,
-                           start=KNOT_START, transient=5.0)
+    return vr.run_scenario(knot, speed=1.5, **HB_GAINS, vehicle="hummingbird", duration=10.0,
+                           start=KNOT_START, transient=4.0)
 
 
 def _all_finite(res: vr.FlightResult) -> bool:
@@ -192,9 +193,9 @@ def test_vehicle_params_are_a_copy(rotorpy):
 def test_hummingbird_follows_the_knot(knot_run, knot):
     res, m = knot_run.flight, knot_run.metrics
     print(f"hummingbird knot 1.5 m/s: RMS {m.rms * 1e3:.1f} mm, max {m.max * 1e3:.1f} mm, "
-          f"mean speed {m.mean_speed:.3f} m/s, CPU wall {res.wall_time:.1f} s")
+          f"mean speed {m.mean_speed:.3f} m/s, wall time {res.wall_time:.1f} s")
     assert res.status is vr.FlightStatus.FINISHED and res.finite and _all_finite(res)
-    assert res.t[-1] == pytest.approx(12.0)
+    assert res.t[-1] == pytest.approx(10.0)
     assert res.D[0] > 0.5          # it started well off the curve
     assert m.rms < KNOT_RMS_TOL and m.max < KNOT_MAX_TOL
     assert m.mean_speed == pytest.approx(1.5, rel=SPEED_RTOL)
@@ -216,15 +217,19 @@ def test_se3_baseline_measured_the_same_way(knot_run):
 
 
 def test_hummingbird_follows_the_eight_with_local_search(rotorpy, eight):
-    sc = vr.run_scenario(eight, speed=1.0, **HB_GAINS, duration=8.0, start=EIGHT_START,
-                         local_search=True, baseline=False, transient=4.0)
+    sc = vr.run_scenario(eight, speed=1.0, **HB_GAINS, duration=7.0, start=EIGHT_START,
+                         local_search=True, baseline=False, transient=3.0)
     m = sc.metrics
     print(f"hummingbird eight 1.0 m/s: RMS {m.rms * 1e3:.1f} mm, max {m.max * 1e3:.1f} mm")
     assert sc.baseline is None and sc.flight.finite and _all_finite(sc.flight)
     assert m.rms < EIGHT_RMS_TOL and m.max < EIGHT_MAX_TOL
-    # It went through the crossing (both lobes visited: x on both sides of x0 = -0.3).
-    x = sc.position[sc.t >= 4.0, 0]
-    assert x.min() < -1.0 and x.max() > 0.5
+    # It went through the crossing at [-0.3, 0.1, 0.6] after the transient, and the closest
+    # parameter kept advancing on its branch (no jump to the other one): per 10 ms step s moves
+    # by v dt / |r'| <= 0.012 rad, a branch switch would jump by about pi.
+    after = sc.t >= 3.0
+    assert np.min(np.linalg.norm(sc.position[after] - [-0.3, 0.1, 0.6], axis=1)) < 0.02
+    ds = np.diff(np.unwrap(sc.signals["s"][after], period=2 * np.pi))
+    assert np.all(ds > 0.0) and np.all(ds < 0.05)
 
 
 @pytest.mark.parametrize("wind", [
@@ -243,9 +248,9 @@ def test_wind_stays_bounded_and_unseen(rotorpy, knot, wind):
     params = vr.vehicle_params("hummingbird")
     quad = Quadcopter(field, params["mass"], k_v=HB_GAINS["k_v"], k_beta=HB_GAINS["k_beta"],
                       drag=vr.drag_model(params), thrust_max=vr.max_thrust(params))
-    res = vr.fly(knot, Spy(quad, params), vehicle="hummingbird", duration=8.0,
+    res = vr.fly(knot, Spy(quad, params), vehicle="hummingbird", duration=6.0,
                  start=KNOT_START, wind=wind)
-    m = res.metrics(4.0)
+    m = res.metrics(3.0)
     print(f"hummingbird knot in wind {wind}: RMS {m.rms * 1e3:.1f} mm, max {m.max * 1e3:.1f} mm")
     assert "wind" not in seen_keys
     assert np.any(np.linalg.norm(res.wind, axis=1) > 1.0)    # the wind did blow

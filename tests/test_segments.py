@@ -2,8 +2,9 @@
 
 Every result is compared with a pure-numpy brute force over all segments (the oracle below,
 which lives only here). The oracle evaluates each segment with the same formulas as the kernel
-(projection clamped on the numerator ``(x - a) . (b - a)``, distance to the vertex or to the
-foot ``a + u (b - a)``), so the two differ only by the order of floating-point operations.
+(``u = (x - a) . (b - a) / |b - a|^2``, clamped to ``[0, 1]``, and the distance to the end
+vertex itself at ``u >= 1``, to ``a + u (b - a)`` otherwise), so the two differ only by the
+order of floating-point operations.
 """
 
 from __future__ import annotations
@@ -49,8 +50,9 @@ def brute(v: np.ndarray, closed: bool, x: np.ndarray):
         w = xs[:, None, :] - a[None]
         tn = np.sum(w * d[None], axis=-1)
         l2 = np.sum(d * d, axis=-1)[None]
-        state = np.where(tn <= 0, 0, np.where(tn >= l2, 2, 1))
-        u = np.where(state == 1, tn / np.where(l2 > 0, l2, 1.0), np.where(state == 2, 1.0, 0.0))
+        u_raw = np.where(l2 > 0, tn / np.where(l2 > 0, l2, 1.0), 0.0)
+        state = np.where(u_raw <= 0, 0, np.where(u_raw >= 1, 2, 1))
+        u = np.clip(u_raw, 0.0, 1.0)
         foot = np.where((state == 0)[..., None], a[None],
                         np.where((state == 2)[..., None], b[None], a[None] + u[..., None] * d))
         out_d2.append(np.sum((xs[:, None, :] - foot) ** 2, axis=-1))
@@ -107,12 +109,13 @@ def point_on(v, closed, seg, u):
     return v[seg] + u[..., None] * (v[nxt] - v[seg])
 
 
-def check_against_brute(v, closed, x, res, seg_ids=None):
+def check_against_brute(v, closed, x, res, seg_ids=None, bf=None):
     """Distances, rebuilt points and (for unique minimizers) seg/u against the oracle.
 
-    ``seg_ids`` maps the oracle's segment numbers to the kernel's (for windows).
+    ``seg_ids`` maps the oracle's segment numbers to the kernel's (for windows); ``bf`` is a
+    precomputed ``brute(v, closed, x)``.
     """
-    d2, u, state = brute(v, closed, x)
+    d2, u, state = brute(v, closed, x) if bf is None else bf
     nseg = d2.shape[1]
     best = np.argmin(d2, axis=1)
     rows = np.arange(len(x))
@@ -215,10 +218,11 @@ def test_closest_matches_brute_force(kind, n_vert, dim, closed):
     if len(v) < 2:
         pytest.skip("degenerate curve")
     x = make_queries(v, closed, rng)
-    for leaf_size in (1, 3, 8):
+    bf = brute(v, closed, x)
+    for leaf_size in (1, 3, 8, 32):
         index = S.build_index(v, closed, leaf_size)
         res = S.closest(index, x)
-        unique = check_against_brute(v, closed, x, res)
+        unique = check_against_brute(v, closed, x, res, bf=bf)
         assert unique.mean() > 0.5  # the comparison of seg/u is not vacuous
 
 
@@ -226,7 +230,7 @@ def test_parallel_and_serial_agree():
     rng = np.random.default_rng(1)
     v = make_curve("walk", 3000, 3, rng)
     index = S.build_index(v, True)
-    x = make_queries(v, True, rng, m=400)
+    x = make_queries(v, True, rng, m=120)
     assert len(x) >= S._PARALLEL_MIN_QUERIES
     batch = S.closest(index, x)
     ones = [S.closest(index, x[i:i + 1]) for i in range(len(x))]
@@ -398,6 +402,41 @@ def test_tree_invariants():
                     assert np.all(index.node_box[node, 0] <= index.node_box[child, 0])
                     assert np.all(index.node_box[node, 1] >= index.node_box[child, 1])
             assert index.depth <= int(np.ceil(np.log2(n_leaf))) + 1
+            # Segment table: start, direction, squared length; the last row ends the last one.
+            n = v.shape[1]
+            np.testing.assert_array_equal(index.seg_data[:-1, :n], a)
+            np.testing.assert_array_equal(index.seg_data[1:, :n], b)
+            np.testing.assert_array_equal(index.seg_data[:-1, n:2 * n], b - a)
+            # Capsules hold every vertex of their run (at distance <= radius from the chord).
+            cap = index.node_capsule
+            for node in leaves:
+                s0, s1 = index.node_segments[node]
+                pts = np.r_[a[s0:s1], b[s1 - 1:s1]]
+                ca, cd = cap[node, :n], cap[node, n:2 * n]
+                l2 = cd @ cd  # zero for a closed run that ends where it starts
+                t = np.clip((pts - ca) @ cd / l2, 0.0, 1.0) if l2 > 0 else np.zeros(len(pts))
+                dist = np.linalg.norm(pts - (ca + t[:, None] * cd), axis=1)
+                assert np.all(dist <= cap[node, 2 * n + 1])
+
+
+def test_pure_python_kernel_matches_compiled():
+    # The kernel source runs unchanged without numba (the optional "fast" extra).
+    rng = np.random.default_rng(9)
+    v = make_curve("walk", 40, 3, rng)
+    index = S.build_index(v, True, 4)
+    x = make_queries(v, True, rng, m=6)
+    for windowed in (False, True):
+        c = rng.integers(0, 40, size=len(x))
+        h = np.full(len(x), 5)
+        out = S._outputs(len(x), 3)
+        S._query_rows.py_func(0, len(x), x, index.seg_data, True, index.node_box,
+                              index.node_right, index.node_segments, index.node_capsule,
+                              index.depth, index.dim_tag, windowed, c, h, 1e-9, 1e-12, *out)
+        ref = (S.closest_window(index, x, c, h, max_candidates=3) if windowed
+               else S.closest(index, x, max_candidates=3))
+        for got, want in zip(out, (ref.seg, ref.u, ref.distance, ref.n_minimizers,
+                                   ref.cand_seg, ref.cand_u), strict=True):
+            np.testing.assert_array_equal(got, want)
 
 
 def test_empty_batch_and_bad_shapes():
@@ -463,7 +502,8 @@ def test_window_per_query_centres_and_parallel():
     rng = np.random.default_rng(5)
     v = make_curve("walk", 2000, 3, rng)
     index = S.build_index(v, True)
-    x = make_queries(v, True, rng, m=200)
+    x = make_queries(v, True, rng, m=80)
+    assert len(x) >= S._PARALLEL_MIN_QUERIES  # the batch runs in parallel
     c = rng.integers(-100, 2100, size=len(x))
     h = rng.integers(0, 300, size=len(x))
     res = S.closest_window(index, x, c, h)

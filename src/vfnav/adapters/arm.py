@@ -73,8 +73,9 @@ __all__ = [
 #: moves at about 0.13 m/s on the 0.15 m circle.
 DEFAULT_SPEED = 0.5
 #: Gain ``k_f`` of the field's ``atan`` G function, 1/rad: near the curve ``D`` decays at about
-#: ``(2/pi) k_f v_r`` = 1.6 /s.
-DEFAULT_K_F = 5.0
+#: ``(2/pi) k_f v_r`` = 3.2 /s. With the 100 Hz hold this leaves ``D`` at about 1e-3 rad after
+#: convergence (with ``k_f = 5``: about 2e-3 rad).
+DEFAULT_K_F = 10.0
 #: Joint-velocity limit, rad/s, every joint: a conservative bound for a KR5-sized arm (its
 #: axes are rated at 2.7 rad/s and more); the field speed stays below it, so it never binds.
 DEFAULT_Q_DOT_MAX = 1.0

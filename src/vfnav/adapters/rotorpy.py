@@ -46,11 +46,32 @@ Example (the scenario entries ``rotorpy-knot``, ``rotorpy-knot-wind`` and
 
     knot = curves.named("knot", scale=0.5, offset_z=1.5)
     res = vr.run_scenario(knot, speed=1.5, k_f=3.0, k_v=6.0, k_beta=15.0,
-                          vehicle="hummingbird", wind=None, duration=15.0,
+                          vehicle="hummingbird", wind=None, duration=10.0,
                           start=(0.0, 0.0, 1.0))
     res.t, res.position, res.D, res.signals      # the vector-field flight, (K,), (K, 3), (K,)
     res.metrics.rms, res.metrics.max             # distance to the curve after the transient, m
     res.baseline.D, res.baseline_metrics.rms     # RotorPy's SE3Control on the same curve
+
+Settings tested with RotorPy 3.0.0 (``tests/test_rotorpy.py``; distance to the curve after the
+transient, RMS / max):
+
+==============================  ==========  ===========================  ===================
+vehicle, curve                  speed       gains k_f, k_v, k_beta, k_w  vector field / SE3
+==============================  ==========  ===========================  ===================
+hummingbird, knot (scale 0.5,   1.5 m/s     3, 6, 15, 50                 3.3 / 6.6 mm;
+offset_z 1.5), start (0, 0, 1)                                           SE3 39 / 50 mm
+same, wind (2, 1, 0) m/s        1.5 m/s     3, 6, 15, 50                 66 / 96 mm
+hummingbird, eight (5.7) as     1.0 m/s     3, 6, 15, 50, local search   1.6 / 3.0 mm
+printed, start (0.9, 0.1, 1)
+crazyflie, eight (5.7)          0.5 m/s     3, 4, 6, 30, local search    1.2 / 2.3 mm;
+start (0.9, 0.1, 0.8)                                                    SE3 9 / 20 mm
+==============================  ==========  ===========================  ===================
+
+Limits seen: the eight's lobe tips have a 0.24 m radius of curvature, so at 1.5 m/s the
+hummingbird is asked for about 1 g sideways on top of its transient and flips (RotorPy's rate
+loop lags the commanded rates); the crazyflie tumbles with ``k_beta = 8`` and ``k_w = 50``
+(72 ms motors). A flight that leaves the curve without going 20 m away still ends FINISHED:
+judge it by its metrics.
 
 ``wind`` accepts ``None``, a constant wind vector ``(3,)`` in m/s, a mapping
 ``{"type": "constant", "vector": [wx, wy, wz]}`` or ``{"type": "sinusoid", "amplitudes":

@@ -13,10 +13,16 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, as_points, expected
-from ..field.augmented import DEFAULT_SUBSTEPS, AugmentedField, AugmentedRecord
+from .._validation import as_finite_scalar, as_points, as_positive, expected
+from ..field.augmented import AugmentedField, AugmentedRecord
 
-__all__ = ["AugmentedSingleIntegrator", "AugmentedMemory"]
+__all__ = ["AugmentedSingleIntegrator", "AugmentedMemory", "MAX_STEP"]
+
+#: Longest RK4 substep of (3.56), s. ``s_v`` relaxes at the rate ``k_s Omega_v`` and its
+#: feed-forward varies as the robot turns (at about ``v_r kappa``); 10 ms resolves both for
+#: rates up to ~100/s (RK4 is stable up to ``h * rate = 2.8``). At 100 Hz it is one substep,
+#: whose result differs from 4 substeps by ~1e-10 rad on the trefoil run.
+MAX_STEP = 0.01
 
 _VELOCITY_SOURCES = ("command", "measured", "field")
 
@@ -67,8 +73,9 @@ class AugmentedSingleIntegrator:
         the positions, ``(x_k - x_{k-1}) / (t_k - t_{k-1})``, so ``s_v`` stops when the robot
         stops. ``"field"``: ``Phi_v`` re-evaluated at every RK4 stage (the continuous-time
         reading of ``x_dot = Phi_v``).
-    substeps : int
-        RK4 steps per interval between calls.
+    max_step : float
+        Longest RK4 substep over an interval between calls, s (:data:`MAX_STEP`); an interval
+        of length ``dt`` takes ``ceil(dt / max_step)`` equal substeps.
     global_signals : bool
         Also log the global closest point (``D`` and ``s_star``, one global query per call),
         for the comparison of Figures 5.20 and 5.22.
@@ -86,18 +93,16 @@ class AugmentedSingleIntegrator:
     """
 
     def __init__(self, field: AugmentedField, *, velocity: str = "command",
-                 substeps: int = DEFAULT_SUBSTEPS, global_signals: bool = True) -> None:
+                 max_step: float = MAX_STEP, global_signals: bool = True) -> None:
         if not isinstance(field, AugmentedField):
             raise TypeError("Expected `field` to be a vfnav.field.AugmentedField, got "
                             f"{type(field).__name__}")
         if velocity not in _VELOCITY_SOURCES:
             raise TypeError(f"Unknown velocity {velocity!r}; expected one of "
                             f"{', '.join(_VELOCITY_SOURCES)}")
-        if int(substeps) != substeps or substeps < 1:
-            raise expected("substeps", "be an integer >= 1", substeps)
         self.field = field
         self.velocity = velocity
-        self.substeps = int(substeps)
+        self.max_step = as_positive(max_step, "max_step")
         self.global_signals = bool(global_signals)
 
     def advance(self, t: float, position: Any, memory: Any = None) -> float:
@@ -128,8 +133,8 @@ class AugmentedSingleIntegrator:
             raise expected("t", f"be >= the memory's time {memory.t:g}", t)
         x_dot: Any = {"command": memory.command, "measured": None,
                       "field": "field"}[self.velocity]
-        return float(self.field.propagate(memory.s_v, memory.position, p, dt, x_dot,
-                                          self.substeps))
+        substeps = max(1, int(np.ceil(dt / self.max_step * (1.0 - 1e-9))))
+        return float(self.field.propagate(memory.s_v, memory.position, p, dt, x_dot, substeps))
 
     def __call__(self, t: float, position: Any, memory: Any = None
                  ) -> tuple[np.ndarray, AugmentedRecord, AugmentedMemory]:

@@ -9,6 +9,7 @@ import numpy as np
 
 from .._validation import as_finite_array, as_nonnegative, as_positive, expected
 from ..field import VectorField
+from ..sim.models import skid_steer_wheel_speeds
 from ._guidance import Guidance, check_field
 from .integrators import field_signals
 
@@ -169,7 +170,6 @@ class SkidSteer(DifferentialDrive):
         super().__init__(field, d, local_search=local_search, window=window)
         self.a = as_nonnegative(a, "a")
         self.b = as_positive(b, "b")
-        self._c = (self.a**2 + self.b**2) / (2.0 * self.b)
 
     def __call__(self, t: float, pose: Any, memory: Any = None) -> tuple[np.ndarray, Any, Any]:
         """Wheel speeds ``[v_left, v_right]`` (m/s) for the robot's pose.
@@ -189,4 +189,4 @@ class SkidSteer(DifferentialDrive):
             ``(wheel speeds (2,), record, memory)``.
         """
         (v, w), rec, memory = self.body_command(t, pose, memory)
-        return np.array([v - self._c * w, v + self._c * w]), rec, memory
+        return skid_steer_wheel_speeds(np.array([v, w]), self.a, self.b), rec, memory

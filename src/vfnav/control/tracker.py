@@ -9,6 +9,7 @@ import numpy as np
 
 from .._validation import as_finite_scalar, as_positive, expected
 from ..curves import Curve
+from ..sim.models import skid_steer_wheel_speeds
 from .ground import feedback_linearization
 
 __all__ = ["TrajectoryTracker"]
@@ -144,12 +145,13 @@ class TrajectoryTracker:
         from ..sim import Step
 
         d = as_positive(d, "d")
-        c = None if a is None or b is None else (a * a + b * b) / (2.0 * b)
+        skid = a is not None and b is not None
 
         def policy(t: float, x: np.ndarray, memory: Any) -> Step:
             p = x[:2] + d * np.array([np.cos(x[2]), np.sin(x[2])])
             v, w = feedback_linearization(self.velocity(t, p), x[2], d)
-            u = np.array([v, w]) if c is None else np.array([v - c * w, v + c * w])
+            body = np.array([v, w])
+            u = skid_steer_wheel_speeds(body, a, b) if skid else body
             return Step(u=u, signals=self._signals(t, p))
 
         return policy

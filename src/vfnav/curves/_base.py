@@ -569,7 +569,7 @@ class Curve(ABC):
         Only the part of the curve within ``window`` (in parameter units) of ``s_previous`` is
         searched, so a robot on a self-intersecting curve keeps its branch at a crossing. The
         searched part is made of whole samples of the dense polyline: it covers
-        ``[s_previous - window, s_previous + window]`` and at most one sample more on each side
+        ``[s_previous - window, s_previous + window]`` and at most two samples more on each side
         (clipped to the interval of an open curve; the whole curve when the window covers it).
         The result is the closest point on that part, which is an end of it when the distance
         still decreases there. The warm start is an explicit input; feed the returned ``s``
@@ -909,7 +909,8 @@ def _newton_minimize(curve: Curve, q, s, lo, hi, t, ds) -> tuple[np.ndarray, np.
         b = np.where(g > 0, x, b)
         a = np.where(g < 0, x, a)
         newton = x - g / np.where(h > 0, h, 1.0)
-        ok = (h > 0) & (newton > a) & (newton < b)
+        # Non-strict: a converged Newton step may land on the bracket end it just moved.
+        ok = (h > 0) & (newton >= a) & (newton <= b)
         x_new = np.where(g == 0, x, np.where(ok, newton, 0.5 * (a + b)))
         step = np.abs(x_new - x)
         x = x_new

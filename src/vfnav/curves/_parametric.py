@@ -218,7 +218,12 @@ class Parametric(Curve):
             block = vals[pos:pos + g.size].reshape(g.shape + (-1,))
             pos += g.size
             h = _FD_STEP[k] * span
-            fd[k] = np.tensordot(_STENCILS[k][1], block, axes=(0, 0)) / h**k
+            # Term by term (not a BLAS product): each value then depends on its own stencil
+            # only, so a batch gives the same bits as its points one by one.
+            acc = np.zeros_like(block[0])
+            for w_j, v_j in zip(_STENCILS[k][1], block, strict=True):
+                acc += w_j * v_j
+            fd[k] = acc / h**k
         for k in range(1, order + 1):
             out.append(fd[k] if k in fd else self._call(self._fns[k], s, t, tv))
         return tuple(out)

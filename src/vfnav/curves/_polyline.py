@@ -384,7 +384,7 @@ class Polyline(Curve):
         window : float, optional
             Half width of the searched window, in arc length; defaults to 1/20 of the length.
             The searched segments cover ``[s_previous - window, s_previous + window]``, and at
-            most one segment more.
+            most two segments more on each side.
         unique_rtol : float
             Relative tolerance under which a second minimizer makes the point non-unique.
 

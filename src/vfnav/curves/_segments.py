@@ -7,10 +7,13 @@ search (5.1) restricted to a window of segments around a warm start.
 The spatial index is a bounding-volume hierarchy: a binary tree of axis-aligned boxes whose
 leaves are runs of ``leaf_size`` consecutive segments. The tree is built top down by median
 splits of the leaf centres along the widest axis, and stored in depth-first order (the left
-child of node ``k`` is ``k + 1``). A query is a branch-and-bound traversal with an explicit
-stack that opens the nearer child first and skips every box farther than the best distance so
-far (plus the minimizer tolerance). Unlike a k-d tree over vertices it stays fast for points
-far from every vertex, such as points inside a closed curve.
+child of node ``k`` is ``k + 1``). Each leaf also carries a capsule (its chord and a radius):
+a run along a smooth curve is nearly straight, so the capsule bounds it much more tightly than
+its box. A query is a branch-and-bound traversal with an explicit stack that opens the nearer
+child first and skips every box or capsule farther than the best distance so far (plus the
+minimizer tolerance). Unlike a k-d tree over vertices it stays fast for points far from every
+vertex, such as points inside a closed curve. The window search (5.1) is the same traversal,
+restricted to the segments of the window.
 
 Local minima and distinct minimizers
 ------------------------------------
@@ -53,7 +56,7 @@ __all__ = ["SegmentIndex", "ClosestSegments", "build_index", "closest", "closest
 
 #: Relative slack on the squared pruning radius. The foot ``a + u (b - a)`` of a segment can
 #: round to just outside the segment's box, so a box is opened while its lower bound is within
-#: a few ulps of the current radius.
+#: a few ulps of the radius.
 _PRUNE_SLACK = 16.0 * np.finfo(np.float64).eps
 
 #: Relative inflation of a leaf capsule's radius, and of the query's size, covering the
@@ -68,8 +71,8 @@ _BUFFER_PER_CANDIDATE = 9
 
 #: Batches from this many queries on run in parallel (numba ``prange``) over chunks of
 #: ``_CHUNK`` queries; smaller batches run serially, without the thread start-up cost.
-_PARALLEL_MIN_QUERIES = 64
-_CHUNK = 64
+_PARALLEL_MIN_QUERIES = 256
+_CHUNK = 128
 
 #: Default number of consecutive segments per leaf (see ``benchmarks/bench_segments.py``).
 DEFAULT_LEAF_SIZE = 8

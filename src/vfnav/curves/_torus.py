@@ -294,7 +294,10 @@ class Torus(Curve):
             b = min(m, a + rows)
             sample = pts[None, :, :] if idx is None else pts[idx[a:b]]
             e = _wrap_in_place(q[a:b, None, :] - sample, self._periods)
-            d = np.sqrt(np.einsum("ijk,ijk->ij", e, e))
+            d2 = e[..., 0] * e[..., 0]
+            for j in range(1, self.dim):  # elementwise: the same bits in any batch
+                d2 += e[..., j] * e[..., j]
+            d = np.sqrt(d2)
             if valid is not None:
                 d = np.where(valid[a:b], d, np.inf)
             if cyclic:

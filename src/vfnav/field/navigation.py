@@ -360,8 +360,9 @@ class NavigationField:
 
     ``F`` is only piecewise smooth: it jumps where ``D_o^T Phi`` changes sign inside
     ``D_in0``, and at ``D_o = D_in`` when ``D_in0 = D_in``. :meth:`jacobian` and
-    :meth:`time_derivative` are central differences of ``F`` (with the curve's closest point
-    kept on its branch and the obstacle set of the record), exact to ``O(h^2)`` inside each
+    :meth:`time_derivative` are central differences of ``F`` (the original field kept on the
+    branch of the record's closest point through its own derivatives, the obstacle set of the
+    record queried again; see :meth:`derivatives_from`), exact to ``O(h^2)`` inside each
     piece; they are meaningless across a switch.
 
     With ``A = Phi`` and an obstacle on the curve, the direction of ``T_lambda`` near the point

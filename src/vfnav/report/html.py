@@ -77,7 +77,7 @@ function project(p){
   const ca = Math.cos(az), sa = Math.sin(az), ce = Math.cos(el), se = Math.sin(el);
   const x1 = ca*x - sa*y, y1 = sa*x + ca*y;          // rotate about z
   const y2 = ce*y1 - se*z, z2 = se*y1 + ce*z;        // tilt
-  const d = 2.6, f = zoom*Math.min(cv.width, cv.height)*0.95;
+  const d = 2.6, f = zoom*Math.min(cv.width, cv.height)*2.0;
   const s = f/(d + y2);
   return [cv.width/2 + s*x1, cv.height/2 - s*z2];
 }
@@ -266,6 +266,20 @@ def write_report(outcome: Any, folder: str | Path, *, figures: Sequence[Path] = 
              f"simulated in {m.get('wall_time', 0):.1f} s</p></header><main>"]
     if scn.description:
         parts.append(f"<section><p>{html.escape(scn.description)}</p></section>")
+    # viewer
+    data = json.dumps(viewer_data(outcome), separators=(",", ":"))
+    legend = "".join(f"<span><i style='background:{tr['color']}'></i>"
+                     f"{html.escape(tr['label'])}</span>"
+                     for tr in viewer_data(outcome)["traces"])
+    what = "tool path and target circle" if outcome.geometry.dim > 3 else \
+        "curve (black) and trajectories"
+    parts.append("<section><h2>Interactive 3D view</h2><p style='font-size:12px'>" + what
+                 + ". Drag to rotate, scroll to zoom, slide to move in time.</p>"
+                 "<canvas id='viewer'></canvas><div><input id='time' type='range' min='0' "
+                 "max='1000' style='width:60%'> <span id='tlabel'></span></div>"
+                 f"<div class='legend'>{legend}</div>"
+                 f"<script type='application/json' id='viewer-data'>{data}</script>"
+                 f"<script>{_VIEWER_JS}</script></section>")
     # checks
     rows = []
     for name, c in m["checks"].items():
@@ -282,20 +296,6 @@ def write_report(outcome: Any, folder: str | Path, *, figures: Sequence[Path] = 
                  + "".join(rows) + "</table>"
                  + ("".join(f"<p class='fail'>{html.escape(w)}</p>" for w in m.get("why", [])))
                  + "</section>")
-    # viewer
-    data = json.dumps(viewer_data(outcome), separators=(",", ":"))
-    legend = "".join(f"<span><i style='background:{tr['color']}'></i>"
-                     f"{html.escape(tr['label'])}</span>"
-                     for tr in viewer_data(outcome)["traces"])
-    what = "tool path and target circle" if outcome.geometry.dim > 3 else \
-        "curve (black) and trajectories"
-    parts.append("<section><h2>Interactive 3D view</h2><p style='font-size:12px'>" + what
-                 + ". Drag to rotate, scroll to zoom, slide to move in time.</p>"
-                 "<canvas id='viewer'></canvas><div><input id='time' type='range' min='0' "
-                 "max='1000' style='width:60%'> <span id='tlabel'></span></div>"
-                 f"<div class='legend'>{legend}</div>"
-                 f"<script type='application/json' id='viewer-data'>{data}</script>"
-                 f"<script>{_VIEWER_JS}</script></section>")
     # metrics
     mrows = "".join(f"<tr><td>{k}</td><td>{_fmt(m.get(k))}</td></tr>" for k in _TOP_KEYS)
     parts.append("<section><h2>Metrics</h2><table>" + mrows + "</table>")

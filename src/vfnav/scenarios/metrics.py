@@ -163,8 +163,8 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
         se = np.asarray(tr.signals["speed_error"], dtype=np.float64)[ok]
     elif "Phi" in tr.signals and tr.role != "baseline":
         phi = np.asarray(tr.signals["Phi"], dtype=np.float64)[ok]
+        # the last row's velocity is a repeat of the one before: leave it out
         se = np.linalg.norm(phi - vel, axis=-1)[:-1] if len(t) > 1 else np.zeros(0)
-        after = after[:-1] if len(after) > 1 else after
     else:
         se = None
     if se is not None and len(se):

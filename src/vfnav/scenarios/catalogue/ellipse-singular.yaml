@@ -32,7 +32,7 @@ runs:
       gain: {type: reach_quadratic, delta_0: reach}
 time:
   duration: 6.0
-  control_rate: 100
+  control_rate: 50
   substeps: 1
 convergence:
   distance: 0.01

@@ -21,7 +21,7 @@ field:
 controller:
   type: velocity
 initial:
-  positions: [[-0.5, 2.4], [0.8, 1.9], [2.2, -0.4], [0.8, 0.9], [0.2, 1.0]]   # chosen
+  positions: [[-0.5, 2.4], [0.85, 1.9], [2.2, -0.4], [0.75, 0.9], [0.23, 1.1]]   # chosen, off the symmetry lines
 runs:
   - label: letter-u
     title: U
@@ -29,17 +29,17 @@ runs:
     title: F
     curve: {type: named, name: letter_F, params: {n_points: 1000, height: 2.0}}
     initial:
-      positions: [[-0.5, 2.4], [1.2, 1.1], [1.0, -0.3], [0.2, 1.0], [1.6, 2.3]]
+      positions: [[-0.5, 2.4], [1.25, 1.15], [1.0, -0.3], [0.23, 1.1], [1.6, 2.3]]
   - label: letter-m
     title: M
     curve: {type: named, name: letter_M, params: {n_points: 1000, height: 2.0}}
     initial:
-      positions: [[1.0, 0.2], [-0.4, 1.0], [2.4, 1.2], [1.0, 2.4], [1.0, 1.05]]
+      positions: [[1.05, 0.2], [-0.4, 1.0], [2.4, 1.2], [0.95, 2.4], [1.3, 1.05]]
   - label: letter-g
     title: G
     curve: {type: named, name: letter_G, params: {n_points: 1000, height: 2.0}}
     initial:
-      positions: [[2.0, 1.5], [0.8, 0.95], [-0.4, 1.0], [1.9, -0.3], [0.2, 1.0]]
+      positions: [[2.0, 1.5], [0.85, 0.95], [-0.4, 1.05], [1.9, -0.3], [0.23, 1.1]]
 time:
   duration: 12.0
   control_rate: 50

@@ -32,7 +32,7 @@ runs:
   - {label: tracker-saturated, title: trajectory tracker, group: "saturation at 0.9", role: baseline, saturation: 0.9, controller: {type: trajectory_tracker, k: 1.0}}
 time:
   duration: 20.0
-  control_rate: 100
+  control_rate: 50
   substeps: 1
 convergence:
   distance: 0.01

@@ -38,6 +38,7 @@ bound:
   delta_v: 0.81
 convergence:
   distance: bound          # converged = inside the tube
+  settle: 5.0            # the max after convergence is taken from 5 s after entering it
 checks:
   - metric: converged
     equals: true

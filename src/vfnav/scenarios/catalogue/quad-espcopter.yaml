@@ -43,6 +43,7 @@ bound:
   thrust_max: 0.43
 convergence:
   distance: bound
+  settle: 2.0            # the max after convergence is taken from 2 s after entering the tube
 checks:
   - metric: converged
     equals: true

@@ -39,8 +39,8 @@ initial:
   position: [0.0, -5.5, 1.5]    # not given: D(0) = 3.9 m, the thesis' "approximately 3.8 m"
 time:
   duration: 70.0            # not given: the approach and a lap past both obstacles on the curve
-  control_rate: 100
-  substeps: 2
+  control_rate: 50          # not given (the navigation field's derivatives are costly)
+  substeps: 4
 convergence:
   distance: 0.1
 checks:

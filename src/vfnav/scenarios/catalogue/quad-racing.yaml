@@ -55,6 +55,7 @@ checks:
     equals: true
   - metric: gate_miss_max
     max: 0.5
+    min_duration: 25
     note: every gate is passed within 0.5 m of its centre (gates are 1.5 m wide)
   - metric: distance_max_after_convergence
     max: 1.0

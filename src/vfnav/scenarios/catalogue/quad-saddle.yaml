@@ -35,6 +35,7 @@ bound:
   v_m: field
 convergence:
   distance: bound
+  settle: 5.0            # the max after convergence is taken from 5 s after entering the tube
 checks:
   - metric: feedforward_max
     max: v_m

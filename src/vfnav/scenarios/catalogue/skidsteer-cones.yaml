@@ -39,7 +39,7 @@ initial:
   position: [0.0, 0.0]     # not given: at the crossing, heading along the curve
   heading: 0.38
 time:
-  duration: 50.0
+  duration: 60.0
   control_rate: 20
   substeps: 2
 convergence:

@@ -24,7 +24,7 @@ initial:
   heading: 1.57
 time:
   duration: 90.0           # about two laps
-  control_rate: 50
+  control_rate: 20
   substeps: 2
 convergence:
   distance: 0.05

@@ -34,7 +34,7 @@ runs:
       s_v0: 1.5            # chosen: far from the closest parameter of x(0)
 time:
   duration: 25.0
-  control_rate: 100
+  control_rate: 50
   substeps: 1
 convergence:
   distance: 0.05

@@ -1,0 +1,117 @@
+"""The ``vfnav`` command line: list, show, field, run, help and exit codes."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("MPLCONFIGDIR", tempfile.mkdtemp(prefix="vfnav-mpl-"))
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import yaml  # noqa: E402
+
+from vfnav import scenarios  # noqa: E402
+from vfnav.cli import main  # noqa: E402
+
+
+def _image_is_drawn(path: Path, min_fraction: float = 0.01) -> bool:
+    """A PNG with at least ``min_fraction`` of its pixels not background (not near-white)."""
+    from PIL import Image
+
+    a = np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
+    drawn = np.any(a < 235, axis=-1)
+    return bool(drawn.mean() > min_fraction)
+
+
+def test_list_prints_one_line_per_scenario(capsys: pytest.CaptureFixture) -> None:
+    assert main(["list"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [ln.split()[0] for ln in lines] == scenarios.names()
+    assert all("Fig" in ln for ln in lines)   # each names its thesis section and figures
+
+
+def test_show_prints_yaml_that_parses_back(capsys: pytest.CaptureFixture) -> None:
+    assert main(["show", "quad-knot"]) == 0
+    text = capsys.readouterr().out
+    assert "# Rezende (2022)" in text                # comments kept, to copy and edit
+    assert scenarios.parse(yaml.safe_load(text)) == scenarios.load("quad-knot")
+
+
+def test_show_unknown_name_exits_2(capsys: pytest.CaptureFixture) -> None:
+    assert main(["show", "nope"]) == 2
+    assert "unknown scenario 'nope'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [[], ["run"], ["list"], ["show"], ["field"]])
+def test_help_everywhere_with_examples(argv: list[str], capsys: pytest.CaptureFixture) -> None:
+    assert main([*argv, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "usage: vfnav" in out
+    assert "example" in out
+
+
+def test_bad_arguments_exit_2(capsys: pytest.CaptureFixture) -> None:
+    assert main(["run", "quad-knot", "--duration", "-3"]) == 2
+    assert "must be > 0" in capsys.readouterr().err
+    assert main(["fly"]) == 2
+
+
+def test_field_2d_shows_arrows_and_singular_set(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "ellipse.png"
+    assert main(["field", "ellipse-singular", "--out", str(out)]) == 0
+    assert out.is_file() and _image_is_drawn(out)
+    from PIL import Image
+
+    a = np.asarray(Image.open(out).convert("RGB"), dtype=np.int16)
+    green = (a[..., 1] > 100) & (a[..., 0] < 90) & (a[..., 2] < 90)
+    assert green.sum() > 50                       # the singular set is drawn in green
+
+
+def test_field_3d_and_run_choice(tmp_path: Path) -> None:
+    out = tmp_path / "knot.png"
+    assert main(["field", "quad-knot", "--out", str(out)]) == 0
+    assert _image_is_drawn(out)
+    out2 = tmp_path / "g.png"
+    assert main(["field", "integrator-letters", "--run", "letter-g", "--out", str(out2)]) == 0
+    assert _image_is_drawn(out2)
+    assert main(["field", "integrator-letters", "--run", "letter-z", "--out", str(out2)]) == 2
+
+
+def test_run_default_scenario_writes_a_complete_folder(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "quick"
+    assert main(["run", "--out", str(out), "--duration", "2.5"]) == 0
+    captured = capsys.readouterr()
+    assert "sim s" in captured.err                # the progress bar went to stderr
+    assert "report:" in captured.out
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["scenario"] == scenarios.DEFAULT_SCENARIO
+    for name in ("report.html", "timeseries.npz", "scenario.yaml", "animation.gif"):
+        assert (out / name).is_file(), name
+    from PIL import Image
+
+    gif = Image.open(out / "animation.gif")
+    assert 50 <= gif.n_frames <= 120 and max(gif.size) <= 500   # small: ~100 frames, low dpi
+    assert (out / "animation.gif").stat().st_size < 2_000_000
+    for fig in scenarios.load(scenarios.DEFAULT_SCENARIO).outputs.figures:
+        assert _image_is_drawn(out / f"{fig}.png"), fig
+
+
+def test_console_entry_point_exit_codes(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\n")
+    env = dict(os.environ)
+    r = subprocess.run([sys.executable, "-m", "vfnav.cli", "run", str(bad)], capture_output=True,
+                       text=True, env=env, cwd=tmp_path, timeout=120)
+    assert r.returncode == 2
+    assert "curve: missing (required)" in r.stderr and "Traceback" not in r.stderr
+    r = subprocess.run([sys.executable, "-m", "vfnav.cli", "list"], capture_output=True,
+                       text=True, env=env, timeout=120)
+    assert r.returncode == 0 and "quad-knot" in r.stdout
