@@ -87,7 +87,7 @@ def test_field_3d_and_run_choice(tmp_path: Path) -> None:
 def test_run_default_scenario_writes_a_complete_folder(tmp_path: Path,
                                                        capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "quick"
-    assert main(["run", "--out", str(out), "--duration", "2.5"]) == 0
+    assert main(["run", "--out", str(out), "--duration", "4"]) == 0
     captured = capsys.readouterr()
     assert "sim s" in captured.err                # the progress bar went to stderr
     assert "report:" in captured.out

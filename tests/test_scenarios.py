@@ -26,20 +26,20 @@ from vfnav.cli import main  # noqa: E402
 #: and show its claim; the checks that need the full run carry ``min_duration`` and are skipped
 #: (the report says so). The full durations are in the catalogue.
 TEST_DURATIONS = {
-    "quad-knot": 4.0,
-    "quad-obstacles": 7.0,
-    "quad-eight": 15.0,
-    "quad-saddle": 7.0,
+    "quad-knot": 6.0,
+    "quad-obstacles": 32.0,
+    "quad-eight": 19.0,
+    "quad-saddle": 10.0,
     "quad-espcopter": 5.0,
-    "quad-racing": 6.0,
+    "quad-racing": 25.0,
     "integrator-letters": 6.0,
     "ellipse-singular": 4.0,
-    "trefoil-augmented": 6.0,
+    "trefoil-augmented": 20.0,
     "diffdrive-ellipse": 25.0,
-    "skidsteer-lemniscate": 25.0,
-    "skidsteer-cones": 25.0,
-    "skidsteer-outdoor": 30.0,
-    "manipulator-circle": 8.0,
+    "skidsteer-lemniscate": 35.0,
+    "skidsteer-cones": 40.0,
+    "skidsteer-outdoor": 60.0,
+    "manipulator-circle": 15.0,
     "path-vs-trajectory": 10.0,
 }
 

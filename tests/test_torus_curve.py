@@ -110,24 +110,74 @@ def test_closest_matches_the_replicated_curve(n, periods):
     assert close.mean() > 0.9
 
 
-def test_closest_polyline_on_torus_matches_the_replicated_curve():
-    th = np.linspace(0.0, TWO_PI, 300, endpoint=False)
-    V = np.c_[np.pi + 1.2 * np.cos(th), 0.3 + 2.0 * np.sin(th)]  # crosses both seams at +-pi
-    base = Polyline.from_points(V, closed=True)
-    torus = Torus(base, TWO_PI)
-    P = np.random.default_rng(3).uniform(-4.0, 7.0, size=(60, 2))
-    cp = torus.closest(P)
-    # Oracle: exact point-to-segment distances to every copy of the polygon (B.1).
+def replicated_segments(V, closed, periods, P, images=2):
+    """Exact distances from queries to every copy of a polyline (B.1): point to segment."""
     best = np.full(len(P), np.inf)
-    for k in itertools.product(range(-2, 3), repeat=2):
-        Vk = base.vertices + TWO_PI * np.array(k)
-        A, B = Vk, np.roll(Vk, -1, axis=0)
+    for k in itertools.product(range(-images, images + 1), repeat=V.shape[1]):
+        Vk = V + periods * np.array(k)
+        A, B = (Vk, np.roll(Vk, -1, axis=0)) if closed else (Vk[:-1], Vk[1:])
         AP = P[:, None, :] - A[None]
         u = np.clip(np.sum(AP * (B - A)[None], -1) / np.sum((B - A) ** 2, -1), 0.0, 1.0)
         foot = A[None] + u[..., None] * (B - A)[None]
         best = np.minimum(best, np.linalg.norm(P[:, None, :] - foot, axis=-1).min(axis=1))
+    return best
+
+
+@pytest.mark.parametrize("radius", [1.2, 0.3])
+def test_closest_polyline_on_torus_matches_the_replicated_curve(radius):
+    # A polygon of angles crossing both seams; with the small one most queries are far on the
+    # torus, where the wrapped difference along a segment changes copy.
+    th = np.linspace(0.0, TWO_PI, 300, endpoint=False)
+    V = np.c_[np.pi + radius * np.cos(th), 0.3 + 1.6 * radius * np.sin(th)]
+    base = Polyline.from_points(V, closed=True)
+    torus = Torus(base, TWO_PI)
+    P = np.random.default_rng(3).uniform(-4.0, 7.0, size=(300, 2))
+    cp = torus.closest(P)
+    best = replicated_segments(base.vertices, True, TWO_PI, P)
     # Both exact: rounding of coordinates of size ~10.
     np.testing.assert_allclose(cp.distance, best, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(cp.point + cp.vector, P, atol=1e-13)
+    # The local search in a window holding the global answer finds it again.
+    loc = torus.closest_local(P, cp.s, window=0.2)
+    np.testing.assert_allclose(loc.distance, cp.distance, rtol=0, atol=1e-13)
+
+
+def test_polyline_segment_whose_wrapped_difference_changes_copy():
+    # One segment (-0.2, 0) -> (0.2, 0) and the query (pi - 0.1, 0.1): seen from the segment's
+    # start the query is at x1 - a1 = pi + 0.1 = -pi + 0.1 (wrapped), and along the segment
+    # that difference passes -pi and jumps to the other copy. The true closest point is the
+    # end (0.2, 0), at |x1 - b1| = pi - 0.3 (the start is at pi - 0.1).
+    torus = Torus(Polyline.from_points([[-0.2, 0.0], [0.2, 0.0]], closed=False), TWO_PI)
+    cp = torus.closest([np.pi - 0.1, 0.1])
+    np.testing.assert_allclose(cp.distance, np.hypot(np.pi - 0.3, 0.1), rtol=1e-15)
+    np.testing.assert_allclose(cp.point, [0.2, 0.0], atol=1e-15)
+    np.testing.assert_allclose(cp.vector, [np.pi - 0.3, 0.1], atol=1e-15)
+    # Midway between the copies of the segment's middle: both ends equally close.
+    tie = torus.closest([np.pi, 0.1])
+    np.testing.assert_allclose(tie.distance, np.hypot(np.pi - 0.2, 0.1), rtol=1e-15)
+    assert not tie.unique
+    with pytest.raises(ValueError, match="shorter than half a period"):
+        Torus(Polyline.from_points([[0.0, 0.0], [3.5, 0.0]], closed=False), TWO_PI)
+
+
+def test_open_polyline_closed_on_the_torus():
+    # Joint-space samples that wind once in x1 (as the arm adapter builds them): the last
+    # vertex is the first shifted by 2 pi; on the torus the polyline is closed.
+    th = np.linspace(0.0, TWO_PI, 200)
+    V = np.c_[th, 0.8 * np.sin(th) + 0.3 * np.cos(2 * th)]
+    base = Polyline.from_points(V, closed=False)
+    torus = Torus(base, TWO_PI)
+    assert torus.closed
+    P = np.random.default_rng(8).uniform(-3.0, 9.0, size=(200, 2))
+    cp = torus.closest(P)
+    best = replicated_segments(base.vertices, False, TWO_PI, P)
+    np.testing.assert_allclose(cp.distance, best, rtol=0, atol=1e-13)  # exact, rounding
+    # A window across the seam (s near 0 and near the length) is searched on both sides.
+    seam = torus.closest_local(np.array([[0.05, 0.3], [TWO_PI - 0.05, 0.3]]), [0.0, 0.0],
+                               window=0.5)
+    np.testing.assert_allclose(seam.distance, replicated_segments(
+        base.vertices, False, TWO_PI, np.array([[0.05, 0.3], [TWO_PI - 0.05, 0.3]])),
+        atol=1e-13)
 
 
 # --------------------------------------------------------------- the wrapped record
@@ -277,8 +327,14 @@ def test_field_on_torus_is_periodic_and_continuous_at_the_seam():
 
 
 # ------------------------------------------------------------------ batch and errors
-def test_batch_rule_on_torus():
-    torus = Torus(Parametric(winding_curve(3, seed=2), (0.0, TWO_PI), False), TWO_PI)
+@pytest.mark.parametrize("kind", ["parametric", "polyline"])
+def test_batch_rule_on_torus(kind):
+    r = winding_curve(3, seed=2)
+    if kind == "parametric":
+        base = Parametric(r, (0.0, TWO_PI), False)
+    else:
+        base = Polyline.from_points(r(np.linspace(0.0, TWO_PI, 150)), False)
+    torus = Torus(base, TWO_PI)
     P = np.random.default_rng(4).uniform(-4.0, 10.0, size=(2, 3, 3))
     batch = torus.closest(P)
     assert batch.s.shape == (2, 3) and batch.vector.shape == (2, 3, 3)

@@ -106,16 +106,23 @@ def named(name: str, **params: Any) -> Curve:
         return Polyline.from_points(pts, closed=True)
     spec = CURVES[name]
     p = spec.resolve(params)  # TypeError naming an unknown key, ValueError for a bad value
-    r, dr, d2r, d3r = spec.r, spec.dr, spec.d2r, spec.d3r
+    # The unchecked formulas: the parameters are checked above, and the curve's queries check
+    # their points and times at their own boundary.
+    k = spec.kernels
+    r, dr, d2r, d3r, every = k["r"], k["dr"], k["d2r"], k["d3r"], k["derivatives"]
     if spec.time_varying:
-        dr_dt = spec.dr_dt
-        return Parametric(
+        dr_dt = k["dr_dt"]
+        curve = Parametric(
             lambda s, t: r(s, t, p), spec.interval, spec.closed,
             dr=lambda s, t: dr(s, t, p), d2r=lambda s, t: d2r(s, t, p),
             d3r=lambda s, t: d3r(s, t, p), dr_dt=lambda s, t: dr_dt(s, t, p),
             time_varying=True)
-    return Parametric(
+        curve._all_derivatives = lambda s, t, order: every(s, t, p, order)
+        return curve
+    curve = Parametric(
         lambda s: r(s, 0.0, p), spec.interval, spec.closed,
         dr=lambda s: dr(s, 0.0, p), d2r=lambda s: d2r(s, 0.0, p),
         d3r=lambda s: d3r(s, 0.0, p), time_varying=False)
+    curve._all_derivatives = lambda s, t, order: every(s, 0.0, p, order)
+    return curve
 

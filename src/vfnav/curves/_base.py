@@ -29,6 +29,18 @@ DEFAULT_UNIQUE_RTOL = 1e-6
 #: dr/dt when a time-varying curve gives no analytic time derivative.
 _TIME_FD_STEP = 1e-5
 
+#: The part of r'' orthogonal to r' below this fraction of |r''| is zero: the curve is
+#: straight there (kappa = 0, N = 0); ``_TINY`` guards the division where r'' = 0.
+_STRAIGHT_RTOL = 1e-14
+_TINY = 1e-300
+
+#: Arc lengths up to this fraction of the length outside ``[0, length]`` are accepted.
+_LENGTH_RTOL = 1e-12
+
+#: Parameter tolerance of the refinement of the largest curvature, relative to its bracket
+#: (two samples): the curvature is flat at its maximum, so its value is exact to rounding.
+_CURVATURE_XATOL = 1e-10
+
 #: Newton refinement stops when the parameter step is below this fraction of the
 #: sampling step (well below the 1e-9 relative accuracy target) or a few ulps of ``s``.
 _NEWTON_STEP_TOL = 1e-13
@@ -330,7 +342,7 @@ class Curve(ABC):
         perp = d2 - np.sum(d2 * T, axis=-1, keepdims=True) * T
         pn = np.linalg.norm(perp, axis=-1)
         kappa = pn / speed**2
-        tiny = pn <= 1e-14 * np.maximum(np.linalg.norm(d2, axis=-1), 1e-300)
+        tiny = pn <= _STRAIGHT_RTOL * np.maximum(np.linalg.norm(d2, axis=-1), _TINY)
         N = np.where(tiny[..., None], 0.0, perp / np.where(tiny, 1.0, pn)[..., None])
         kappa = np.where(tiny, 0.0, kappa)
         return T, N, kappa
@@ -481,7 +493,7 @@ class Curve(ABC):
         """
         ell = np.asarray(ell, dtype=np.float64)
         nodes, cum = self._arc_table(as_finite_scalar(t, "t"))
-        if np.any(ell < -1e-12 * cum[-1]) or np.any(ell > cum[-1] * (1 + 1e-12)):
+        if np.any(ell < -_LENGTH_RTOL * cum[-1]) or np.any(ell > cum[-1] * (1 + _LENGTH_RTOL)):
             raise expected("ell", f"lie in [0, {cum[-1]:.6g}]",
                            (float(ell.min()), float(ell.max())))
         s = np.interp(ell, cum, nodes)
@@ -747,7 +759,8 @@ class Curve(ABC):
         if not self._closed:
             lo, hi = max(lo, self._interval[0]), min(hi, self._interval[1])
         r = minimize_scalar(lambda x: -float(self.curvature(np.array([x]), t)[0]),
-                            bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
+                            bounds=(lo, hi), method="bounded",
+                            options={"xatol": _CURVATURE_XATOL * (hi - lo)})
         return float(max(k[i], -r.fun))
 
 
@@ -910,7 +923,9 @@ def _newton_minimize(curve: Curve, q, s, lo, hi, t, ds) -> tuple[np.ndarray, np.
         a = np.where(g < 0, x, a)
         newton = x - g / np.where(h > 0, h, 1.0)
         # Non-strict: a converged Newton step may land on the bracket end it just moved.
-        ok = (h > 0) & (newton >= a) & (newton <= b)
+        # A step inside the bracket, or one too small to move x (converged to rounding, where
+        # x may sit on the bracket end it just moved); never a jump onto a far bracket end.
+        ok = (h > 0) & (((newton > a) & (newton < b)) | (newton == x))
         x_new = np.where(g == 0, x, np.where(ok, newton, 0.5 * (a + b)))
         step = np.abs(x_new - x)
         x = x_new

@@ -90,6 +90,8 @@ class CurveSpec:
     integer: frozenset[str] = frozenset()
     #: The same formulas without the boundary checks, ``f(s, t, params)`` with ``s`` a float
     #: array and ``params`` already resolved: the hot path of :func:`vfnav.curves.named`.
+    #: Besides the six above, ``"derivatives"``: ``(s, t, params, order) -> (r, dr, ...)`` up
+    #: to ``order``, the same values computed in one evaluation (shared trigonometric terms).
     kernels: Mapping[str, Callable[..., np.ndarray]] = field(
         default_factory=lambda: MappingProxyType({}))
 
@@ -178,15 +180,48 @@ def _zeros(dim: int) -> Formula:
     return _zero
 
 
+#: A curve's formulas come in two parts, so that ``r`` and its derivatives share their work:
+#: ``basis(s, t, params)`` computes the trigonometric terms once (a tuple of arrays), and
+#: ``columns(order, basis, t, params)`` gives the coordinates of ``d^order r / ds^order`` from
+#: them (a tuple of ``dim`` arrays or floats).
+Basis = Callable[[np.ndarray, float, Mapping[str, float]], tuple]
+Columns = Callable[[int, tuple, float, Mapping[str, float]], tuple]
+
+
+def _formula(basis: Basis, columns: Columns, order: int) -> Formula:
+    """The raw formula of ``d^order r / ds^order``."""
+
+    def _f(s, t, p):
+        return _stack(*columns(order, basis(s, t, p), t, p), like=s)
+
+    return _f
+
+
+def _derivatives(basis: Basis, columns: Columns, dim: int) -> Callable[..., tuple]:
+    """``(s, t, params, order) -> (r, dr/ds, ..., d^order r / ds^order)`` in one evaluation.
+
+    The same values, to the bit, as the formulas one by one (the same expressions on the same
+    terms), with the trigonometric terms computed once and one output allocation.
+    """
+
+    def _all(s, t, p, order):
+        b = basis(s, t, p)
+        out = np.empty((order + 1,) + np.shape(s) + (dim,))
+        for k in range(order + 1):
+            for i, c in enumerate(columns(k, b, t, p)):
+                out[k, ..., i] = c
+        return tuple(out)
+
+    return _all
+
+
 def _make(
     name: str,
     description: str,
     dim: int,
     defaults: dict[str, float],
-    r: Formula,
-    dr: Formula,
-    d2r: Formula,
-    d3r: Formula,
+    basis: Basis,
+    columns: Columns,
     dr_dt: Formula | None = None,
     d2r_dsdt: Formula | None = None,
     positive: tuple[str, ...] = (),
@@ -194,7 +229,7 @@ def _make(
     interval: tuple[float, float] = (0.0, _TWO_PI),
     closed: bool = True,
 ) -> CurveSpec:
-    """Build a :class:`CurveSpec` from raw formulas (``None`` time derivatives: static)."""
+    """Build a :class:`CurveSpec` from its formulas (``None`` time derivatives: static)."""
     time_varying = dr_dt is not None
     dflt = MappingProxyType({k: float(v) for k, v in defaults.items()})
     pos, ints = frozenset(positive), frozenset(integer)
@@ -202,6 +237,7 @@ def _make(
         dr_dt = _zeros(dim)
     if d2r_dsdt is None:
         d2r_dsdt = _zeros(dim)
+    r, dr, d2r, d3r = (_formula(basis, columns, k) for k in range(4))
 
     def wrap(k: Formula, label: str) -> Callable[..., np.ndarray]:
         return _public(k, label, name, dflt, pos, ints)
@@ -223,144 +259,107 @@ def _make(
         positive=pos,
         integer=ints,
         kernels=MappingProxyType({"r": r, "dr": dr, "d2r": d2r, "d3r": d3r, "dr_dt": dr_dt,
-                                  "d2r_dsdt": d2r_dsdt}),
+                                  "d2r_dsdt": d2r_dsdt,
+                                  "derivatives": _derivatives(basis, columns, dim)}),
     )
 
 
 def _stack(*cols: np.ndarray | float, like: np.ndarray) -> np.ndarray:
     """Stack coordinate columns on a new last axis, broadcasting constants to ``like``."""
-    return np.stack([np.broadcast_to(np.asarray(c, dtype=np.float64), like.shape) for c in cols],
-                    axis=-1)
+    out = np.empty(np.shape(like) + (len(cols),))
+    for i, c in enumerate(cols):
+        out[..., i] = c
+    return out
 
 
 # ----------------------------------------------------------------------- circle (2D)
 # r = [cx + R cos s, cy + R sin s]; each s-derivative turns (cos, sin) by 90 degrees.
-def _circle_r(s, t, p):
+def _cos_sin(s, t, p):
+    """``cos s, sin s``."""
+    return np.cos(s), np.sin(s)
+
+
+def _circle_columns(order, b, t, p):
     R = p["radius"]
-    return _stack(p["center_x"] + R * np.cos(s), p["center_y"] + R * np.sin(s), like=s)
-
-
-def _circle_dr(s, t, p):
-    R = p["radius"]
-    return _stack(-R * np.sin(s), R * np.cos(s), like=s)
-
-
-def _circle_d2r(s, t, p):
-    R = p["radius"]
-    return _stack(-R * np.cos(s), -R * np.sin(s), like=s)
-
-
-def _circle_d3r(s, t, p):
-    R = p["radius"]
-    return _stack(R * np.sin(s), -R * np.cos(s), like=s)
+    cs, sn = b
+    if order == 0:
+        return p["center_x"] + R * cs, p["center_y"] + R * sn
+    if order == 1:
+        return -R * sn, R * cs
+    if order == 2:
+        return -R * cs, -R * sn
+    return R * sn, -R * cs
 
 
 # ---------------------------------------------------------------------- ellipse (2D)
 # r = [cx + a cos s, cy + b sin s]  (Figure 3.2 with a = 2.0, b = 1.2; Sections 5.3.2.1, 5.3.2.4)
-def _ellipse_r(s, t, p):
-    return _stack(p["center_x"] + p["a"] * np.cos(s), p["center_y"] + p["b"] * np.sin(s), like=s)
-
-
-def _ellipse_dr(s, t, p):
-    return _stack(-p["a"] * np.sin(s), p["b"] * np.cos(s), like=s)
-
-
-def _ellipse_d2r(s, t, p):
-    return _stack(-p["a"] * np.cos(s), -p["b"] * np.sin(s), like=s)
-
-
-def _ellipse_d3r(s, t, p):
-    return _stack(p["a"] * np.sin(s), -p["b"] * np.cos(s), like=s)
+def _ellipse_columns(order, b, t, p):
+    cs, sn = b
+    if order == 0:
+        return p["center_x"] + p["a"] * cs, p["center_y"] + p["b"] * sn
+    if order == 1:
+        return -p["a"] * sn, p["b"] * cs
+    if order == 2:
+        return -p["a"] * cs, -p["b"] * sn
+    return p["a"] * sn, -p["b"] * cs
 
 
 # ------------------------------------------------------------------------ knot (5.2)
 # r = k [sin s + 2 sin 2s, cos s - 2 cos 2s, -sin 3s] + [0, 0, z0]
-def _knot_r(s, t, p):
+def _knot_basis(s, t, p):
+    """``sin s, cos s, sin 2s, cos 2s, sin 3s, cos 3s``."""
+    return (np.sin(s), np.cos(s), np.sin(2 * s), np.cos(2 * s), np.sin(3 * s),
+            np.cos(3 * s))
+
+
+def _knot_columns(order, b, t, p):
     k = p["scale"]
-    return _stack(
-        k * (np.sin(s) + 2 * np.sin(2 * s)),
-        k * (np.cos(s) - 2 * np.cos(2 * s)),
-        p["offset_z"] - k * np.sin(3 * s),
-        like=s,
-    )
-
-
-def _knot_dr(s, t, p):
-    k = p["scale"]
-    return _stack(
-        k * (np.cos(s) + 4 * np.cos(2 * s)),
-        k * (-np.sin(s) + 4 * np.sin(2 * s)),
-        -3 * k * np.cos(3 * s),
-        like=s,
-    )
-
-
-def _knot_d2r(s, t, p):
-    k = p["scale"]
-    return _stack(
-        k * (-np.sin(s) - 8 * np.sin(2 * s)),
-        k * (-np.cos(s) + 8 * np.cos(2 * s)),
-        9 * k * np.sin(3 * s),
-        like=s,
-    )
-
-
-def _knot_d3r(s, t, p):
-    k = p["scale"]
-    return _stack(
-        k * (-np.cos(s) - 16 * np.cos(2 * s)),
-        k * (np.sin(s) - 16 * np.sin(2 * s)),
-        27 * k * np.cos(3 * s),
-        like=s,
-    )
+    sn, cs, sn2, cs2, sn3, cs3 = b
+    if order == 0:
+        return k * (sn + 2 * sn2), k * (cs - 2 * cs2), p["offset_z"] - k * sn3
+    if order == 1:
+        return k * (cs + 4 * cs2), k * (-sn + 4 * sn2), -3 * k * cs3
+    if order == 2:
+        return k * (-sn - 8 * sn2), k * (-cs + 8 * cs2), 9 * k * sn3
+    return k * (-cs - 16 * cs2), k * (sn - 16 * sn2), 27 * k * cs3
 
 
 # --------------------------------------------------------------- ripple circle (5.3)
 # r = [R cos s, R sin s, h + A cos(w s)]
-def _ripple_r(s, t, p):
+def _ripple_basis(s, t, p):
+    """``cos s, sin s, cos ws, sin ws``."""
+    ws = p["frequency"] * s
+    return np.cos(s), np.sin(s), np.cos(ws), np.sin(ws)
+
+
+def _ripple_columns(order, b, t, p):
     R, A, w = p["radius"], p["amplitude"], p["frequency"]
-    return _stack(R * np.cos(s), R * np.sin(s), p["height"] + A * np.cos(w * s), like=s)
-
-
-def _ripple_dr(s, t, p):
-    R, A, w = p["radius"], p["amplitude"], p["frequency"]
-    return _stack(-R * np.sin(s), R * np.cos(s), -A * w * np.sin(w * s), like=s)
-
-
-def _ripple_d2r(s, t, p):
-    R, A, w = p["radius"], p["amplitude"], p["frequency"]
-    return _stack(-R * np.cos(s), -R * np.sin(s), -A * w**2 * np.cos(w * s), like=s)
-
-
-def _ripple_d3r(s, t, p):
-    R, A, w = p["radius"], p["amplitude"], p["frequency"]
-    return _stack(R * np.sin(s), -R * np.cos(s), A * w**3 * np.sin(w * s), like=s)
+    cs, sn, cw, sw = b
+    if order == 0:
+        return R * cs, R * sn, p["height"] + A * cw
+    if order == 1:
+        return -R * sn, R * cs, -A * w * sw
+    if order == 2:
+        return -R * cs, -R * sn, -A * w**2 * cw
+    return R * sn, -R * cs, A * w**3 * sw
 
 
 # ------------------------------------------------------------------------ eight (5.5)
 # r = [c1 cos s, c2 sin 2s, h0 + c3 sin s]
-def _eight_r(s, t, p):
-    return _stack(
-        p["c1"] * np.cos(s), p["c2"] * np.sin(2 * s), p["h0"] + p["c3"] * np.sin(s), like=s
-    )
+def _cos_sin_2(s, t, p):
+    """``cos s, sin s, cos 2s, sin 2s``."""
+    return np.cos(s), np.sin(s), np.cos(2 * s), np.sin(2 * s)
 
 
-def _eight_dr(s, t, p):
-    return _stack(
-        -p["c1"] * np.sin(s), 2 * p["c2"] * np.cos(2 * s), p["c3"] * np.cos(s), like=s
-    )
-
-
-def _eight_d2r(s, t, p):
-    return _stack(
-        -p["c1"] * np.cos(s), -4 * p["c2"] * np.sin(2 * s), -p["c3"] * np.sin(s), like=s
-    )
-
-
-def _eight_d3r(s, t, p):
-    return _stack(
-        p["c1"] * np.sin(s), -8 * p["c2"] * np.cos(2 * s), -p["c3"] * np.cos(s), like=s
-    )
+def _eight_columns(order, b, t, p):
+    cs, sn, cs2, sn2 = b
+    if order == 0:
+        return p["c1"] * cs, p["c2"] * sn2, p["h0"] + p["c3"] * sn
+    if order == 1:
+        return -p["c1"] * sn, 2 * p["c2"] * cs2, p["c3"] * cs
+    if order == 2:
+        return -p["c1"] * cs, -4 * p["c2"] * sn2, -p["c3"] * sn
+    return p["c1"] * sn, -8 * p["c2"] * cs2, -p["c3"] * cs
 
 
 # ----------------------------------------------------------------------- saddle (5.6)
@@ -380,11 +379,11 @@ def _rot_z_prime(theta: float, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray
     return -sn * x - c * y, c * x - sn * y
 
 
-def _saddle_q(s, t, p, order):
-    """``d^order q / ds^order`` of the unrotated saddle, as three columns."""
+def _saddle_q_columns(order, b, t, p):
+    """``d^order q / ds^order`` of the unrotated saddle from ``cos s, sin s, cos 2s, sin 2s``."""
     c1, c2 = p["c1"], p["c2"]
     C = p["c3"] * np.cos(p["w2"] * t)
-    cs, sn, c2s, s2s = np.cos(s), np.sin(s), np.cos(2 * s), np.sin(2 * s)
+    cs, sn, c2s, s2s = b
     if order == 0:
         return c1 * cs, c2 * sn, p["h0"] + C * cs**2
     if order == 1:
@@ -394,13 +393,15 @@ def _saddle_q(s, t, p, order):
     return c1 * sn, -c2 * cs, 4 * C * s2s
 
 
-def _saddle_deriv(order: int) -> Formula:
-    def _f(s, t, p):
-        x, y, z = _saddle_q(s, t, p, order)
-        xr, yr = _rot_z(p["w1"] * t, x, y)
-        return _stack(xr, yr, z, like=s)
+def _saddle_q(s, t, p, order):
+    """``d^order q / ds^order`` of the unrotated saddle, as three columns."""
+    return _saddle_q_columns(order, _cos_sin_2(s, t, p), t, p)
 
-    return _f
+
+def _saddle_columns(order, b, t, p):
+    x, y, z = _saddle_q_columns(order, b, t, p)
+    xr, yr = _rot_z(p["w1"] * t, x, y)
+    return xr, yr, z
 
 
 def _saddle_dr_dt(s, t, p):
@@ -419,39 +420,28 @@ def _saddle_d2r_dsdt(s, t, p):
 
 # -------------------------------------------------------------------- espcopter (5.7)
 # r = [x0 - c1 cos s, y0 + c2 sin 2s, h0]
-def _esp_r(s, t, p):
-    return _stack(p["x0"] - p["c1"] * np.cos(s), p["y0"] + p["c2"] * np.sin(2 * s), p["h0"],
-                  like=s)
-
-
-def _esp_dr(s, t, p):
-    return _stack(p["c1"] * np.sin(s), 2 * p["c2"] * np.cos(2 * s), 0.0, like=s)
-
-
-def _esp_d2r(s, t, p):
-    return _stack(p["c1"] * np.cos(s), -4 * p["c2"] * np.sin(2 * s), 0.0, like=s)
-
-
-def _esp_d3r(s, t, p):
-    return _stack(-p["c1"] * np.sin(s), -8 * p["c2"] * np.cos(2 * s), 0.0, like=s)
+def _esp_columns(order, b, t, p):
+    cs, sn, cs2, sn2 = b
+    if order == 0:
+        return p["x0"] - p["c1"] * cs, p["y0"] + p["c2"] * sn2, p["h0"]
+    if order == 1:
+        return p["c1"] * sn, 2 * p["c2"] * cs2, 0.0
+    if order == 2:
+        return p["c1"] * cs, -4 * p["c2"] * sn2, 0.0
+    return -p["c1"] * sn, -8 * p["c2"] * cs2, 0.0
 
 
 # ---------------------------------------------------------------------- trefoil (5.8)
 # r = [cos s + cos 2s, sin s - sin 2s]
-def _trefoil_r(s, t, p):
-    return _stack(np.cos(s) + np.cos(2 * s), np.sin(s) - np.sin(2 * s), like=s)
-
-
-def _trefoil_dr(s, t, p):
-    return _stack(-np.sin(s) - 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s), like=s)
-
-
-def _trefoil_d2r(s, t, p):
-    return _stack(-np.cos(s) - 4 * np.cos(2 * s), -np.sin(s) + 4 * np.sin(2 * s), like=s)
-
-
-def _trefoil_d3r(s, t, p):
-    return _stack(np.sin(s) + 8 * np.sin(2 * s), -np.cos(s) + 8 * np.cos(2 * s), like=s)
+def _trefoil_columns(order, b, t, p):
+    cs, sn, cs2, sn2 = b
+    if order == 0:
+        return cs + cs2, sn - sn2
+    if order == 1:
+        return -sn - 2 * sn2, cs - 2 * cs2
+    if order == 2:
+        return -cs - 4 * cs2, -sn + 4 * sn2
+    return sn + 8 * sn2, -cs + 8 * cs2
 
 
 # ------------------------------------------------------------------- lemniscate (5.10)
@@ -461,7 +451,7 @@ def _trefoil_d3r(s, t, p):
 # and the derivatives follow from Leibniz's rule on N h and M h, with
 #   h' = -g'/g^2,  h'' = -g''/g^2 + 2 g'^2/g^3,  h''' = -g'''/g^2 + 6 g' g''/g^3 - 6 g'^3/g^4,
 #   g' = 2 sin 2s,  g'' = 4 cos 2s,  g''' = -8 sin 2s.
-def _lemniscate_parts(s, p):
+def _lemniscate_parts(s, t, p):
     """Derivatives 0..3 of ``N``, ``M`` and ``h`` (lists indexed by order)."""
     a, b = p["a"], p["b"]
     cs, sn = np.cos(s), np.sin(s)
@@ -480,15 +470,12 @@ def _lemniscate_parts(s, p):
 _BINOMIAL = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1))
 
 
-def _lemniscate_deriv(order: int) -> Formula:
-    def _f(s, t, p):
-        N, M, h = _lemniscate_parts(s, p)
-        co = _BINOMIAL[order]
-        x = sum(co[k] * N[order - k] * h[k] for k in range(order + 1))
-        y = sum(co[k] * M[order - k] * h[k] for k in range(order + 1))
-        return _stack(x, y, like=s)
-
-    return _f
+def _lemniscate_columns(order, parts, t, p):
+    N, M, h = parts
+    co = _BINOMIAL[order]
+    x = sum(co[k] * N[order - k] * h[k] for k in range(order + 1))
+    y = sum(co[k] * M[order - k] * h[k] for k in range(order + 1))
+    return x, y
 
 
 # --------------------------------------------------------------------------- registry
@@ -499,58 +486,57 @@ CURVES: dict[str, CurveSpec] = {
             "circle",
             "Circle [cx + R cos s, cy + R sin s] (Sections 2.1.1 and 5.3.3; no equation number)",
             2, {"radius": 1.0, "center_x": 0.0, "center_y": 0.0},
-            _circle_r, _circle_dr, _circle_d2r, _circle_d3r, positive=("radius",),
+            _cos_sin, _circle_columns, positive=("radius",),
         ),
         _make(
             "ellipse",
             "Ellipse [cx + a cos s, cy + b sin s] (Section 3.3.1, Figure 3.2: a = 2.0, b = 1.2)",
             2, {"a": 2.0, "b": 1.2, "center_x": 0.0, "center_y": 0.0},
-            _ellipse_r, _ellipse_dr, _ellipse_d2r, _ellipse_d3r, positive=("a", "b"),
+            _cos_sin, _ellipse_columns, positive=("a", "b"),
         ),
         _make(
             "knot",
             "Trefoil knot k[sin s + 2 sin 2s, cos s - 2 cos 2s, -sin 3s] + [0, 0, z0] (5.2)",
             3, {"scale": 1.0, "offset_z": 0.0},
-            _knot_r, _knot_dr, _knot_d2r, _knot_d3r, positive=("scale",),
+            _knot_basis, _knot_columns, positive=("scale",),
         ),
         _make(
             "ripple_circle",
             "Rippled circle [R cos s, R sin s, h + A cos(w s)], R = 2, A = 0.2, w = 6 (5.3)",
             3, {"radius": 2.0, "amplitude": 0.2, "frequency": 6.0, "height": 0.0},
-            _ripple_r, _ripple_dr, _ripple_d2r, _ripple_d3r,
+            _ripple_basis, _ripple_columns,
             positive=("radius",), integer=("frequency",),
         ),
         _make(
             "eight",
             "Figure eight [c1 cos s, c2 sin 2s, h0 + c3 sin s], c1=6, c2=3, c3=1, h0=5 (5.5)",
             3, {"c1": 6.0, "c2": 3.0, "c3": 1.0, "h0": 5.0},
-            _eight_r, _eight_dr, _eight_d2r, _eight_d3r,
+            _cos_sin_2, _eight_columns,
         ),
         _make(
             "saddle",
             "Rotating saddle R_z(w1 t)[c1 cos s, c2 sin s, h0 + c3 cos(w2 t) cos^2 s] (5.6)",
             3, {"c1": 5.0, "c2": 5.0, "c3": 3.5, "w1": 0.05, "w2": 0.025, "h0": 7.0},
-            _saddle_deriv(0), _saddle_deriv(1), _saddle_deriv(2), _saddle_deriv(3),
+            _cos_sin_2, _saddle_columns,
             dr_dt=_saddle_dr_dt, d2r_dsdt=_saddle_d2r_dsdt,
         ),
         _make(
             "espcopter",
             "ESPcopter curve [x0 - c1 cos s, y0 + c2 sin 2s, h0] (5.7; planar eight at h0)",
             3, {"c1": 1.2, "c2": 0.75, "x0": -0.3, "y0": 0.1, "h0": 0.6},
-            _esp_r, _esp_dr, _esp_d2r, _esp_d3r,
+            _cos_sin_2, _esp_columns,
         ),
         _make(
             "trefoil",
             "Trefoil [cos s + cos 2s, sin s - sin 2s], triple point at 0 (5.8)",
             2, {},
-            _trefoil_r, _trefoil_dr, _trefoil_d2r, _trefoil_d3r,
+            _cos_sin_2, _trefoil_columns,
         ),
         _make(
             "lemniscate",
             "Lemniscate [a cos s, 2 sqrt(2) b cos s sin s] / (1 + sin^2 s), a = 4, b = 1.5 (5.10)",
             2, {"a": 4.0, "b": 1.5},
-            _lemniscate_deriv(0), _lemniscate_deriv(1), _lemniscate_deriv(2),
-            _lemniscate_deriv(3), positive=("a", "b"),
+            _lemniscate_parts, _lemniscate_columns, positive=("a", "b"),
         ),
     )
 }

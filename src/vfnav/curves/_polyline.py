@@ -238,19 +238,21 @@ class Polyline(Curve):
         return float(np.max(2.0 * np.sqrt(cross2) / (la * lb * lc)))
 
     def _corner_tangent(self, seg: np.ndarray, u: np.ndarray, vec: np.ndarray,
-                        dist: np.ndarray) -> np.ndarray:
+                        dist: np.ndarray, cyclic: bool | None = None) -> np.ndarray:
         """Unit tangent at closest points ``(seg, u)`` with distance vectors ``vec``.
 
         Inside a segment, its direction. At a vertex joining two segments, the tangent of the
         rounded corner: the mean of the two directions, made orthogonal to ``D`` (Lemma 2,
         (3.13)); on the vertex itself (``D = 0``) the mean alone. At the end vertex of an open
         polyline, the direction of its one segment (a closest point there is not a critical
-        point, and ``D`` need not be orthogonal to the curve).
+        point, and ``D`` need not be orthogonal to the curve). ``cyclic`` (default:
+        :attr:`closed`) says whether the last segment joins the first (on a torus, an open
+        polyline may).
         """
         nseg = len(self._lengths)
         tan = self._directions[seg].copy()
         at_start, at_end = u <= 0.0, u >= 1.0
-        if self.closed:
+        if self.closed if cyclic is None else cyclic:
             other = np.where(at_start, (seg - 1) % nseg, (seg + 1) % nseg)
             corner = at_start | at_end
         else:

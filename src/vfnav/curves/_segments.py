@@ -27,8 +27,10 @@ distance and each one adjacent to an already accepted minimizer is merged into i
 of a circle polyline thus has many distinct minimizers, a point on the inner side of a bend near
 its vertex only one.
 
-All kernels are compiled with numba (``fastmath`` off, so the arithmetic is IEEE exact to the
-last rounding); they trust their input, which is checked once at the public boundary.
+All kernels are compiled with numba with ``fastmath`` off (plain IEEE arithmetic, nothing
+reassociated), so a distance is the one of its formula to the last rounding; they trust their
+input, which is checked once at the public boundary. Without numba the same code runs as plain
+Python: correct, but about a thousand times slower.
 """
 
 from __future__ import annotations
@@ -309,8 +311,11 @@ def build_index(vertices: np.ndarray, closed: bool, leaf_size: int = DEFAULT_LEA
                 ) -> SegmentIndex:
     """Build the bounding-volume hierarchy of a polyline.
 
-    Fast enough to rebuild at every call for a time-varying curve (about 0.1 ms for
-    ``N = 2000``).
+    Fast enough to rebuild at every call for a time-varying curve: about 0.15 ms for
+    ``N = 2000`` and 11 ms for ``N = 100000`` (``O(N log^2 N)``; see
+    ``benchmarks/bench_segments.py``). The leaves are the runs of ``leaf_size`` consecutive
+    segments; the tree over them is built by median splits of the leaf centres along the
+    widest axis.
 
     Parameters
     ----------
@@ -399,8 +404,9 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
     or with ``windowed`` the window of ``center_seg[q] +- half_width[q]`` (5.1). Nodes are
     visited nearest box first; a node is skipped when its box is beyond the pruning radius
     (the best distance plus the minimizer tolerance) or, for windows, when its segment hull
-    misses the window. Every local minimum within the radius goes into a buffer sorted by
-    distance, and the buffer is merged into distinct minimizers at the end.
+    misses the window, and a leaf when its capsule is beyond the radius. Every local minimum
+    within the radius goes into a buffer sorted by distance, and the buffer is merged into
+    distinct minimizers at the end.
 
     ``dim_tag`` is a tuple of length ``n``: its length is a compile-time constant, so the loops
     over coordinates are unrolled (one compiled specialization per dimension).
@@ -644,6 +650,11 @@ def closest(index: SegmentIndex, points: np.ndarray, rtol: float = 1e-9, atol: f
             max_candidates: int = 4) -> ClosestSegments:
     """Exact global closest points on the polyline (3.1)-(3.2), with their distinct minimizers.
 
+    A local minimum of the distance along the polyline within ``atol + rtol * D`` of the global
+    distance ``D`` is a minimizer; minimizers on the same or adjacent segments are one branch
+    (see the module docstring). Batches of ``_PARALLEL_MIN_QUERIES`` points or more run on all
+    numba threads.
+
     Parameters
     ----------
     index : SegmentIndex
@@ -704,8 +715,10 @@ def closest_window(index: SegmentIndex, points: np.ndarray, center_seg: np.ndarr
     """
     k = _check_query(index, points, max_candidates)
     m = points.shape[0]
-    center = np.ascontiguousarray(np.broadcast_to(np.asarray(center_seg, dtype=np.int64), (m,)))
-    half = np.ascontiguousarray(np.broadcast_to(np.asarray(half_width, dtype=np.int64), (m,)))
+    center = np.empty(m, dtype=np.int64)  # fresh writable copies: one compiled signature
+    center[...] = center_seg
+    half = np.empty(m, dtype=np.int64)
+    half[...] = half_width
     out = _outputs(m, k)
     kernel = _query_parallel if m >= _PARALLEL_MIN_QUERIES else _query_serial
     kernel(points, index.seg_data, index.closed, index.node_box, index.node_right,

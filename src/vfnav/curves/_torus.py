@@ -27,6 +27,7 @@ from ._base import (
     _DISTANCE_ATOL,
     _KERNEL_CANDIDATES,
     DEFAULT_UNIQUE_RTOL,
+    MAX_CANDIDATES,
     ClosestPoint,
     Curve,
     _broadcast_parameter,
@@ -35,6 +36,7 @@ from ._base import (
     _refine_candidates,
     _window_limits,
 )
+from ._polyline import Polyline
 
 __all__ = ["Torus"]
 
@@ -131,6 +133,11 @@ class Torus(Curve):
         elif bool(closed) and not comes_back:
             raise expected("closed", "be False for a curve with r(s1) != r(s0) modulo `periods`",
                            f"True with a gap of {gap:.3g}")
+        if isinstance(curve, Polyline):
+            long = np.abs(curve._directions * curve._lengths[:, None]) >= 0.5 * T
+            if np.any(long):
+                raise expected("curve", "have segments shorter than half a period in every "
+                               "coordinate", f"{int(np.any(long, axis=1).sum())} longer ones")
         samples = curve.samples if samples is None else samples
         super().__init__(curve.dim, curve.interval, bool(closed), curve.time_varying, samples)
 
@@ -349,6 +356,8 @@ class Torus(Curve):
         unique_rtol = as_positive(unique_rtol, "unique_rtol")
         lead = p.shape[:-1]
         q = np.ascontiguousarray(p.reshape(-1, self.dim))
+        if isinstance(self._base, Polyline):
+            return self._polyline_closest(q, None, None, self.closed, unique_rtol, lead)
         s_grid, pts, slack = self._grid_at(t)
         pos = self._sample_candidates(q, pts, None, None, self.closed, slack)
         s_c = np.where(pos >= 0, s_grid[np.maximum(pos, 0)], np.nan)
@@ -396,6 +405,8 @@ class Torus(Curve):
         s_prev = _broadcast_parameter(s_previous, lead, "s_previous")
         s0, s1 = self.interval
         width = (s1 - s0) / 20.0 if window is None else as_positive(window, "window")
+        if isinstance(self._base, Polyline):
+            return self._polyline_local(q, s_prev, width, unique_rtol, lead)
         s_grid, pts, slack = self._grid_at(t)
         n_grid = len(s_grid)
         ds = self._grid_step(n_grid)
@@ -421,18 +432,232 @@ class Torus(Curve):
                            np.nan)
         return self._finish(q, t, s_c, lim_lo, lim_hi, unique_rtol, n_grid).reshape(lead)
 
+    def closest_near(self, p: Any, s_guess: Any, t: float = 0.0, *, window: float | None = None
+                     ) -> ClosestPoint:
+        """Closest point on the branch through ``s_guess`` (no global search).
+
+        Newton from the guess on a smooth base curve (as :meth:`Curve.closest_near`); on a
+        polyline, the exact search of the segments within ``window`` of the guess.
+
+        Parameters
+        ----------
+        p : array_like, shape (..., n)
+            Query points.
+        s_guess : array_like, shape (...)
+            Parameters on the wanted branch.
+        t : float
+            Time, s.
+        window : float, optional
+            Half width of the search interval around the guess, in parameter units; defaults
+            to two samples (two mean segment lengths for a polyline).
+
+        Returns
+        -------
+        ClosestPoint
+            Record with the leading shape of ``p``.
+        """
+        if isinstance(self._base, Polyline):
+            w = 2.0 * float(np.mean(self._base._lengths)) if window is None else window
+            return self.closest_local(p, s_guess, t, window=w)
+        return super().closest_near(p, s_guess, t, window=window)
+
+    # ------------------------------------------------------------------ polyline base
+    def _polyline_local(self, q, s_prev, width, unique_rtol, lead) -> ClosestPoint:
+        base = self._base
+        nseg = len(base._lengths)
+        center, half = base._window_segments(s_prev, width)
+        if self.closed and not base.closed and 2.0 * width < base.length():
+            # An open polyline closed on the torus: its windows wrap around like a closed one's.
+            lo = np.mod(s_prev - width, base.length())
+            k_lo, _ = base._locate(lo)
+            k_hi, _ = base._locate(np.mod(s_prev + width, base.length()))
+            count = np.mod(k_hi - k_lo, nseg)
+            half = np.maximum((count + 1) // 2, 1)
+            center = k_lo + count // 2
+        if self.closed and np.all(2 * half + 1 >= nseg):
+            return self._polyline_closest(q, None, None, True, unique_rtol, lead)
+        offs = np.arange(-int(half.max()), int(half.max()) + 1)
+        raw = center[:, None] + offs[None, :]
+        valid = np.abs(offs)[None, :] <= half[:, None]
+        if self.closed:
+            segs = np.mod(raw, nseg)
+        else:
+            valid &= (raw >= 0) & (raw < nseg)
+            segs = np.clip(raw, 0, nseg - 1)
+        return self._polyline_closest(q, segs, valid, False, unique_rtol, lead)
+
+    def _polyline_closest(self, q, segs, valid, cyclic, unique_rtol, lead) -> ClosestPoint:
+        """Exact closest points on a polyline base, over all its segments or windows of them.
+
+        For each segment ``a + u e``, the copy of the query nearest ``a`` is taken; since a
+        segment is shorter than half a period in every coordinate, the wrapped difference
+        along it changes copy at most once per coordinate, so the distance is piecewise
+        quadratic in ``u`` with at most ``n`` breaks, and each piece is minimized exactly.
+        Minima on segments that share a vertex are one branch (as for a :class:`Polyline`).
+        """
+        base = self._base
+        T = self._periods
+        V = base._vertices
+        E = base._directions * base._lengths[:, None]
+        m = q.shape[0]
+        width = len(base._lengths) if segs is None else segs.shape[1]
+        n = self.dim
+        best_seg = np.zeros(m, dtype=np.int64)
+        best_u = np.zeros(m)
+        best_d = np.full(m, np.inf)
+        K = _KERNEL_CANDIDATES
+        cand_pos = np.full((m, K), -1, dtype=np.int64)
+        cand_d = np.full((m, K), np.inf)
+        cand_u = np.zeros((m, K))
+        cand_seg = np.zeros((m, K), dtype=np.int64)
+        alt_d = np.full(m, np.inf)
+        alt_u = np.zeros(m)
+        rows = max(1, _BLOCK_ELEMENTS // (width * n))
+        for a in range(0, m, rows):
+            b = min(m, a + rows)
+            idx = np.broadcast_to(np.arange(width), (b - a, width)) if segs is None else segs[a:b]
+            A, Ed = V[idx], E[idx]
+            e0 = _wrap_in_place(q[a:b, None, :] - A, T)
+            d2, u, d2_alt, u_alt = _segment_torus_distance(e0, Ed, T)
+            if valid is not None:
+                d2 = np.where(valid[a:b], d2, np.inf)
+            d = np.sqrt(d2)
+            k = np.argmin(d, axis=1)
+            rr = np.arange(b - a)
+            best_seg[a:b] = idx[rr, k]
+            best_u[a:b] = u[rr, k]
+            best_d[a:b] = d[rr, k]
+            alt_d[a:b] = np.sqrt(d2_alt[rr, k])
+            alt_u[a:b] = u_alt[rr, k]
+            # Local minima of the distance along the segments (ends of a window or of an open
+            # polyline count with their one neighbour), the best K.
+            if cyclic:
+                left, right = np.roll(d, 1, axis=1), np.roll(d, -1, axis=1)
+            else:
+                inf = np.full((b - a, 1), np.inf)
+                left = np.concatenate([inf, d[:, :-1]], axis=1)
+                right = np.concatenate([d[:, 1:], inf], axis=1)
+            score = np.where((d <= left) & (d <= right), d, np.inf)
+            kk = min(K, width)
+            part = np.argsort(score, axis=1, kind="stable")[:, :kk]
+            cand_pos[a:b, :kk] = part
+            cand_d[a:b, :kk] = np.take_along_axis(score, part, axis=1)
+            cand_u[a:b, :kk] = np.take_along_axis(u, part, axis=1)
+            cand_seg[a:b, :kk] = np.take_along_axis(idx, part, axis=1)
+        # Distinct minimizers: within the tolerance, not on a segment next to a better one.
+        tol = unique_rtol * best_d + _DISTANCE_ATOL * max(1.0, float(base.length()))
+        nseg = len(base._lengths)
+        keep = np.zeros((m, K), dtype=bool)
+        within = np.isfinite(cand_d) & (cand_d - best_d[:, None] <= tol[:, None])
+        wrap_seg = self.closed
+        for k in range(K):
+            apart = np.ones(m, dtype=bool)
+            for j in range(k):
+                gap = np.abs(cand_seg[:, k] - cand_seg[:, j])
+                if wrap_seg:
+                    gap = np.minimum(gap, nseg - gap)
+                apart &= ~keep[:, j] | (gap > 1)
+            keep[:, k] = within[:, k] & apart
+        # A second minimum on the best segment itself (where the copy changes along it).
+        alt = alt_d - best_d <= tol
+        keep = np.concatenate([keep, alt[:, None]], axis=1)
+        cand_seg = np.concatenate([cand_seg, best_seg[:, None]], axis=1)
+        cand_u = np.concatenate([cand_u, alt_u[:, None]], axis=1)
+        n_min = keep.sum(axis=1)
+        L = float(base.length())
+        cand_s = np.where(keep, base._cum[cand_seg] + cand_u * base._lengths[cand_seg], np.nan)
+        cand_s = np.where(cand_s >= L, cand_s - L, cand_s) if self.closed else cand_s
+        rank = np.argsort(~keep, axis=1, kind="stable")
+        cand_s = np.take_along_axis(cand_s, rank, axis=1)[:, :MAX_CANDIDATES]
+        r = V[best_seg] + best_u[:, None] * E[best_seg]
+        vec = self.difference(q, r)
+        dist = np.linalg.norm(vec, axis=-1)
+        tan = base._corner_tangent(best_seg, best_u, vec, dist, cyclic=self.closed)
+        s = base._cum[best_seg] + best_u * base._lengths[best_seg]
+        if self.closed:
+            s = np.where(s >= L, s - L, s)
+        unique = (n_min <= 1) & ~_copy_tie(vec, T, unique_rtol, base.length())
+        return ClosestPoint(
+            s=s.reshape(lead), point=self._image(q, r, vec).reshape(lead + (n,)),
+            vector=vec.reshape(lead + (n,)), distance=dist.reshape(lead),
+            tangent=tan.reshape(lead + (n,)), unique=unique.reshape(lead),
+            candidates=cand_s.reshape(lead + (cand_s.shape[-1],)))
+
     def _finish(self, q, t, s_c, lim_lo, lim_hi, unique_rtol, n_grid) -> _FlatClosest:
         """Refine the candidates and add the ties between copies to the uniqueness test."""
         ds = self._grid_step(n_grid)
         lo = np.maximum(s_c - ds, lim_lo[:, None])
         hi = np.minimum(s_c + ds, lim_hi[:, None])
         flat = _refine_candidates(self, q, t, s_c, lo, hi, lim_lo, lim_hi, ds, unique_rtol)
-        # A coordinate of D at half its period: the copy on the other side is as close.
         vec = self.difference(q, self._eval(flat.s, t, 0)[0])
-        D2 = np.sum(vec * vec, axis=-1)
-        D = np.sqrt(D2)
-        T = self._periods
-        alt = np.sqrt(np.maximum(D2[:, None] + T * (T - 2.0 * np.abs(vec)), 0.0))
-        tol = unique_rtol * D + _DISTANCE_ATOL * max(1.0, self._scale)
-        flat.unique = flat.unique & ~np.any(alt - D[:, None] <= tol[:, None], axis=1)
+        flat.unique = flat.unique & ~_copy_tie(vec, self._periods, unique_rtol, self._scale)
         return flat
+
+
+def _copy_tie(vec: np.ndarray, T: np.ndarray, unique_rtol: float, scale: float) -> np.ndarray:
+    """Where a coordinate of ``D`` is at half its period, within the tolerance.
+
+    The copy of the closest point shifted by ``T_i`` is then as close (the second source of
+    points outside U after (B.6)): its distance is ``sqrt(D^2 + T_i (T_i - 2 |D_i|))``.
+    """
+    D2 = np.sum(vec * vec, axis=-1)
+    D = np.sqrt(D2)
+    alt = np.sqrt(np.maximum(D2[:, None] + T * (T - 2.0 * np.abs(vec)), 0.0))
+    tol = unique_rtol * D + _DISTANCE_ATOL * max(1.0, scale)
+    return np.any(alt - D[:, None] <= tol[:, None], axis=1)
+
+
+def _segment_torus_distance(e0: np.ndarray, E: np.ndarray, T: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Exact squared torus distance from queries to segments, and its position ``u``.
+
+    ``e0`` is the wrapped difference from each segment's start to the query, ``E`` the segment
+    (shape (..., n) both, ``|E_i| < T_i / 2``). Along the segment the difference is
+    ``e0 - u E``; coordinate ``i`` leaves ``[-T_i / 2, T_i / 2)`` at most once, where it jumps
+    by ``T_i``. Pairs where no coordinate can leave (nearly all) take the plain projection.
+    Where it changes copy, the distance is the minimum of one quadratic per piece, and it can
+    have a second local minimum on the segment (a change of copy is a concave kink, never a
+    minimum): returned as ``(d2_alt, u_alt)`` (``inf`` where there is none).
+    """
+    l2 = np.sum(E * E, axis=-1)
+    u = np.clip(np.sum(e0 * E, axis=-1) / l2, 0.0, 1.0)
+    diff = e0 - u[..., None] * E
+    d2 = np.sum(diff * diff, axis=-1)
+    d2_alt = np.full(d2.shape, np.inf)
+    u_alt = np.zeros(d2.shape)
+    near = np.any(np.abs(e0) > 0.5 * T - np.abs(E), axis=-1)
+    if not np.any(near):
+        return d2, u, d2_alt, u_alt
+    ee, Ei, li = e0[near], E[near], l2[near]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = np.where(Ei > 0, (ee + 0.5 * T) / Ei, (ee - 0.5 * T) / Ei)
+    cross = np.where((Ei != 0) & (cross > 0) & (cross < 1), cross, np.inf)
+    jump = np.where(Ei > 0, T, -T) * np.ones_like(ee)
+    breaks = np.sort(cross, axis=-1)
+    k = ee.shape[0]
+    best = np.full((2, k), np.inf)  # the two smallest local minima on the segment
+    best_u = np.zeros((2, k))
+    lo = np.zeros(k)
+    for p in range(ee.shape[1] + 1):  # pieces [0, b1], [b1, b2], ..., [bn, 1]
+        hi = np.minimum(breaks[:, p], 1.0) if p < ee.shape[1] else np.ones(k)
+        hi = np.maximum(lo, hi)
+        shift = np.where(cross <= lo[:, None], jump, 0.0)
+        ep = ee + shift
+        up = np.clip(np.sum(ep * Ei, axis=-1) / li, lo, hi)
+        dp = ep - up[:, None] * Ei
+        d2p = np.sum(dp * dp, axis=-1)
+        # A minimum clipped to a change of copy is not a local minimum of the segment.
+        clipped = ((up == lo) & (lo > 0.0)) | ((up == hi) & (hi < 1.0))
+        real = (hi > lo) & ~clipped | ((p == 0) & (hi == 0.0))
+        d2p = np.where(real, d2p, np.inf)
+        first = d2p < best[0]
+        second = ~first & (d2p < best[1])
+        best[1] = np.where(first, best[0], np.where(second, d2p, best[1]))
+        best_u[1] = np.where(first, best_u[0], np.where(second, up, best_u[1]))
+        best[0] = np.where(first, d2p, best[0])
+        best_u[0] = np.where(first, up, best_u[0])
+        lo = hi
+    d2, u = d2.copy(), u.copy()
+    d2[near], u[near] = best[0], best_u[0]
+    d2_alt[near], u_alt[near] = best[1], best_u[1]
+    return d2, u, d2_alt, u_alt

@@ -9,6 +9,8 @@ from typing import Any
 import numpy as np
 
 from .figures import (
+    BASE_COLOR,
+    TRAIL_S,
     TRAJ_COLOR,
     _equal3d,
     _labels,
@@ -88,18 +90,25 @@ def save_gif(outcome: Any, path: Path, frames: int = 100, dpi: int = 60) -> Path
     obs_artists = plot_obstacles(obstacles, ax) if static_obstacles else []
     if g.gates:
         plot_gates(g.gates, ax)
-    palette = plt.get_cmap("tab10")
+    palette = [TRAJ_COLOR, BASE_COLOR] + [plt.get_cmap("tab10")(k) for k in range(2, 10)]
+    run_order = list(dict.fromkeys(tr.run for tr in traces))
+    titles = {rc.label: rc.title or rc.label for rc in outcome.runs}
     lines, dots = [], []
-    for i, p in enumerate(paths):
-        color = TRAJ_COLOR if len(paths) == 1 else palette(i % 10)
+    for i in range(len(paths)):
+        k = run_order.index(traces[i].run) if len(run_order) > 1 else i
+        color = palette[k % len(palette)]
+        label = titles.get(traces[i].run) if len(run_order) > 1 and traces[i].start == 0 \
+            else None
         if ax.name == "3d":
-            (ln,) = ax.plot([], [], [], color=color, lw=1.2)
+            (ln,) = ax.plot([], [], [], color=color, lw=1.2, label=label)
             (dt,) = ax.plot([], [], [], "o", color=color, ms=5)
         else:
-            (ln,) = ax.plot([], [], color=color, lw=1.2)
+            (ln,) = ax.plot([], [], color=color, lw=1.2, label=label)
             (dt,) = ax.plot([], [], "o", color=color, ms=5)
         lines.append(ln)
         dots.append(dt)
+    if len(run_order) > 1:
+        ax.legend(fontsize=6, loc="upper right")
     allp = np.vstack([curve0] + [p for p in paths if p is not None]
                      + ([np.array([gt["center"] for gt in g.gates])] if g.gates else []))
     if ax.name == "3d":
@@ -137,7 +146,8 @@ def save_gif(outcome: Any, path: Path, frames: int = 100, dpi: int = 60) -> Path
         for tr_i, (p, ln, dt) in enumerate(zip(paths, lines, dots, strict=True)):
             tt = traces[tr_i].t
             j = int(np.searchsorted(tt, tk, side="right"))
-            q = p[:max(j, 1)]
+            j0 = int(np.searchsorted(tt, tk - TRAIL_S)) if curve_table else 0
+            q = p[min(j0, max(j, 1) - 1):max(j, 1)]
             q = q[np.all(np.isfinite(q), axis=-1)]
             if not len(q):
                 continue

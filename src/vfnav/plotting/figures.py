@@ -33,6 +33,8 @@ REF_COLOR = "tab:red"
 EXEC_COLOR = "tab:blue"
 #: Traces drawn in one panel at most (the rest are left out of the figure, not of the data).
 MAX_TRACES = 12
+#: Past trajectory shown in the snapshots of a moving curve, s.
+TRAIL_S = 25.0
 
 
 # ------------------------------------------------------------------------- basics
@@ -176,8 +178,8 @@ def plot_singular_set(points: np.ndarray, ax: Any = None) -> list[Any]:
     ax = _ax(ax)
     if points is None or len(points) == 0:
         return []
-    return [ax.scatter(points[:, 0], points[:, 1], s=1.5, color=SING_COLOR, lw=0,
-                       label="points outside U")]
+    return [ax.scatter(points[:, 0], points[:, 1], s=2.5, color=SING_COLOR, lw=0,
+                       label="points outside U (several closest points)")]
 
 
 def plot_quiver(X: np.ndarray, Y: np.ndarray, U: np.ndarray, V: np.ndarray, ax: Any = None,
@@ -327,7 +329,11 @@ def _equal3d(ax: Any, pts: np.ndarray) -> None:
     ax.set_xlim(lo[0] - pad[0], hi[0] + pad[0])
     ax.set_ylim(lo[1] - pad[1], hi[1] + pad[1])
     ax.set_zlim(lo[2] - pad[2], hi[2] + pad[2])
-    ax.set_box_aspect(tuple(np.maximum(span + 2 * pad, 0.15 * np.max(span))))
+    # equal scales, except that a flat axis is drawn at least a quarter as tall as the widest
+    ax.set_box_aspect(tuple(np.maximum(span + 2 * pad, 0.25 * np.max(span))))
+    from matplotlib.ticker import MaxNLocator
+
+    ax.zaxis.set_major_locator(MaxNLocator(4))
 
 
 def _labels(ax: Any, dim: int) -> None:
@@ -466,11 +472,14 @@ def fig_snapshots(outcome: Any) -> Any:
                 plot_gates(g.gates, ax)
             for tr in trs:
                 sel = tr.t <= tsnap + 1e-9
+                if g.time_varying:   # the curve moved: only the recent past is comparable
+                    sel &= tr.t >= tsnap - TRAIL_S
                 p = tr.position[sel, :3]
                 if not len(p):
                     continue
-                plot_trajectory(p, ax, markers=False, label="past trajectory"
-                                if tr.start == 0 else None)
+                label = (f"trajectory, last {TRAIL_S:g} s" if g.time_varying
+                         else "past trajectory")
+                plot_trajectory(p, ax, markers=False, label=label if tr.start == 0 else None)
                 cur = p[-1]
                 ax.plot(*[[v] for v in cur[: 3 if three else 2]], "o", color=TRAJ_COLOR,
                         ms=5)
@@ -682,7 +691,9 @@ def fig_controls(outcome: Any) -> Any:
         ax.grid(alpha=0.3)
     axs[0].legend(fontsize=8)
     axs[-1].set_xlabel("time (s)")
-    fig.suptitle(f"{outcome.scenario.title}: control signals", fontsize=10)
+    same = bool(np.nanmax(np.abs(tr.u - tr.u_command)) < 1e-12)
+    fig.suptitle(f"{outcome.scenario.title}: control signals"
+                 + (" (no disturbance: applied = commanded)" if same else ""), fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -753,6 +764,14 @@ def fig_tool_path(outcome: Any) -> Any:
     fig = plt.figure(figsize=(6.5, 6))
     ax = fig.add_subplot(projection="3d")
     pts = []
+    for tr in _followers(outcome)[:1]:
+        tool = tr.extras.get("tool")
+        if tool is None:
+            continue
+        ax.plot(tool[:, 0], tool[:, 1], tool[:, 2], color="tab:cyan", lw=1.0,
+                label="tool path (from q = 0)")
+        ax.plot([tool[0, 0]], [tool[0, 1]], [tool[0, 2]], "o", color="tab:cyan")
+        pts.append(tool)
     circ = outcome.geometry.circle
     if circ is not None:
         c, r, n = circ
@@ -761,16 +780,8 @@ def fig_tool_path(outcome: Any) -> Any:
         u = u / np.linalg.norm(u)
         a = np.linspace(0, 2 * np.pi, 200)
         ring = c + r * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * w)
-        ax.plot(ring[:, 0], ring[:, 1], ring[:, 2], "k--", lw=1.2, label="target circle")
+        ax.plot(ring[:, 0], ring[:, 1], ring[:, 2], "k--", lw=1.6, label="target circle")
         pts.append(ring)
-    for tr in _followers(outcome)[:1]:
-        tool = tr.extras.get("tool")
-        if tool is None:
-            continue
-        ax.plot(tool[:, 0], tool[:, 1], tool[:, 2], color="tab:cyan", lw=1.2,
-                label="tool path")
-        ax.plot([tool[0, 0]], [tool[0, 1]], [tool[0, 2]], "o", color="tab:cyan")
-        pts.append(tool)
     ax.plot([0], [0], [0], "ks", label="arm base")
     pts.append(np.zeros((1, 3)))
     _equal3d(ax, np.vstack(pts))
@@ -785,7 +796,7 @@ def fig_field_grid(outcome: Any) -> Any:
     runs = [rc.label for rc in outcome.runs]
     g = outcome.geometry
     ncol = len(runs)
-    fig, axs = plt.subplots(2, ncol, figsize=(3.8 * ncol, 6.6), squeeze=False,
+    fig, axs = plt.subplots(2, ncol, figsize=(max(3.8 * ncol, 10.0), 6.6), squeeze=False,
                             gridspec_kw={"height_ratios": [3, 1.3]})
     for j, lab in enumerate(runs):
         ax = axs[0, j]
@@ -799,10 +810,10 @@ def fig_field_grid(outcome: Any) -> Any:
         for tr in trs:
             plot_trajectory(tr.position, ax, label="trajectories" if tr.start == 0 else None)
             axs[1, j].plot(tr.t, tr.D, color=TRAJ_COLOR, lw=0.9)
+        ax.set_aspect("equal", adjustable="box")
         if q is not None:
             ax.set_xlim(q[0].min(), q[0].max())
             ax.set_ylim(q[1].min(), q[1].max())
-        ax.set_aspect("equal")
         ax.set_title(_run_title(outcome, lab), fontsize=9)
         ax.set_xlabel("x (m)")
         if j == 0:
@@ -888,9 +899,9 @@ def field_plot(data: dict[str, Any], ax: Any = None) -> list[Any]:
         del speed
         out += plot_singular_set(data.get("singular"), ax)
         out += plot_curve(data["curve"], ax, lw=1.6)
+        ax.set_aspect("equal", adjustable="box")
         ax.set_xlim(X.min(), X.max())
         ax.set_ylim(Y.min(), Y.max())
-        ax.set_aspect("equal")
     else:
         P, Vv = data["P"], data["V"]
         n = np.linalg.norm(Vv, axis=-1, keepdims=True)
@@ -903,7 +914,11 @@ def field_plot(data: dict[str, Any], ax: Any = None) -> list[Any]:
                              linewidth=0.7))
         out += plot_curve(data["curve"], ax, lw=2)
         _equal3d(ax, np.vstack([P, data["curve"]]))
-    _labels(ax, data["dim"])
+    if three:
+        _labels(ax, 3)
+    else:
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
     ax.set_title(data.get("title", data.get("name", "")), fontsize=9)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="upper right", markerscale=4)
     return out

@@ -98,16 +98,21 @@ function curveAt(t){
 function draw(){
   size(); ctx.fillStyle = '#fff'; ctx.fillRect(0,0,cv.width,cv.height);
   // ground grid at the lowest z
-  const g = [];
-  for (let k=0;k<=10;k++){ const a = lo[0]+(hi[0]-lo[0])*k/10, b = lo[1]+(hi[1]-lo[1])*k/10;
-    poly([[a,lo[1],lo[2]],[a,hi[1],lo[2]]], '#eee', 1); poly([[lo[0],b,lo[2]],[hi[0],b,lo[2]]], '#eee', 1); }
+  for (let k=0;k<=10;k++){
+    const a = lo[0]+(hi[0]-lo[0])*k/10, b = lo[1]+(hi[1]-lo[1])*k/10;
+    poly([[a,lo[1],lo[2]],[a,hi[1],lo[2]]], '#eee', 1);
+    poly([[lo[0],b,lo[2]],[hi[0],b,lo[2]]], '#eee', 1);
+  }
   // axes
   const o = [lo[0],lo[1],lo[2]], L = 0.15*span;
   poly([o,[o[0]+L,o[1],o[2]]], '#d33', 2); poly([o,[o[0],o[1]+L,o[2]]], '#3a3', 2);
   poly([o,[o[0],o[1],o[2]+L]], '#33d', 2);
-  (data.spheres||[]).forEach(s => { const c = project(s.c);
-    const e = project([s.c[0]+s.r, s.c[1], s.c[2]]); const rr = Math.hypot(e[0]-c[0], e[1]-c[1]);
-    ctx.beginPath(); ctx.fillStyle = 'rgba(255,140,0,0.45)'; ctx.arc(c[0], c[1], Math.max(2, rr), 0, 2*Math.PI); ctx.fill(); });
+  (data.spheres||[]).forEach(s => {
+    const c = project(s.c), e = project([s.c[0]+s.r, s.c[1], s.c[2]]);
+    const rr = Math.hypot(e[0]-c[0], e[1]-c[1]);
+    ctx.beginPath(); ctx.fillStyle = 'rgba(255,140,0,0.45)';
+    ctx.arc(c[0], c[1], Math.max(2, rr), 0, 2*Math.PI); ctx.fill();
+  });
   (data.gates||[]).forEach(gt => poly(gt, '#000', 2.5));
   poly(curveAt(tcur), '#000', 1.6);
   data.traces.forEach(tr => {
@@ -119,12 +124,16 @@ function draw(){
   tlabel.textContent = 't = ' + tcur.toFixed(2) + ' s';
 }
 let drag = null;
-cv.addEventListener('mousedown', e => { drag = [e.clientX, e.clientY]; cv.style.cursor='grabbing'; });
-window.addEventListener('mouseup', () => { drag = null; cv.style.cursor='grab'; });
-window.addEventListener('mousemove', e => { if (!drag) return;
-  az -= (e.clientX - drag[0])*0.01; el = Math.max(-1.5, Math.min(1.5, el + (e.clientY - drag[1])*0.01));
+cv.addEventListener('mousedown', e => {
+  drag = [e.clientX, e.clientY]; cv.style.cursor = 'grabbing'; });
+window.addEventListener('mouseup', () => { drag = null; cv.style.cursor = 'grab'; });
+window.addEventListener('mousemove', e => {
+  if (!drag) return;
+  az -= (e.clientX - drag[0])*0.01;
+  el = Math.max(-1.5, Math.min(1.5, el + (e.clientY - drag[1])*0.01));
   drag = [e.clientX, e.clientY]; draw(); });
-cv.addEventListener('wheel', e => { e.preventDefault(); zoom *= Math.exp(-e.deltaY*0.001); draw(); }, {passive:false});
+cv.addEventListener('wheel', e => {
+  e.preventDefault(); zoom *= Math.exp(-e.deltaY*0.001); draw(); }, {passive: false});
 slider.addEventListener('input', () => { tcur = data.t_end * slider.value / 1000; draw(); });
 window.addEventListener('resize', draw);
 draw();

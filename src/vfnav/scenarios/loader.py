@@ -200,9 +200,11 @@ class RunConfig:
     ----------
     label, title, role : str
         The case (``main`` when the scenario has no ``runs:``).
+    group : str or None
+        Cases with the same group are drawn side by side in the comparison figure.
     index : int or None
         Position in ``runs:`` (None for ``main``).
-    field, robot, controller, disturbances, failures, saturation, initial, obstacles
+    curve, field, robot, controller, disturbances, failures, saturation, initial, obstacles
         Sections.
     paths : dict of str to str
         Key path of each section in the file (``runs[1].controller`` when the case replaced it).

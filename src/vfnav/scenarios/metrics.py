@@ -19,7 +19,8 @@ __all__ = ["METRICS", "Trace", "trace_metrics", "aggregate", "evaluate_checks"]
 
 #: Metric names, the direction in which they get worse, and what they mean.
 METRICS: dict[str, tuple[str, str]] = {
-    "distance_final": ("max", "distance D to the curve at the end, m (rad for the arm)"),
+    "distance_final": ("max", "distance D to the curve at the end, m (rad for the arm; D_v, "
+                              "the distance to the virtual point, for the augmented field)"),
     "distance_max": ("max", "largest D over the run"),
     "distance_max_after_convergence": ("max", "largest D after first reaching the convergence "
                                               "distance (plus `convergence.settle`)"),
@@ -135,7 +136,9 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     dict
         Metric name to value (None where it does not apply).
     """
-    t, D = tr.t, tr.D
+    # The augmented field follows the branch of its virtual parameter: its claim is on D_v (the
+    # global D drops to zero wherever the robot crosses another branch of the curve).
+    t, D = tr.t, np.asarray(tr.extras.get("D_v", tr.D), dtype=np.float64)
     ok = np.isfinite(D)
     t, D = t[ok], D[ok]
     pos = tr.position[ok]
@@ -207,7 +210,7 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
         out["laps"] = _f(abs(small.sum()) / L)
         if "D_v" in tr.signals:
             dv = np.asarray(tr.signals["D_v"], dtype=np.float64)[ok]
-            agree = np.nonzero(np.abs(dv - D) <= DV_AGREEMENT)[0]
+            agree = np.nonzero(np.abs(dv - np.asarray(tr.D)[ok]) <= DV_AGREEMENT)[0]
             out["dv_meets_d_time"] = _f(t[agree[0]]) if len(agree) else None
         else:
             out["dv_meets_d_time"] = None

@@ -240,6 +240,19 @@ def build_field(spec: S.FieldSpec, curve: Any, obstacle_set: Any = None,
 #: For each robot type, the named inputs a disturbance may act on: channel indices of the
 #: command vector, or ``"force"`` for the quadcopter's world-frame force (4.1b).
 def _inputs(robot: Any) -> dict[str, Any]:
+    """The inputs of a robot that a disturbance may name.
+
+    Parameters
+    ----------
+    robot : RobotSpec
+        The ``robot:`` section.
+
+    Returns
+    -------
+    dict
+        Input name to the channels of the command vector it covers (``"force"`` for the
+        quadcopter's world-frame force of (4.1b)).
+    """
     if robot.type == "single_integrator":
         return {"velocity": list(range(robot.dim))}
     if robot.type == "double_integrator":

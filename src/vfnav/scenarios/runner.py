@@ -88,6 +88,10 @@ class Geometry:
         Per run label: ``(X, Y, U, V)`` of a 2D arrow grid.
     tube : float or None
         Radius of the tube to draw (the bound).
+    speed : float
+        Field speed ``v_r`` of the first follower run.
+    snapshots : list of float
+        Times of the snapshot panels, s.
     circle : tuple or None
         Tool circle ``(center, radius, normal)`` of the arm.
     avoidance : dict or None
@@ -128,6 +132,8 @@ class Outcome:
         The content of ``metrics.json``.
     geometry : Geometry
         Curves, obstacles and the rest for the figures.
+    notes : list of str
+        Fallbacks taken (a library part that was missing), also in ``metrics["notes"]``.
     """
 
     scenario: S.Scenario
@@ -376,6 +382,8 @@ def _simulate_run(b: _Built, scn: S.Scenario, duration: float, bar: _Progress
         if b.built_curve.arm is not None:
             extras["tool"] = b.built_curve.arm.position(pos)
         if rc.controller.type == "augmented":
+            if "D_v" in res.signals:
+                extras["D_v"] = np.asarray(res.signals["D_v"], dtype=np.float64)
             if "x_v" in res.signals:
                 extras["x_v"] = np.asarray(res.signals["x_v"], dtype=np.float64)
             elif "s" in res.signals:
@@ -750,9 +758,10 @@ def field_data(scn: S.Scenario, run: str | None = None, side: int = 25) -> dict[
         sing = _singular_set(curve, rc.field.speed)
     fld, _ = R.build_field(rc.field, curve, None,
                            sing if rc.field.gain.type == "singular_aware" else None)
-    out: dict[str, Any] = {"dim": curve.dim, "curve": pts, "name": scn.name,
-                           "title": f"{scn.title} (v_r = {rc.field.speed:g} m/s, "
-                                    f"{fld.gain.name})"}
+    title = f"{scn.title}\nv_r = {rc.field.speed:g}, G = {fld.gain.name}"
+    if rc.field.closest == "local":
+        title += "; global closest point (the robot searches locally, (5.1))"
+    out: dict[str, Any] = {"dim": curve.dim, "curve": pts, "name": scn.name, "title": title}
     if curve.dim == 2:
         lo, hi = _bbox([pts], 0.25)
         xs = np.linspace(lo[0], hi[0], side)

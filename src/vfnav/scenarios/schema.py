@@ -505,6 +505,39 @@ class Scenario(_Model):
             update={"duration": float(duration)})})
 
 
-def _dump(model: Any) -> Any:
-    """Plain data of a model (for the run folder's copy of the scenario)."""
-    return model.model_dump(mode="json", exclude_none=True)
+def _describe(a: Any) -> str:
+    """A short reading of a type annotation, for the generated docstrings."""
+    import types
+    import typing
+
+    origin, args = typing.get_origin(a), typing.get_args(a)
+    if origin is typing.Annotated:
+        return _describe(args[0])
+    if origin is typing.Literal:
+        return " or ".join(repr(x) for x in args)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(x) for x in args)
+    if origin is list:
+        return f"list of {_describe(args[0])}"
+    if origin is dict:
+        return f"mapping of {_describe(args[0])} to {_describe(args[1])}"
+    if a is type(None):
+        return "null"
+    return a.__name__ if isinstance(a, type) else str(a)
+
+
+def _document(cls: type[_Model]) -> None:
+    """Append the keys of a section to its docstring (numpydoc Parameters and Attributes)."""
+    lines = ["", "", "    Parameters", "    ----------", "    **data",
+             "        The section's keys, as written in the file (listed under Attributes).",
+             "", "    Attributes", "    ----------"]
+    for name, f in cls.model_fields.items():
+        default = "required" if f.is_required() else f"default {f.default!r}"
+        lines.append(f"    {name} : {_describe(f.annotation)[:80]}")
+        lines.append(f"        Key ``{name}`` ({default}).")
+    cls.__doc__ = (cls.__doc__ or "").rstrip() + "\n".join(lines) + "\n"
+
+
+for _cls in list(globals().values()):
+    if isinstance(_cls, type) and issubclass(_cls, _Model) and _cls is not _Model:
+        _document(_cls)

@@ -29,6 +29,7 @@ time:
   substeps: 2
 convergence:
   distance: 0.01
+  settle: 5.0            # the max after convergence is taken from 5 s after D first got there
 checks:
   - metric: converged
     equals: true

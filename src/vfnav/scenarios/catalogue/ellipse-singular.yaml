@@ -36,6 +36,7 @@ time:
   substeps: 1
 convergence:
   distance: 0.01
+  settle: 1.0            # the max after convergence is taken from 1 s after D first got there
 checks:
   - metric: singular_clearance_min
     min: 0.02

@@ -21,7 +21,7 @@ field:
 controller:
   type: velocity
 initial:
-  positions: [[-0.5, 2.4], [0.85, 1.9], [2.2, -0.4], [0.75, 0.9], [0.23, 1.1]]   # chosen, off the symmetry lines
+  positions: [[-0.5, 2.4], [0.85, 1.9], [2.2, -0.4], [0.75, 0.9], [0.26, 1.1]]   # chosen: each 5 cm or more from the green set
 runs:
   - label: letter-u
     title: U
@@ -29,7 +29,7 @@ runs:
     title: F
     curve: {type: named, name: letter_F, params: {n_points: 1000, height: 2.0}}
     initial:
-      positions: [[-0.5, 2.4], [1.25, 1.15], [1.0, -0.3], [0.23, 1.1], [1.6, 2.3]]
+      positions: [[-0.5, 2.4], [1.25, 1.15], [1.0, -0.3], [0.3, 1.5], [1.6, 2.3]]
   - label: letter-m
     title: M
     curve: {type: named, name: letter_M, params: {n_points: 1000, height: 2.0}}
@@ -39,17 +39,18 @@ runs:
     title: G
     curve: {type: named, name: letter_G, params: {n_points: 1000, height: 2.0}}
     initial:
-      positions: [[2.0, 1.5], [0.85, 0.95], [-0.4, 1.05], [1.9, -0.3], [0.23, 1.1]]
+      positions: [[2.0, 1.5], [0.85, 0.95], [-0.4, 1.05], [1.9, -0.3], [0.26, 1.1]]
 time:
   duration: 12.0
   control_rate: 50
   substeps: 1
 convergence:
   distance: 0.01
+  settle: 1.0            # the max after convergence is taken from 1 s after D first got there
 checks:
   - metric: singular_clearance_min
-    min: 0.005
-    note: no trajectory reaches the green set (the samples of the set are about 0.01 m apart)
+    min: 0.03
+    note: started 5 cm or more from the green set, no trajectory comes closer than 3 cm (the samples of the set are about 1 cm apart)
   - metric: converged
     equals: true
 outputs:

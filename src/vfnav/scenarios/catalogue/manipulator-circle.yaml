@@ -35,6 +35,7 @@ time:
   substeps: 1
 convergence:
   distance: 0.01           # rad
+  settle: 2.0            # the max after convergence is taken from 2 s after D first got there
 checks:
   - metric: converged
     equals: true

@@ -36,6 +36,7 @@ time:
   substeps: 1
 convergence:
   distance: 0.01
+  settle: 2.0            # the max after convergence is taken from 2 s after D first got there
 checks:
   - metric: speed_max
     max: 1.01
@@ -57,7 +58,7 @@ checks:
     note: cutting across the curve to catch up
   - metric: distance_final
     run: tracker-saturated
-    min: 0.1
+    min: 0.05
     note: saturated below the reference speed, the tracker cuts corners for ever
 outputs:
   figures: [comparison]

@@ -32,6 +32,7 @@ time:
   substeps: 2
 convergence:
   distance: 0.05           # D below 5 cm counts as converged
+  settle: 1.0            # the max after convergence is taken from 1 s after D first got there
 checks:
   - metric: converged
     equals: true

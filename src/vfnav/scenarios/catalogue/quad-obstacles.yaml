@@ -57,6 +57,7 @@ checks:
     note: D grows while an obstacle on the curve is contoured
   - metric: converged
     equals: true
+    min_duration: 30
     note: D shrinks again after the obstacles (the run ends on the curve)
 outputs:
   figures: [path, obstacle_distance, snapshots]

@@ -15,8 +15,8 @@ curve:
 obstacles:
   # Not given: two cones (radius 0.15 m) placed on the path while the robot runs, one just left
   # of the path (passed on its right: counter-clockwise), one just right of it (clockwise).
-  - {type: sphere, center: [2.87, 0.63], radius: 0.15, appear_at: 5.0}
-  - {type: sphere, center: [-2.85, -0.72], radius: 0.15, appear_at: 20.0}
+  - {type: sphere, center: [2.011, 0.671], radius: 0.15, appear_at: 1.0}    # 0.1 m left of s = 0.75, reached after about 6 s
+  - {type: sphere, center: [-1.149, 0.456], radius: 0.15, appear_at: 20.0}  # 0.1 m right of s = 4.2, reached after about 28 s
 sensing:
   type: range_scanner
   n_beams: 360
@@ -36,8 +36,8 @@ field:
 controller:
   type: feedback_linearization
 initial:
-  position: [0.0, 0.0]     # not given: at the crossing, heading along the curve
-  heading: 0.38
+  position: [3.7, -0.6]    # not given: beside the right end of the curve, heading along it
+  heading: 1.5708
 time:
   duration: 60.0
   control_rate: 20
@@ -50,15 +50,15 @@ checks:
     note: the control point keeps about lambda = 0.7 m from the cones (0.15 m slack)
   - metric: contour_directions
     equals: [ccw, cw]
-    min_duration: 45
+    min_duration: 35
     note: one cone contoured counter-clockwise, the other clockwise
   - metric: distance_max_after_convergence
     min: 0.3
     note: the distance to the curve grows while contouring
   - metric: distance_final
     max: 0.1
-    min_duration: 45
-    note: and shrinks after
+    min_duration: 55
+    note: and shrinks after (the full run ends past both cones)
 outputs:
   figures: [path, obstacle_distance, snapshots]
-  snapshots: [8.0, 20.0, 50.0]
+  snapshots: [9.0, 32.0, 60.0]

@@ -28,6 +28,7 @@ time:
   substeps: 2
 convergence:
   distance: 0.05
+  settle: 5.0            # the max after convergence is taken from 5 s after D first got there
 checks:
   - metric: branch_switches
     equals: 0

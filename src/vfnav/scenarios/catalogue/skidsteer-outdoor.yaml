@@ -15,7 +15,7 @@ curve:
 robot:
   type: skid_steer
   d: 0.2
-  slip: [[20.0, 24.0], [50.0, 55.0], [80.0, 83.0], [110.0, 114.0]]   # chosen
+  slip: [[15.0, 19.0], [42.0, 47.0], [75.0, 78.0], [100.0, 104.0]]   # chosen (the second one just before the tip of the ellipse at t = 49 s)
 field:
   speed: 0.65
   gain: {type: atan, k_f: 3.0}
