@@ -222,10 +222,11 @@ def test_circle_exact_closest_point_and_uniqueness_near_centre():
     cp = c.closest(P)
     # Distances to rounding of |p| (relative 1e-15, 1e7 at most far away).
     np.testing.assert_allclose(cp.distance, np.abs(rad - R), rtol=1e-12, atol=1e-12)
-    # The angle of s*: its conditioning is 1/|p| near the centre (f'' = R |p|), so 1e-7 rad
-    # is what Newton reaches at |p| = 1e-7 with a residual of rounding size.
+    # The angle of s*: f' = -r'.(p - r) carries rounding ~eps R^2 and f'' = R |p|, so the
+    # angle is known to ~eps R / |p| (4e-16 / |p|; 1.6e-9 measured at |p| = 1e-7): 1e-13 / |p|
+    # leaves a margin of ~100.
     err = np.abs(np.angle(np.exp(1j * (cp.s - ang))))
-    assert np.all(err <= 1e-7 / np.minimum(rad, 1.0) * 1e-2 + 1e-12)
+    assert np.all(err <= 1e-13 / np.minimum(rad, 1.0) + 1e-13)
     assert np.all(cp.unique)
 
 

@@ -54,6 +54,11 @@ _MAX_EXPANSIONS = 16
 #: Number of distinct minimizers reported in ``ClosestPoint.candidates``.
 MAX_CANDIDATES = 4
 
+
+def _row_norm(x: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """``np.linalg.norm(x, axis=-1)`` for real arrays, the same bits without its overhead."""
+    return np.sqrt(np.add.reduce(x * x, axis=-1, keepdims=keepdims))
+
 #: Candidate branches asked of the polyline kernel and refined (more than reported, so
 #: that among several nearly equally close branches the best one is always refined).
 _KERNEL_CANDIDATES = 8
@@ -674,8 +679,10 @@ class Curve(ABC):
     def _refine(self, q, t, s_grid, res, unique_rtol, lim_lo, lim_hi) -> _FlatClosest:
         """Refine every candidate branch of the dense polyline and keep the best."""
         valid = res.cand_seg >= 0
-        seg = np.where(valid, res.cand_seg, 0)
-        u = np.where(valid, res.cand_u, 0.0)
+        k_used = _used_columns(valid)  # (columns no query uses would be NaN throughout)
+        valid = valid[:, :k_used]
+        seg = np.where(valid, res.cand_seg[:, :k_used], 0)
+        u = np.where(valid, res.cand_u[:, :k_used], 0.0)
         s_c = np.where(valid, self._segment_parameters(s_grid, seg, u), np.nan)
         ds = self._grid_step(len(s_grid))
         base = s_grid[seg]
@@ -767,19 +774,21 @@ class Curve(ABC):
 class _FlatClosest:
     """Flat closest-point result, turned into a ClosestPoint with any leading shape."""
 
-    def __init__(self, curve: Curve, q, t, s, unique, cand) -> None:
+    def __init__(self, curve: Curve, q, t, s, unique, cand, r_d1=None) -> None:
         self.curve, self.q, self.t, self.s, self.unique, self.cand = curve, q, t, s, unique, cand
+        # ``(r, dr/ds)`` at ``s`` when already evaluated (the same values ``_eval`` gives).
+        self.r_d1 = r_d1
 
     def reshape(self, lead: tuple[int, ...]) -> ClosestPoint:
-        r, d1 = self.curve._eval(self.s, self.t, 1)
+        r, d1 = self.curve._eval(self.s, self.t, 1) if self.r_d1 is None else self.r_d1
         vec = self.curve.difference(self.q, r)
-        tan = d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
+        tan = d1 / _row_norm(d1, keepdims=True)
         n = self.curve.dim
         return ClosestPoint(
             s=self.s.reshape(lead),
             point=self.curve._image(self.q, r, vec).reshape(lead + (n,)),
             vector=vec.reshape(lead + (n,)),
-            distance=np.linalg.norm(vec, axis=-1).reshape(lead),
+            distance=_row_norm(vec).reshape(lead),
             tangent=tan.reshape(lead + (n,)),
             unique=self.unique.reshape(lead),
             candidates=self.cand.reshape(lead + (self.cand.shape[-1],)),
@@ -839,18 +848,23 @@ def _refine_candidates(curve: Curve, q, t, s_c, lo, hi, lim_lo, lim_hi, ds,
     more than half a sample, within ``unique_rtol`` of the best distance) make a point
     non-unique and are returned as ``candidates``, best first.
     """
+    finite = np.isfinite(s_c)
+    k_used = _used_columns(finite)  # all-NaN columns change nothing below: leave them out
+    if k_used < s_c.shape[1]:
+        s_c, lo, hi, finite = s_c[:, :k_used], lo[:, :k_used], hi[:, :k_used], finite[:, :k_used]
     m, K = s_c.shape
     s0, s1 = curve.interval
     span = s1 - s0
-    qi, ki = np.nonzero(np.isfinite(s_c))
+    qi, ki = np.nonzero(finite)
     s_ref = np.full((m, K), np.nan)
     d_ref = np.full((m, K), np.inf)
+    r_one = d1_one = None
     if qi.size:
         s_one = _follow_branch(curve, q[qi], s_c[qi, ki], lo[qi, ki], hi[qi, ki], lim_lo[qi],
                                lim_hi[qi], t, ds)
         s_ref[qi, ki] = curve.wrap(s_one)
-        d_ref[qi, ki] = np.linalg.norm(curve.difference(q[qi], curve._eval(s_one, t, 0)[0]),
-                                       axis=-1)
+        r_one, d1_one = curve._eval(s_one, t, 1)
+        d_ref[qi, ki] = _row_norm(curve.difference(q[qi], r_one))
     order = np.argsort(d_ref, axis=1, kind="stable")
     d_sorted = np.take_along_axis(d_ref, order, axis=1)
     s_sorted = np.take_along_axis(s_ref, order, axis=1)
@@ -871,7 +885,24 @@ def _refine_candidates(curve: Curve, q, t, s_c, lo, hi, lim_lo, lim_hi, ds,
     rank = np.argsort(~keep, axis=1, kind="stable")
     cand = np.where(np.take_along_axis(keep, rank, axis=1),
                     np.take_along_axis(s_sorted, rank, axis=1), np.nan)[:, :MAX_CANDIDATES]
-    return _FlatClosest(curve, q, t, best_s, unique, cand)
+    if cand.shape[1] < MAX_CANDIDATES:
+        cand = np.concatenate([cand, np.full((m, MAX_CANDIDATES - cand.shape[1]), np.nan)], axis=1)
+    # r and r' at the best minimizers, as evaluated above, where evaluating them again at the
+    # wrapped parameter would give the same values (wrapping it again leaves it unchanged).
+    r_d1 = None
+    if r_one is not None:
+        at = np.full((m, K), -1)
+        at[qi, ki] = np.arange(qi.size)
+        pick = at[np.arange(m), order[:, 0]]
+        if np.all(pick >= 0) and np.array_equal(curve.wrap(best_s), best_s):
+            r_d1 = (r_one[pick], d1_one[pick])
+    return _FlatClosest(curve, q, t, best_s, unique, cand, r_d1)
+
+
+def _used_columns(valid: np.ndarray) -> int:
+    """Number of leading columns of ``valid`` (m, K) that hold every True (at least 1)."""
+    cols = np.flatnonzero(np.any(valid, axis=0))
+    return int(cols[-1]) + 1 if cols.size else 1
 
 
 def _slope(curve: Curve, q, s, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -903,9 +934,12 @@ def _newton_minimize(curve: Curve, q, s, lo, hi, t, ds) -> tuple[np.ndarray, np.
     m = s.shape[0]
     lo = np.asarray(lo, dtype=np.float64).copy()
     hi = np.asarray(hi, dtype=np.float64).copy()
-    qq = np.concatenate([q, q])
-    f_e, g_e, _ = _slope(curve, qq, np.concatenate([lo, hi]), t)
-    f_lo, f_hi, g_lo, g_hi = f_e[:m], f_e[m:], g_e[:m], g_e[m:]
+    # The first iterate of every query, evaluated with the bracket ends in one call (the
+    # values are elementwise, the same as evaluating the bracketed queries alone).
+    x0 = np.clip(s, lo, hi)
+    x0 = np.where((x0 > lo) & (x0 < hi), x0, 0.5 * (lo + hi))
+    f_e, g_e, h_e = _slope(curve, np.concatenate([q, q, q]), np.concatenate([lo, hi, x0]), t)
+    f_lo, f_hi, g_lo, g_hi = f_e[:m], f_e[m:2 * m], g_e[:m], g_e[m:2 * m]
     ends = ~((g_lo < 0) & (g_hi > 0))
     use_lo = (g_lo >= 0) & ((g_hi > 0) | (f_lo <= f_hi))
     out = np.where(use_lo, lo, hi)
@@ -913,12 +947,13 @@ def _newton_minimize(curve: Curve, q, s, lo, hi, t, ds) -> tuple[np.ndarray, np.
     act = np.nonzero(~ends)[0]
     if act.size == 0:
         return out, side
-    x = np.clip(s[act], lo[act], hi[act])
+    x = x0[act]
     a, b = lo[act], hi[act]
-    x = np.where((x > a) & (x < b), x, 0.5 * (a + b))
     qa = q[act]
-    for _ in range(_NEWTON_MAX_ITER):
-        _, g, h = _slope(curve, qa, x, t)
+    g, h = g_e[2 * m:][act], h_e[2 * m:][act]
+    for it in range(_NEWTON_MAX_ITER):
+        if it:
+            _, g, h = _slope(curve, qa, x, t)
         b = np.where(g > 0, x, b)
         a = np.where(g < 0, x, a)
         newton = x - g / np.where(h > 0, h, 1.0)

@@ -15,6 +15,7 @@ from ._base import (
     ClosestPoint,
     Curve,
     _broadcast_parameter,
+    _row_norm,
 )
 
 __all__ = ["Polyline"]
@@ -250,23 +251,34 @@ class Polyline(Curve):
         polyline may).
         """
         nseg = len(self._lengths)
-        tan = self._directions[seg].copy()
+        tan = self._directions[seg]  # (a gather: a new array)
         at_start, at_end = u <= 0.0, u >= 1.0
-        if self.closed if cyclic is None else cyclic:
-            other = np.where(at_start, (seg - 1) % nseg, (seg + 1) % nseg)
+        cyc = self.closed if cyclic is None else cyclic
+        if cyc:
             corner = at_start | at_end
         else:
-            other = np.clip(np.where(at_start, seg - 1, seg + 1), 0, nseg - 1)
             corner = (at_start & (seg > 0)) | (at_end & (seg < nseg - 1))
-        avg = np.where(corner[:, None], tan + self._directions[other], tan)
-        dhat = vec / np.where(dist > 0, dist, 1.0)[:, None]
+        # Only the corners change: work on them alone (most closest points are inside segments).
+        idx = np.flatnonzero(corner)
+        if idx.size == 0:
+            return tan
+        seg_c, start_c = seg[idx], at_start[idx]
+        if cyc:
+            other = np.where(start_c, (seg_c - 1) % nseg, (seg_c + 1) % nseg)
+        else:
+            other = np.clip(np.where(start_c, seg_c - 1, seg_c + 1), 0, nseg - 1)
+        tan_c = tan[idx]
+        dist_c = dist[idx]
+        avg = tan_c + self._directions[other]
+        dhat = vec[idx] / np.where(dist_c > 0, dist_c, 1.0)[:, None]
         proj = avg - np.sum(avg * dhat, axis=-1, keepdims=True) * dhat
-        pn = np.linalg.norm(proj, axis=-1)
-        an = np.linalg.norm(avg, axis=-1)
-        off = corner & (dist > 0) & (pn > _TANGENT_EPS * np.maximum(an, 1.0))
-        on = corner & (dist == 0) & (an > _TANGENT_EPS)
-        tan = np.where(off[:, None], proj / np.where(off, pn, 1.0)[:, None], tan)
-        return np.where(on[:, None], avg / np.where(on, an, 1.0)[:, None], tan)
+        pn = _row_norm(proj)
+        an = _row_norm(avg)
+        off = (dist_c > 0) & (pn > _TANGENT_EPS * np.maximum(an, 1.0))
+        on = (dist_c == 0) & (an > _TANGENT_EPS)
+        tan_c = np.where(off[:, None], proj / np.where(off, pn, 1.0)[:, None], tan_c)
+        tan[idx] = np.where(on[:, None], avg / np.where(on, an, 1.0)[:, None], tan_c)
+        return tan
 
     # ------------------------------------------------------------------ length
     def length(self, t: float = 0.0) -> float:
@@ -433,14 +445,15 @@ class Polyline(Curve):
     def _record(self, q: np.ndarray, res: Any, lead: tuple[int, ...]) -> ClosestPoint:
         seg, u = res.seg, res.u
         n = self.dim
-        point = self._vertices[seg] + (u * self._lengths[seg])[:, None] * self._directions[seg]
+        lengths = self._lengths[seg]
+        point = self._vertices[seg] + (u * lengths)[:, None] * self._directions[seg]
         vec = q - point
-        dist = np.linalg.norm(vec, axis=-1)
+        dist = _row_norm(vec)
         tan = self._corner_tangent(seg, u, vec, dist)
-        cand_valid = res.cand_seg >= 0
-        cs = np.where(cand_valid, res.cand_seg, 0)
-        cand = np.where(cand_valid, self._cum[cs] + res.cand_u * self._lengths[cs], np.nan)
-        s = self._cum[seg] + u * self._lengths[seg]
+        # Padding: segment -1 and u NaN, so the arc length is NaN there too.
+        cs = np.maximum(res.cand_seg, 0)
+        cand = self._cum[cs] + res.cand_u * self._lengths[cs]
+        s = self._cum[seg] + u * lengths
         if self.closed:
             s = np.where(s >= self._cum[-1], s - self._cum[-1], s)
             cand = np.where(cand >= self._cum[-1], cand - self._cum[-1], cand)

@@ -24,10 +24,8 @@ from .runner import (
 )
 from .schema import Scenario
 
-#: The scenario ``vfnav run`` runs when none is named (quick and pretty).
+#: The scenario ``vfnav run`` runs when none is named (quick and pretty: about 15 s on 2 cores).
 DEFAULT_SCENARIO = "quad-knot"
-#: Its duration for the quickstart, s (the catalogue's full run is longer).
-DEFAULT_DURATION = None
 
 __all__ = [
     "ScenarioError", "Scenario", "RunConfig", "Outcome", "Trace", "METRICS", "RunFolderError",
