@@ -16,6 +16,7 @@ import numpy as np
 
 from .._validation import as_finite_scalar, as_points, as_positive, expected
 from ..curves import ClosestPoint, Curve
+from ..curves._base import _row_norm
 from .gains import Gain, SingularAwareGain, atan
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError"]
@@ -350,7 +351,7 @@ class VectorField:
     def _forward(self, q: np.ndarray, t: float, s: np.ndarray, Dv: np.ndarray,
                  T0: np.ndarray) -> dict[str, np.ndarray]:
         """Field (3.24)-(3.30) on a flat batch; returns the intermediates the derivatives use."""
-        D = np.linalg.norm(Dv, axis=-1)
+        D = _row_norm(Dv)
         pos = D > 0
         Dsafe = np.where(pos, D, 1.0)
         nhat = Dv / Dsafe[:, None]                      # grad D = D / ||D|| (3.19); 0 at D = 0
@@ -375,13 +376,13 @@ class VectorField:
         # Phi_S normalized (Lemma 7 makes it unit in exact arithmetic); past the final end it
         # is left as it is (the stop, or the plain formula with stop_distance = 0).
         raw = -G[:, None] * nhat + H[:, None] * T
-        nrm = np.linalg.norm(raw, axis=-1)
+        nrm = _row_norm(raw)
         if at_final is not None:
             nrm = np.where(at_final, 1.0, nrm)
         nrm = np.where(nrm > 0, nrm, 1.0)
         Hw = H if w is None else H * w
         out["nrm"] = nrm
-        phi_s = (-G[:, None] * nhat + Hw[:, None] * T) / nrm[:, None]
+        phi_s = (raw if w is None else -G[:, None] * nhat + Hw[:, None] * T) / nrm[:, None]
         out["phi_s"] = phi_s
         v = self.speed
         if self.curve.time_varying:
@@ -682,7 +683,7 @@ class VectorField:
         curve = self.curve
         tv = curve.time_varying
         _, d1, d2 = curve._eval(s, t, 2)
-        sp = np.linalg.norm(d1, axis=-1)
+        sp = _row_norm(d1)
         T0 = d1 / sp[:, None]
         f = self._forward(q, t, s, Dv, T0)
         D, nhat, T, G, H = f["D"], f["nhat"], f["T"], f["G"], f["H"]
