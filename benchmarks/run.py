@@ -60,6 +60,7 @@ sys.path.insert(0, os.path.join(ROOT, "src"))
 
 from vfnav import VectorField, curves, gains, sim  # noqa: E402
 from vfnav.control import Quadcopter  # noqa: E402
+from vfnav.curves import _segments  # noqa: E402
 from vfnav.curves._library import CURVES  # noqa: E402
 
 #: The thesis' MATLAB time per field evaluation ("arrow") of a 1000-point curve, us.
@@ -159,10 +160,12 @@ def _stats(values: list[float]) -> dict[str, float]:
             "max": float(a.max()), "repeats": len(a)}
 
 
-def time_single(fn: Callable[[np.ndarray], Any], pts: np.ndarray, repeats: int
-                ) -> dict[str, Any]:
-    """Per-call wall and CPU time of ``fn(p)`` over the points, one value per repeat (us)."""
-    rows = [np.array(p) for p in pts]
+def time_single(fn: Callable[[np.ndarray], Any], pts: np.ndarray, repeats: int,
+                rows_2d: bool = False) -> dict[str, Any]:
+    """Per-call wall and CPU time of ``fn(p)`` over the points, one value per repeat (us).
+
+    Each point is passed as its own array of shape (n,) (or (1, n) with ``rows_2d``)."""
+    rows = [np.array(p[None] if rows_2d else p) for p in pts]
     fn(rows[0])
     wall, cpu = [], []
     for _ in range(repeats):
@@ -223,7 +226,9 @@ def brute_polyline(poly: curves.Polyline, q: np.ndarray, chunk_elems: int = 1_00
         dist[i:i + step] = np.sqrt(d2[np.arange(len(x)), k])
     point = a[seg] + u[:, None] * d[seg]
     vec = q - point
-    direc = d / np.sqrt(l2)[:, None]
+    lengths = np.sqrt(l2)
+    s_arc = np.concatenate([[0.0], np.cumsum(lengths)])[seg] + u * lengths[seg]
+    direc = d / lengths[:, None]
     tan = direc[seg].copy()
     # A vertex foot: the tangent of the rounded corner, the mean of the two directions made
     # orthogonal to D (Lemma 2, (3.13)); a foot at u = 1 is the next segment's start vertex.
@@ -235,7 +240,8 @@ def brute_polyline(poly: curves.Polyline, q: np.ndarray, chunk_elems: int = 1_00
     proj = avg - np.sum(avg * dh, axis=-1, keepdims=True) * dh
     proj /= np.linalg.norm(proj, axis=-1, keepdims=True)
     tan[corner] = proj[corner]
-    return {"distance": dist, "point": point, "vector": vec, "tangent": tan}
+    return {"distance": dist, "point": point, "vector": vec, "tangent": tan, "s": s_arc,
+            "near_offset": 0.3 * float(np.mean(lengths))}
 
 
 def brute_knot(q: np.ndarray, grid: int = 20000, band: float = 1e-3) -> dict[str, np.ndarray]:
@@ -278,7 +284,8 @@ def brute_knot(q: np.ndarray, grid: int = 20000, band: float = 1e-3) -> dict[str
     point = spec.r(s_best)
     d1 = spec.dr(s_best)
     return {"distance": best, "point": point, "vector": q - point,
-            "tangent": d1 / np.linalg.norm(d1, axis=-1, keepdims=True)}
+            "tangent": d1 / np.linalg.norm(d1, axis=-1, keepdims=True), "s": s_best,
+            "near_offset": 1e-3}
 
 
 def reference_field(field: VectorField, ref: dict[str, np.ndarray]) -> np.ndarray:
@@ -298,8 +305,12 @@ def check_exact(label: str, curve: curves.Curve, field: VectorField, q: np.ndarr
     rec = field.evaluate(q)
     phi_ref = reference_field(field, ref)
     uniq = np.asarray(cp.unique)
+    # The branch-keeping query of the controller's dR_r/dt, started off the closest parameter.
+    near = curve.closest_near(q, ref["s"] + ref["near_offset"])
     errs = {
         "closest_distance": float(np.max(np.abs(cp.distance - ref["distance"]))),
+        "closest_near_distance_unique": float(np.max(
+            np.abs(near.distance - ref["distance"])[uniq], initial=0.0)),
         "closest_point_unique": float(np.max(np.linalg.norm(cp.point - ref["point"], axis=-1)[uniq],
                                              initial=0.0)),
         "evaluate_distance": float(np.max(np.abs(rec.distance - ref["distance"]))),
@@ -324,13 +335,23 @@ def check_exact(label: str, curve: curves.Curve, field: VectorField, q: np.ndarr
 # ------------------------------------------------------------------------------- cases
 def query_cases(label: str, curve: curves.Curve, field: VectorField, sets: dict[str, np.ndarray],
                 n_single: int, repeats: int, results: list[dict[str, Any]]) -> None:
-    """closest / evaluate x single / batch x query sets for one curve."""
-    for op, fn in (("closest", curve.closest), ("evaluate", field.evaluate)):
+    """closest / evaluate x single / batch x query sets for one curve (and, for a polyline,
+    the bare compiled kernel, the floor of ``closest``)."""
+    ops: list[tuple[str, Callable[[np.ndarray], Any]]] = [("closest", curve.closest),
+                                                          ("evaluate", field.evaluate)]
+    if isinstance(curve, curves.Polyline):
+        index, atol = curve._index, curve._atol
+
+        def kernel(x: np.ndarray) -> Any:
+            return _segments.closest(index, x, rtol=1e-6, atol=atol, max_candidates=4)
+
+        ops.insert(0, ("kernel", kernel))
+    for op, fn in ops:
         for qname, pts in sets.items():
             for mode in ("single", "batch"):
                 load = _load()
                 if mode == "single":
-                    r = time_single(fn, pts[:n_single], repeats)
+                    r = time_single(fn, pts[:n_single], repeats, rows_2d=op == "kernel")
                 else:
                     r = time_batch(fn, pts, repeats)
                 r.update(case=f"{label} {op} {mode}", curve=label, op=op, mode=mode,
@@ -443,11 +464,71 @@ def ratios(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 out.append({"ratio": f"{r['case']} ({r['queries']}): evaluate / closest time",
                             "value": r[key] / c[key]})
     for r in results:
+        if r["op"] == "closest":
+            kern = _find(results, r["case"].replace("closest", "kernel"), r["queries"])
+            if kern:
+                key = "us_per_query" if r["mode"] == "batch" else "median"
+                out.append({"ratio": f"{r['case']} ({r['queries']}): closest / bare kernel time",
+                            "value": r[key] / kern[key]})
+    for r in results:
         if r["op"] == "evaluate" and r["curve"] in ("polyline N=1000", "knot"):
             t = r["us_per_query"] if r["mode"] == "batch" else r["median"]
             out.append({"ratio": f"{r['case']} ({r['queries']}): thesis 45 us per arrow / "
                         "this time", "value": THESIS_US_PER_ARROW / t})
     return out
+
+
+def _time_us(r: dict[str, Any]) -> float:
+    """Time per query or call of a case, us (seconds for the scenario)."""
+    return r["us_per_query"] if r["unit"] == "queries/s" else r["median"]
+
+
+def compare(results: list[dict[str, Any]], baseline: dict[str, Any]) -> list[dict[str, Any]]:
+    """Speed-up of each case over the same case of a baseline JSON (its time / this time)."""
+    out = []
+    for r in results:
+        b = _find(baseline["cases"], r["case"], r["queries"])
+        if b:
+            out.append({"case": r["case"], "queries": r["queries"], "baseline": _time_us(b),
+                        "current": _time_us(r), "speedup": _time_us(b) / _time_us(r),
+                        "unit": "s" if r["unit"] == "s" else "us"})
+    return out
+
+
+def markdown(report: dict[str, Any], baseline: dict[str, Any] | None = None) -> str:
+    """The README table of a report: per case the median time and spread (and a baseline)."""
+    m = report["machine"]
+    lines = [f"Machine: {m['cpu_model']}, {m['logical_cores']} logical cores, "
+             f"{m['numba_threads']} numba threads; Python {m['python']}, numpy {m['numpy']}, "
+             f"numba {m['numba']}; load average {m['load_average_start']} at the start, "
+             f"{m.get('load_average_end')} at the end; {m['date']}"
+             f"{' (quick run)' if report.get('quick') else ''}.", ""]
+    head = "| case | queries | median | IQR | unit | per query |"
+    sep = "|---|---|---:|---:|---|---:|"
+    if baseline is not None:
+        head += " before | speed-up |"
+        sep += "---:|---:|"
+    lines += [head, sep]
+    for r in report["cases"]:
+        per = (f"{r['us_per_query']:.3g} us" if r["unit"] == "queries/s" else
+               f"{r['us_per_controller_step']:.0f} us/step" if r["unit"] == "s" else "")
+        row = (f"| {r['case']} | {r['queries']} | {_fmt(r['median'])} | "
+               f"{_fmt(r['q25'])} .. {_fmt(r['q75'])} | {r['unit']} | {per} |")
+        if baseline is not None:
+            b = _find(baseline["cases"], r["case"], r["queries"])
+            if b:
+                unit = "s" if r["unit"] == "s" else "us"
+                row += f" {_fmt(_time_us(b))} {unit} | {_time_us(b) / _time_us(r):.2f}x |"
+            else:
+                row += " | |"
+        lines.append(row)
+    lines += ["", "| target (issue 8) | queries | measured | met |", "|---|---|---:|---|"]
+    for t in report["targets"]:
+        unit = {"us_per_call": "us/call", "queries_per_s": "queries/s",
+                "us_per_query": "us/query"}[t["metric"]]
+        lines.append(f"| {t['text']} | {t['queries']} | {_fmt(t['measured'])} {unit} | "
+                     f"{'yes' if t['met'] else 'no'} |")
+    return "\n".join(lines)
 
 
 def target_report(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -469,7 +550,18 @@ def main(argv: list[str] | None = None) -> int:
                         help="JSON output path (default benchmarks/results.json)")
     parser.add_argument("--skip", default="", help="comma-separated groups to skip: "
                         "polyline,knot,quad,exact (for development; the full suite is the default)")
+    parser.add_argument("--baseline", help="a previous JSON: add the speed-up of each case")
+    parser.add_argument("--render", metavar="JSON", help="print the markdown table of a saved "
+                        "JSON (with --baseline, its speed-ups) and exit without running")
     args = parser.parse_args(argv)
+    baseline = None
+    if args.baseline:
+        with open(args.baseline) as fh:
+            baseline = json.load(fh)
+    if args.render:
+        with open(args.render) as fh:
+            print(markdown(json.load(fh), baseline))
+        return 0
     skip = {s for s in args.skip.split(",") if s}
     quick = args.quick
     repeats = 3 if quick else 7
@@ -538,6 +630,13 @@ def main(argv: list[str] | None = None) -> int:
                              "exact_tolerance": EXACT_TOL},
               "cases": results, "ratios": rat, "targets": tgt, "exactness": checks,
               "scenario": scenario}
+    if baseline is not None:
+        report["baseline"] = {"machine": baseline["machine"],
+                              "comparison": compare(results, baseline)}
+        print("\nspeed-up over the baseline (its time / this time)")
+        for c in report["baseline"]["comparison"]:
+            print(f"  {c['case']:40s} {c['queries']:11s} {_fmt(c['baseline']):>10s} -> "
+                  f"{_fmt(c['current']):>10s} {c['unit']:3s} {c['speedup']:6.2f}x")
     out = os.path.abspath(args.out)
     os.makedirs(os.path.dirname(out), exist_ok=True)
     with open(out, "w") as fh:

@@ -48,7 +48,9 @@ REQUIRED_KEYS = ("distance_final", "distance_max_after_convergence", "distance_b
                  "wall_time", "scenario", "checks")
 
 #: The catalogue rows of shared/design/scenarios.md (every one must be shipped).
-CATALOGUE = set(TEST_DURATIONS)
+#: RotorPy's vehicles (extra ``rotorpy``) are flown in tests/test_rotorpy_scenarios.py.
+ROTORPY_SCENARIOS = {"rotorpy-knot", "rotorpy-knot-wind", "rotorpy-crazyflie"}
+CATALOGUE = set(TEST_DURATIONS) | ROTORPY_SCENARIOS
 
 
 def test_catalogue_has_every_row_of_the_design() -> None:

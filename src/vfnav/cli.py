@@ -25,6 +25,7 @@ examples:
   vfnav list                         the built-in scenarios, one line each
   vfnav show quad-knot > my.yaml     a scenario's YAML, to copy and edit
   vfnav field skidsteer-lemniscate   plot the vector field of a scenario's curve
+  vfnav run rotorpy-knot             fly RotorPy's hummingbird (pip install "vfnav[rotorpy]")
 
 exit codes: 0 success, 1 a run diverged or failed its checks, 2 bad input
 """
@@ -154,7 +155,8 @@ def _summary(outcome: object, out: Path) -> None:
     print(f"scenario {m['scenario']}: {m['status']}  ({m['duration']:g} s simulated in "
           f"{m['wall_time']:.1f} s)")
     for key in ("distance_final", "distance_max_after_convergence", "distance_bound",
-                "time_to_converge", "speed_error_rms", "obstacle_clearance_min"):
+                "time_to_converge", "speed_error_rms", "obstacle_clearance_min",
+                "distance_rms_after_transient", "distance_max_after_transient"):
         v = m.get(key)
         if v is not None:
             print(f"  {key:32s} {v:.4g}" if isinstance(v, float) else f"  {key:32s} {v}")

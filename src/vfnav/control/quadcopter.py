@@ -16,7 +16,7 @@ from .._validation import (
     expected,
 )
 from ..field import FieldRecord, VectorField
-from ..rotations import log_so3
+from ..rotations import _log_so3
 from ._guidance import Guidance, acceleration_reference, check_field
 
 __all__ = ["Quadcopter", "QuadcopterCommand", "heading_along_field", "reference_attitude"]
@@ -146,7 +146,14 @@ def reference_attitude(a_r: Any, psi: Any, z_fallback: Any = None) -> np.ndarray
         x_r = np.where(nx < _DEGENERATE_HEADING, alt, x_r)
         nx = np.linalg.norm(x_r, axis=-1, keepdims=True)
     x_r = x_r / nx
-    return np.stack([x_r, np.cross(z_r, x_r), z_r], axis=-1)
+    return np.stack([x_r, _cross(z_r, x_r), z_r], axis=-1)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross(a, b)`` of (..., 3) arrays, the same products and differences, less overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _vee_skew(W: np.ndarray) -> np.ndarray:
@@ -355,7 +362,7 @@ class Quadcopter:
         # (4.15): S(omega_r) = R^T dR_r/dt R_e^T = R^T (dR_r/dt R_r^T) R, i.e. the world-frame
         # rate of R_r, vee(dR_r/dt R_r^T), seen in the body frame.
         omega_r = R.T @ _vee_skew(R_r_dot @ R_r.T)
-        rotvec = log_so3(R.T @ R_r)                                # (4.16): n beta
+        rotvec = _log_so3(R.T @ R_r)          # (4.16): n beta (log_so3 without its checks)
         beta = float(np.linalg.norm(rotvec))
         # k_beta sin(beta) n, written with the rotation vector so it is exact near beta = 0
         # (sin(beta)/beta -> 1) and vanishes at beta = pi whatever the axis (4.18).

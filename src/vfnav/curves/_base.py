@@ -279,6 +279,8 @@ class Curve(ABC):
         s = np.asarray(s, dtype=np.float64)
         flat = self.wrap(s.reshape(-1))
         out = self.derivatives(flat, t, order)
+        if s.ndim == 1:  # already (m, n)
+            return tuple(out)
         return tuple(o.reshape(s.shape + (self._dim,)) for o in out)
 
     def point(self, s: Any, t: float = 0.0) -> np.ndarray:
@@ -866,8 +868,9 @@ def _refine_candidates(curve: Curve, q, t, s_c, lo, hi, lim_lo, lim_hi, ds,
         r_one, d1_one = curve._eval(s_one, t, 1)
         d_ref[qi, ki] = _row_norm(curve.difference(q[qi], r_one))
     order = np.argsort(d_ref, axis=1, kind="stable")
-    d_sorted = np.take_along_axis(d_ref, order, axis=1)
-    s_sorted = np.take_along_axis(s_ref, order, axis=1)
+    rows = np.arange(m)[:, None]  # (indexing by rows and order: np.take_along_axis's result)
+    d_sorted = d_ref[rows, order]
+    s_sorted = s_ref[rows, order]
     best_s = s_sorted[:, 0]
     best_d = d_sorted[:, 0]
     tol = unique_rtol * best_d + _DISTANCE_ATOL * max(1.0, curve._scale)
@@ -883,8 +886,7 @@ def _refine_candidates(curve: Curve, q, t, s_c, lo, hi, lim_lo, lim_hi, ds,
     unique = ~np.any(keep[:, 1:], axis=1)
     # Stable compaction: kept minimizers first, best first, NaN padded, MAX_CANDIDATES wide.
     rank = np.argsort(~keep, axis=1, kind="stable")
-    cand = np.where(np.take_along_axis(keep, rank, axis=1),
-                    np.take_along_axis(s_sorted, rank, axis=1), np.nan)[:, :MAX_CANDIDATES]
+    cand = np.where(keep[rows, rank], s_sorted[rows, rank], np.nan)[:, :MAX_CANDIDATES]
     if cand.shape[1] < MAX_CANDIDATES:
         cand = np.concatenate([cand, np.full((m, MAX_CANDIDATES - cand.shape[1]), np.nan)], axis=1)
     # r and r' at the best minimizers, as evaluated above, where evaluating them again at the
@@ -905,11 +907,13 @@ def _used_columns(valid: np.ndarray) -> int:
     return int(cols[-1]) + 1 if cols.size else 1
 
 
-def _slope(curve: Curve, q, s, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``f = |e|^2 / 2``, ``f'`` and ``f''`` in ``s``, with ``e = difference(q, r(s))``."""
+def _slope(curve: Curve, q, s, t, want_f: bool = True
+           ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+    """``f = |e|^2 / 2`` (None unless ``want_f``), ``f'`` and ``f''`` in ``s``, with
+    ``e = difference(q, r(s))``."""
     r, d1, d2 = curve._eval(s, t, 2)
     e = curve.difference(q, r)
-    f = 0.5 * np.sum(e * e, axis=-1)
+    f = 0.5 * np.sum(e * e, axis=-1) if want_f else None
     g = -np.sum(d1 * e, axis=-1)
     h = np.sum(d1 * d1, axis=-1) - np.sum(d2 * e, axis=-1)
     return f, g, h
@@ -953,7 +957,7 @@ def _newton_minimize(curve: Curve, q, s, lo, hi, t, ds) -> tuple[np.ndarray, np.
     g, h = g_e[2 * m:][act], h_e[2 * m:][act]
     for it in range(_NEWTON_MAX_ITER):
         if it:
-            _, g, h = _slope(curve, qa, x, t)
+            _, g, h = _slope(curve, qa, x, t, want_f=False)
         b = np.where(g > 0, x, b)
         a = np.where(g < 0, x, a)
         newton = x - g / np.where(h > 0, h, 1.0)

@@ -20,6 +20,8 @@ FIGURE_KINDS: dict[str, str] = {
     "snapshots": "the trajectory at several instants, the curve as it was then [5.1, 5.8, 5.19]",
     "quad_errors": "D, ||Phi - v|| and beta; thrust tau and body rates omega [5.2]",
     "distance": "D over time with its ultimate bound [5.6, 5.13, 5.24, 5.30]",
+    "distance_comparison": "D over time of every run on the same axes (follower solid, "
+                           "baseline dashed), linear and log",
     "obstacle_distance": "D and D_o with D_in0 and lambda [5.4]",
     "velocity": "field Phi (red) against executed velocity v (blue), per component "
                 "[5.7, 5.10, 5.15]",

@@ -828,7 +828,44 @@ def fig_field_grid(outcome: Any) -> Any:
     return fig
 
 
+def fig_distance_comparison(outcome: Any) -> Any:
+    """D over time of every run on the same axes: path followers solid, baselines dashed;
+    the lower panel on a log scale with the start of the transient window."""
+    trs = _traces(outcome)
+    fig, axs = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    colors = {"follower": TRAJ_COLOR, "baseline": BASE_COLOR}
+    runs = list(dict.fromkeys(tr.run for tr in trs))
+    palette = plt.get_cmap("tab10")
+    for tr in trs:
+        color = colors.get(tr.role, "gray") if len(runs) <= 2 else palette(
+            runs.index(tr.run) % 10)
+        ls = "--" if tr.role == "baseline" else "-"
+        label = _run_title(outcome, tr.run) if tr.start == 0 else None
+        m = outcome.metrics.get("runs", {}).get(tr.run, {})
+        rms = m.get("distance_rms_after_transient")
+        if label is not None and rms is not None:
+            label += f" (RMS after transient {rms * 1e3:.1f} mm)"
+        axs[0].plot(tr.t, tr.D, color=color, ls=ls, lw=1.0, label=label)
+        D = np.where(np.asarray(tr.D) > 0, tr.D, np.nan)
+        axs[1].semilogy(tr.t, D, color=color, ls=ls, lw=1.0)
+    t_tr = getattr(outcome.scenario.convergence, "transient", None)
+    t_tr = outcome.metrics.get("rotorpy", {}).get("transient", t_tr)
+    for i, ax in enumerate(axs):
+        if t_tr is not None:
+            ax.axvline(t_tr, color="gray", ls=":", lw=0.8,
+                       label=f"end of transient ({t_tr:g} s)" if i == 0 else None)
+        ax.grid(alpha=0.3, which="both")
+    axs[0].set_ylabel("D (m)")
+    axs[1].set_ylabel("D (m), log scale")
+    axs[1].set_xlabel("time (s)")
+    axs[0].legend(fontsize=8)
+    axs[0].set_title(f"{outcome.scenario.title}: distance to the curve", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 BUILDERS: dict[str, Callable[[Any], Any]] = {
+    "distance_comparison": fig_distance_comparison,
     "path": fig_path,
     "snapshots": fig_snapshots,
     "quad_errors": fig_quad_errors,

@@ -239,6 +239,8 @@ _TOP_KEYS = ("distance_final", "distance_max", "distance_max_after_convergence",
              "distance_bound", "converged", "time_to_converge", "speed_error_rms",
              "speed_error_max_after_convergence", "obstacle_clearance_min", "v_m",
              "feedforward_max", "wall_time")
+#: Metrics shown only where they have a value (RotorPy scenarios, ``convergence.transient``).
+_TRANSIENT_KEYS = ("distance_rms_after_transient", "distance_max_after_transient", "finite")
 
 
 def write_report(outcome: Any, folder: str | Path, *, figures: Sequence[Path] = (),
@@ -275,6 +277,15 @@ def write_report(outcome: Any, folder: str | Path, *, figures: Sequence[Path] = 
              f"simulated in {m.get('wall_time', 0):.1f} s</p></header><main>"]
     if scn.description:
         parts.append(f"<section><p>{html.escape(scn.description)}</p></section>")
+    if m.get("rotorpy"):
+        rp = m["rotorpy"]
+        parts.append("<section><h2>RotorPy</h2><p style='font-size:12px'>Flown on RotorPy "
+                     f"{html.escape(str(rp.get('rotorpy', '')))}: vfnav's controller in "
+                     "<code>cmd_ctbr</code> (run <b>vector-field</b>, solid) and RotorPy's "
+                     "SE3Control on the time-parametrized curve (run <b>se3</b>, dashed), "
+                     "same vehicle, wind and start.</p><table>"
+                     + "".join(f"<tr><td>{html.escape(str(k))}</td><td>{_fmt(v)}</td></tr>"
+                               for k, v in rp.items()) + "</table></section>")
     # viewer
     data = json.dumps(viewer_data(outcome), separators=(",", ":"))
     legend = "".join(f"<span><i style='background:{tr['color']}'></i>"
@@ -306,9 +317,11 @@ def write_report(outcome: Any, folder: str | Path, *, figures: Sequence[Path] = 
                  + ("".join(f"<p class='fail'>{html.escape(w)}</p>" for w in m.get("why", [])))
                  + "</section>")
     # metrics
-    mrows = "".join(f"<tr><td>{k}</td><td>{_fmt(m.get(k))}</td></tr>" for k in _TOP_KEYS)
+    top_keys = list(_TOP_KEYS) + [k for k in _TRANSIENT_KEYS if m.get(k) is not None]
+    mrows = "".join(f"<tr><td>{k}</td><td>{_fmt(m.get(k))}</td></tr>" for k in top_keys)
     parts.append("<section><h2>Metrics</h2><table>" + mrows + "</table>")
     run_keys = [k for k in ("distance_final", "distance_max_after_convergence",
+                            *_TRANSIENT_KEYS,
                             "time_to_converge", "converged", "speed_error_rms",
                             "obstacle_clearance_min", "speed_max", "branch_switches",
                             "singular_clearance_min", "dv_meets_d_time", "gate_miss_max",

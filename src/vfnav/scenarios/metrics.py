@@ -25,6 +25,10 @@ METRICS: dict[str, tuple[str, str]] = {
     "distance_max_after_convergence": ("max", "largest D after first reaching the convergence "
                                               "distance (plus `convergence.settle`)"),
     "distance_bound": ("const", "ultimate bound of the thesis for D (null where none)"),
+    "distance_rms_after_transient": ("max", "RMS of D from `convergence.transient` on, m "
+                                            "(null without a transient)"),
+    "distance_max_after_transient": ("max", "largest D from `convergence.transient` on, m"),
+    "finite": ("all", "every logged position, distance, input and signal is finite"),
     "converged": ("all", "D reached the convergence distance and ends within it"),
     "finished": ("all", "the simulation reached its duration (no divergence)"),
     "time_to_converge": ("max", "first time D reached the convergence distance, s"),
@@ -119,6 +123,16 @@ def _velocity_fd(t: np.ndarray, p: np.ndarray) -> np.ndarray:
     return np.vstack([v, v[-1:]])
 
 
+def _all_finite(tr: Trace) -> bool:
+    """Whether the positions, inputs and numeric signals of a trace are all finite."""
+    arrays = [tr.position, tr.u, tr.u_command] + list(tr.signals.values())
+    for a in arrays:
+        a = np.asarray(a)
+        if a.dtype.kind in "fc" and not bool(np.all(np.isfinite(a))):
+            return False
+    return True
+
+
 def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     """The metrics of one trace.
 
@@ -129,7 +143,8 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     ctx : mapping
         ``threshold`` (convergence distance), ``settle``, ``interval`` (parameter interval of
         the curve), ``gates`` (centres, (G, 3)), ``circle`` (tool circle: centre, radius,
-        normal), ``singular`` (a cKDTree of the singular set or None), ``dim``.
+        normal), ``singular`` (a cKDTree of the singular set or None), ``dim``, ``transient``
+        (start of the ``*_after_transient`` window, s, or None).
 
     Returns
     -------
@@ -158,6 +173,15 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
         after = np.zeros(len(t), bool)
         out["time_to_converge"] = None
         out["distance_max_after_convergence"] = None
+    t_tr = ctx.get("transient")
+    if t_tr is not None:
+        win = D[t >= float(t_tr) - 1e-9 * max(1.0, float(t_tr))]
+        out["distance_rms_after_transient"] = _f(np.sqrt(np.mean(win**2))) if len(win) else None
+        out["distance_max_after_transient"] = _f(win.max()) if len(win) else None
+    else:
+        out["distance_rms_after_transient"] = None
+        out["distance_max_after_transient"] = None
+    out["finite"] = bool(out["finished"] and np.all(ok) and _all_finite(tr))
     out["converged"] = bool(t_conv is not None and D[-1] <= thr and out["finished"])
     vel = _velocity_fd(t, pos)
     speed = np.linalg.norm(vel, axis=-1)

@@ -263,6 +263,8 @@ def _inputs(robot: Any) -> dict[str, Any]:
         return {"body": [0, 1]}
     if robot.type == "skid_steer":
         return {"wheels": [0, 1]}
+    if robot.type == "rotorpy":
+        return {}
     return {"joints": list(range(6))}
 
 
@@ -276,6 +278,7 @@ CONTROLLERS_FOR: dict[str, tuple[str, ...]] = {
     "unicycle": ("feedback_linearization", "trajectory_tracker"),
     "skid_steer": ("feedback_linearization", "trajectory_tracker"),
     "joint_arm": ("joint_velocity",),
+    "rotorpy": ("quadcopter",),
 }
 
 
@@ -305,6 +308,13 @@ def _model_arm(spec: S.JointArmRobot, force: Any) -> Any:
     return sim.JointArm(6, spec.q_dot_max)
 
 
+def _model_rotorpy(spec: S.RotorPyRobot, force: Any) -> Any:
+    # RotorPy simulates its own vehicles: the runner flies them through
+    # vfnav.adapters.rotorpy.run_scenario, never through vfnav.sim.
+    raise TypeError("a RotorPy vehicle has no vfnav.sim model; it is flown by "
+                    "vfnav.adapters.rotorpy (the scenario runner does this)")
+
+
 ROBOTS: dict[str, Callable[[Any, Any], Any]] = {
     "single_integrator": _model_single,
     "double_integrator": _model_double,
@@ -312,6 +322,7 @@ ROBOTS: dict[str, Callable[[Any, Any], Any]] = {
     "unicycle": _model_unicycle,
     "skid_steer": _model_skid,
     "joint_arm": _model_arm,
+    "rotorpy": _model_rotorpy,
 }
 
 
@@ -344,11 +355,13 @@ def robot_dim(spec: Any) -> int:
     Returns
     -------
     int
-        2 for ground robots, 3 for the quadcopter, 6 for the arm, ``dim`` for integrators.
+        2 for ground robots, 3 for the quadcopters (RotorPy's too), 6 for the arm, ``dim``
+        for integrators.
     """
     if spec.type in ("single_integrator", "double_integrator"):
         return spec.dim
-    return {"quadcopter": 3, "unicycle": 2, "skid_steer": 2, "joint_arm": 6}[spec.type]
+    return {"quadcopter": 3, "unicycle": 2, "skid_steer": 2, "joint_arm": 6,
+            "rotorpy": 3}[spec.type]
 
 
 # ----------------------------------------------------------------------- disturbances

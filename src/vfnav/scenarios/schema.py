@@ -25,7 +25,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 __all__ = [
     "Scenario", "RunCase", "CurveSpec", "GainSpec", "RobotSpec", "ControllerSpec",
-    "DisturbanceSpec", "ObstacleSpec", "FieldSpec", "Avoidance", "InitialSpec", "TimeSpec",
+    "DisturbanceSpec", "ObstacleSpec", "RotorPyRobot", "WindSpec", "FieldSpec", "Avoidance",
+    "InitialSpec", "TimeSpec",
     "ConvergenceSpec", "BoundSpec", "CheckSpec", "OutputSpec", "Gate", "ScannerSpec",
     "SECTION_OVERRIDES",
 ]
@@ -199,8 +200,48 @@ class JointArmRobot(_Model):
     q_dot_max: Pos | Annotated[list[Pos], Field(min_length=1)] = 2.0
 
 
+class ConstantWind(_Model):
+    """A steady wind, m/s, world frame (RotorPy's ``ConstantWind``)."""
+
+    type: Literal["constant"]
+    vector: Vector3
+
+
+class SinusoidWind(_Model):
+    """Gusts ``amplitudes sin(2 pi frequencies (t + phase))`` per axis (``SinusoidWind``)."""
+
+    type: Literal["sinusoid"]
+    amplitudes: Vector3
+    frequencies: Annotated[list[Pos], Field(min_length=3, max_length=3)]
+    phase: Vector3 = [0.0, 0.0, 0.0]
+
+
+WindSpec = Annotated[ConstantWind | SinusoidWind, Field(discriminator="type")]
+
+
+class RotorPyRobot(_Model):
+    """A vehicle of the RotorPy simulator (optional extra ``rotorpy``), flown by vfnav's
+    quadcopter controller in RotorPy's ``cmd_ctbr`` mode (:mod:`vfnav.adapters.rotorpy`).
+
+    ``k_w``: body-rate gain of RotorPy's rate loop, 1/s (null: the adapter's default for the
+    vehicle). ``drag``: the drag the controller compensates (``model``: the still-air model of
+    the vehicle; a number ``k_d`` in N s/m; 0 for none). ``wind``: the wind RotorPy blows
+    (the controller never reads it). ``baseline``: ``se3`` also flies RotorPy's own
+    ``SE3Control`` tracking the curve travelled at the field speed (run ``se3``, role
+    baseline); ``none`` does not. The controller runs at ``time.control_rate`` (the RotorPy
+    step is its inverse; ``time.substeps`` does not apply).
+    """
+
+    type: Literal["rotorpy"]
+    vehicle: Literal["hummingbird", "crazyflie"] = "hummingbird"
+    k_w: Pos | None = None
+    drag: Literal["model"] | NonNeg = "model"
+    wind: WindSpec | None = None
+    baseline: Literal["se3", "none"] = "se3"
+
+
 RobotSpec = Annotated[SingleIntegratorRobot | DoubleIntegratorRobot | QuadcopterRobot
-                      | UnicycleRobot | SkidSteerRobot | JointArmRobot,
+                      | UnicycleRobot | SkidSteerRobot | JointArmRobot | RotorPyRobot,
                       Field(discriminator="type")]
 
 
@@ -380,10 +421,16 @@ class TimeSpec(_Model):
 
 
 class ConvergenceSpec(_Model):
-    """``D`` at or below ``distance`` counts as converged (first entry, then ``settle`` s)."""
+    """``D`` at or below ``distance`` counts as converged (first entry, then ``settle`` s).
+
+    ``transient``: the metrics ``*_after_transient`` are measured from this time on (never
+    later than half the run; null: no such metrics, except RotorPy scenarios, which default to
+    ``min(5, duration / 2)`` s as the adapter does).
+    """
 
     distance: Pos | Literal["bound"] = 0.1
     settle: NonNeg = 0.0
+    transient: NonNeg | None = None
 
 
 class VelocityTubeBound(_Model):

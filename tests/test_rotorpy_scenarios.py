@@ -1,0 +1,138 @@
+"""RotorPy scenarios through ``vfnav run`` (extra ``rotorpy``): run folder, checks, report.
+
+Each catalogue entry is run with a shortened ``--duration`` through the CLI entry (the
+transient window is capped at half the run). Measured with RotorPy 3.0.0 at these durations
+(distance to the curve after the transient, RMS / max): rotorpy-knot 6 s 3.3 / 6.6 mm (SE3
+baseline 39 / 50 mm); rotorpy-knot-wind 6 s about 6 / 10 cm (SE3 about 13 / 20 cm);
+rotorpy-crazyflie 8 s 2.3 / 5.8 mm (SE3 9 / 21 mm). The limits are the scenarios' own checks.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("MPLCONFIGDIR", tempfile.mkdtemp(prefix="vfnav-mpl-"))
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import yaml  # noqa: E402
+
+from vfnav import scenarios  # noqa: E402
+from vfnav.cli import main  # noqa: E402
+
+SKIP_REASON = ("RotorPy (extra 'rotorpy', rotorpy==3.0.0) is not installed: "
+               'pip install "vfnav[rotorpy]"')
+HAVE_ROTORPY = importlib.util.find_spec("rotorpy") is not None
+if not HAVE_ROTORPY:
+    print(f"tests/test_rotorpy_scenarios.py: flights skipped: {SKIP_REASON}")
+needs_rotorpy = pytest.mark.skipif(not HAVE_ROTORPY, reason=SKIP_REASON)
+
+#: Shortened durations (s), and whether to write the GIF (once is enough).
+CASES = [("rotorpy-knot", 6.0, True), ("rotorpy-knot-wind", 6.0, False),
+         ("rotorpy-crazyflie", 8.0, False)]
+METRIC_KEYS = ("distance_final", "distance_max_after_convergence", "distance_bound",
+               "converged", "time_to_converge", "speed_error_rms", "obstacle_clearance_min",
+               "wall_time", "scenario", "checks")
+
+
+def test_rotorpy_scenarios_are_listed(capsys: pytest.CaptureFixture) -> None:
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name, _, _ in CASES:
+        assert name in out
+
+
+@needs_rotorpy
+@pytest.mark.parametrize(("name", "duration", "gif"), CASES)
+def test_rotorpy_scenario_runs_through_the_cli(name: str, duration: float, gif: bool,
+                                               tmp_path: Path,
+                                               capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / name
+    argv = ["run", name, "--duration", str(duration), "--out", str(out), "--quiet"]
+    code = main(argv + ([] if gif else ["--no-animation"]))
+    m = json.loads((out / "metrics.json").read_text())
+    print(f"{name} ({duration:g} s): RMS {m['distance_rms_after_transient'] * 1e3:.1f} mm, "
+          f"max {m['distance_max_after_transient'] * 1e3:.1f} mm; SE3 RMS "
+          f"{m['runs']['se3']['distance_rms_after_transient'] * 1e3:.1f} mm")
+    assert code == 0, m["why"]
+    assert m["status"] == "ok"
+    for key in METRIC_KEYS:
+        assert key in m
+    assert m["distance_bound"] is None and m["obstacle_clearance_min"] is None
+    assert m["scenario"] == name
+    assert all(c["passed"] for c in m["checks"].values()), m["checks"]
+    # the checks the scenario states: RMS / max after the transient, finite, baseline reported
+    scn = scenarios.load(name)
+    metrics = {ck.metric for ck in scn.checks}
+    assert {"distance_rms_after_transient", "distance_max_after_transient",
+            "finite"} <= metrics
+    assert any(ck.run == "se3" for ck in scn.checks)
+    assert m["finite"] is True
+    assert m["runs"]["se3"]["role"] == "baseline"
+    assert m["runs"]["se3"]["distance_rms_after_transient"] is not None
+    # time series of both flights, all finite
+    ts = np.load(out / "timeseries.npz")
+    assert sorted(ts["traces"].tolist()) == ["se3", "vector-field"]
+    for tr in ("vector-field", "se3"):
+        assert np.all(np.isfinite(ts[f"{tr}/D"])) and np.all(np.isfinite(ts[f"{tr}/position"]))
+    # figures, report with both trajectories in its 3D view
+    for fig in ("path", "distance_comparison", "velocity", "controls"):
+        assert (out / f"{fig}.png").is_file()
+    assert (out / "animation.gif").is_file() == gif
+    html = (out / "report.html").read_text()
+    start = html.index("id='viewer-data'>") + len("id='viewer-data'>")
+    data = json.loads(html[start:html.index("</script>", start)])
+    labels = {t["label"]: t for t in data["traces"]}
+    assert set(labels) == {"vector-field", "se3"}
+    assert labels["se3"]["dash"] and not labels["vector-field"]["dash"]
+    assert all(len(t["points"]) > 10 for t in labels.values())
+
+
+def _bad(tmp_path: Path, edit: dict) -> Path:
+    data = yaml.safe_load(scenarios.catalogue_text("rotorpy-knot"))
+    for path, value in edit.items():
+        node = data
+        keys = path.split(".")
+        for k in keys[:-1]:
+            node = node[k]
+        node[keys[-1]] = value
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(data))
+    return f
+
+
+@pytest.mark.parametrize(("edit", "where"), [
+    ({"robot.k_wind": 3.0}, "robot.k_wind"),
+    ({"robot.vehicle": "blimp"}, "robot.vehicle"),
+    ({"robot.wind": {"type": "constant", "vector": [1.0, 0.0]}}, "robot.wind.vector"),
+    ({"robot.wind": {"type": "gust", "vector": [1.0, 0.0, 0.0]}}, "robot.wind"),
+    ({"field.gain": {"type": "rational", "k_f": 1.0}}, "field.gain.type"),
+    ({"disturbances": [{"type": "constant", "input": "force", "vector": [1, 0, 0]}]},
+     "disturbances"),
+])
+def test_bad_rotorpy_scenario_exits_2_with_the_key_path(edit: dict, where: str,
+                                                        tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture) -> None:
+    f = _bad(tmp_path, edit)
+    assert main(["run", str(f), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"{where}" in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_rotorpy_exits_2_naming_the_extra(monkeypatch: pytest.MonkeyPatch,
+                                                  tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture) -> None:
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "rotorpy" else real(name, *a))
+    out = tmp_path / "out"
+    assert main(["run", "rotorpy-knot", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert 'pip install "vfnav[rotorpy]"' in err
+    assert not out.exists()
