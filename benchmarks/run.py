@@ -2,9 +2,11 @@
 
 Run from the repository root::
 
-    .venv/bin/python benchmarks/run.py                  # full run, a few minutes
+    .venv/bin/python benchmarks/run.py                  # full run, about 1.5 minutes
     .venv/bin/python benchmarks/run.py --quick          # smaller batches and fewer repeats
     .venv/bin/python benchmarks/run.py --out benchmarks/results.json
+    .venv/bin/python benchmarks/run.py --baseline old.json  # plus the speed-up over old.json
+    .venv/bin/python benchmarks/run.py --render benchmarks/results.json  # markdown table only
 
 It prints a table and writes machine-readable JSON (default ``benchmarks/results.json``) with
 the machine (CPU model, cores, numba threads, Python / numpy / numba / scipy versions, load
@@ -16,6 +18,8 @@ Cases (see ``benchmarks/README.md``):
 * ``polyline`` N = 1000 and N = 100000: a closed 3D polyline sampling the knot (5.2) at N
   equally spaced parameters; ``closest`` is :meth:`Polyline.closest` (the exact global closest
   point), ``evaluate`` is :meth:`VectorField.evaluate` with it (v_r = 4, G = (2/pi) atan(D)).
+* ``kernel`` (polylines only): the compiled search ``vfnav.curves._segments.closest`` alone,
+  the floor under ``closest``.
 * ``knot``: the parametric knot ``vfnav.curves.named("knot")`` (dense polyline candidate,
   then Newton on the exact r(s)), the same calls.
 * Each of them with ``single`` calls (one point per call, latency in us per call, Python
@@ -33,12 +37,14 @@ Every time is taken after a warm-up call of the same path (numba compiled or loa
 cache). Single-call cases time a loop over the points; each repeat gives one per-call time.
 Batch cases time one call; each repeat gives one throughput. The machine is shared: wall
 times include other jobs' load, CPU times (``cpu``, of the whole process, so summed over
-numba's threads in batches) do not.
+numba's threads in batches) less so (a busy sibling hyperthread still slows them).
 
 Exactness: on the benchmark inputs every fast path (single and batch closest points and field
 values of both curves) is compared with brute force (all segments of the polyline; a dense grid
-of the knot refined by bisection on the exact r'(s).(p - r(s)) = 0), to 1e-9. A failure is
-printed, recorded in the JSON and makes the command exit with status 1.
+of the knot refined by bisection on the exact r'(s).(p - r(s)) = 0), to 1e-9; so is the
+controller's branch-keeping ``closest_near``, and the column sums of the batch paths are checked
+bitwise against numpy's. A failure is printed, recorded in the JSON and makes the command exit
+with status 1. See ``benchmarks/README.md``.
 """
 
 from __future__ import annotations
@@ -332,6 +338,23 @@ def check_exact(label: str, curve: curves.Curve, field: VectorField, q: np.ndarr
             "tolerance": EXACT_TOL, "ok": bool(worst <= EXACT_TOL)}
 
 
+def check_row_sum() -> dict[str, Any]:
+    """The column-by-column sums of the fast paths give numpy's bits (signed zeros included)."""
+    from vfnav.curves._base import _row_sum
+
+    rng = np.random.default_rng(5)
+    bad = 0
+    for n in range(1, 8):
+        x = rng.normal(size=(4096, n)) * 10.0 ** rng.integers(-30, 30, (4096, n))
+        x[rng.random(x.shape) < 0.3] = -0.0
+        ref = np.add.reduce(x, axis=-1)
+        got = _row_sum(x)
+        bad += int(np.sum((ref != got) | (np.signbit(ref) != np.signbit(got))))
+    return {"check": "row sums bitwise (n = 1..7)", "points": 7 * 4096, "unique": 0,
+            "single_calls": 0, "max_errors": {"mismatches": float(bad)}, "max_error": float(bad),
+            "tolerance": 0.0, "ok": bad == 0}
+
+
 # ------------------------------------------------------------------------------- cases
 def query_cases(label: str, curve: curves.Curve, field: VectorField, sets: dict[str, np.ndarray],
                 n_single: int, repeats: int, results: list[dict[str, Any]]) -> None:
@@ -483,14 +506,21 @@ def _time_us(r: dict[str, Any]) -> float:
     return r["us_per_query"] if r["unit"] == "queries/s" else r["median"]
 
 
+def _best_us(r: dict[str, Any]) -> float:
+    """Best (least loaded) time per query or call of a case over its repeats."""
+    return 1e6 / r["max"] if r["unit"] == "queries/s" else r["min"]
+
+
 def compare(results: list[dict[str, Any]], baseline: dict[str, Any]) -> list[dict[str, Any]]:
-    """Speed-up of each case over the same case of a baseline JSON (its time / this time)."""
+    """Speed-up of each case over the same case of a baseline JSON (its time / this time), of
+    the medians and of the best repeats (the latter less sensitive to other jobs' load)."""
     out = []
     for r in results:
         b = _find(baseline["cases"], r["case"], r["queries"])
         if b:
             out.append({"case": r["case"], "queries": r["queries"], "baseline": _time_us(b),
                         "current": _time_us(r), "speedup": _time_us(b) / _time_us(r),
+                        "speedup_best": _best_us(b) / _best_us(r),
                         "unit": "s" if r["unit"] == "s" else "us"})
     return out
 
@@ -506,7 +536,7 @@ def markdown(report: dict[str, Any], baseline: dict[str, Any] | None = None) -> 
     head = "| case | queries | median | IQR | unit | per query |"
     sep = "|---|---|---:|---:|---|---:|"
     if baseline is not None:
-        head += " before | speed-up |"
+        head += " before | speed-up (median, best) |"
         sep += "---:|---:|"
     lines += [head, sep]
     for r in report["cases"]:
@@ -518,7 +548,8 @@ def markdown(report: dict[str, Any], baseline: dict[str, Any] | None = None) -> 
             b = _find(baseline["cases"], r["case"], r["queries"])
             if b:
                 unit = "s" if r["unit"] == "s" else "us"
-                row += f" {_fmt(_time_us(b))} {unit} | {_time_us(b) / _time_us(r):.2f}x |"
+                row += (f" {_fmt(_time_us(b))} {unit} | {_time_us(b) / _time_us(r):.2f}x, "
+                        f"{_best_us(b) / _best_us(r):.2f}x |")
             else:
                 row += " | |"
         lines.append(row)
@@ -603,6 +634,8 @@ def main(argv: list[str] | None = None) -> int:
                 q = pts[idx]
                 checks.append(check_exact(f"knot {qname}", knot, field, q, brute_knot(q),
                                           idx[:50]))
+    if "exact" not in skip:
+        checks.append(check_row_sum())
     scenario = None
     if "quad" not in skip:
         scenario = quad_cases(3 if quick else 5, quick, results)
@@ -617,7 +650,7 @@ def main(argv: list[str] | None = None) -> int:
                 "us_per_query": "us/query"}[t["metric"]]
         print(f"  {t['text']:62s} {t['queries']:11s} {_fmt(t['measured']):>10s} {unit:10s} "
               f"{'met' if t['met'] else 'NOT met'}")
-    print("\nexactness (max abs error vs brute force, tolerance 1e-9)")
+    print("\nexactness (max abs error vs brute force, tolerance 1e-9; row sums: bitwise)")
     for c in checks:
         worst = max(c["max_errors"], key=c["max_errors"].get)
         print(f"  {c['check']:32s} {c['points']:6d} points ({c['unique']} unique), "
@@ -633,10 +666,11 @@ def main(argv: list[str] | None = None) -> int:
     if baseline is not None:
         report["baseline"] = {"machine": baseline["machine"],
                               "comparison": compare(results, baseline)}
-        print("\nspeed-up over the baseline (its time / this time)")
+        print("\nspeed-up over the baseline (its time / this time: medians, best repeats)")
         for c in report["baseline"]["comparison"]:
             print(f"  {c['case']:40s} {c['queries']:11s} {_fmt(c['baseline']):>10s} -> "
-                  f"{_fmt(c['current']):>10s} {c['unit']:3s} {c['speedup']:6.2f}x")
+                  f"{_fmt(c['current']):>10s} {c['unit']:3s} {c['speedup']:6.2f}x "
+                  f"{c['speedup_best']:6.2f}x")
     out = os.path.abspath(args.out)
     os.makedirs(os.path.dirname(out), exist_ok=True)
     with open(out, "w") as fh:

@@ -54,11 +54,6 @@ _MAX_EXPANSIONS = 16
 #: Number of distinct minimizers reported in ``ClosestPoint.candidates``.
 MAX_CANDIDATES = 4
 
-
-def _row_norm(x: np.ndarray, keepdims: bool = False) -> np.ndarray:
-    """``np.linalg.norm(x, axis=-1)`` for real arrays, the same bits without its overhead."""
-    return np.sqrt(np.add.reduce(x * x, axis=-1, keepdims=keepdims))
-
 #: Candidate branches asked of the polyline kernel and refined (more than reported, so
 #: that among several nearly equally close branches the best one is always refined).
 _KERNEL_CANDIDATES = 8
@@ -88,6 +83,32 @@ _REACH_XATOL = 1e-10
 #: A reach below this fraction of the curve's size is a self-intersection: zero. (Far
 #: below what a curve sampled for the closest-point search resolves.)
 _REACH_ZERO_RTOL = 1e-8
+
+
+#: Arrays of at least this many rows have their short last axis summed column by column.
+_COLUMN_SUM_ROWS = 32
+
+
+def _row_sum(x: np.ndarray) -> np.ndarray:
+    """``np.add.reduce(x, axis=-1)``, the same bits, faster for many rows.
+
+    numpy adds a last axis of fewer than 8 entries in order, starting from 0.0 (pairwise
+    summation starts there); adding the columns in that order gives the same values, in a few
+    fast passes instead of a slow strided reduction.
+    """
+    n = x.shape[-1]
+    if n >= 8 or x.size < _COLUMN_SUM_ROWS * n:
+        return np.add.reduce(x, axis=-1)
+    acc = 0.0 + x[..., 0]
+    for k in range(1, n):
+        acc += x[..., k]
+    return acc
+
+
+def _row_norm(x: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """``np.linalg.norm(x, axis=-1)`` for real arrays, the same bits without its overhead."""
+    out = np.sqrt(_row_sum(x * x))
+    return out[..., None] if keepdims else out
 
 
 @dataclass(frozen=True)
@@ -913,9 +934,9 @@ def _slope(curve: Curve, q, s, t, want_f: bool = True
     ``e = difference(q, r(s))``."""
     r, d1, d2 = curve._eval(s, t, 2)
     e = curve.difference(q, r)
-    f = 0.5 * np.sum(e * e, axis=-1) if want_f else None
-    g = -np.sum(d1 * e, axis=-1)
-    h = np.sum(d1 * d1, axis=-1) - np.sum(d2 * e, axis=-1)
+    f = 0.5 * _row_sum(e * e) if want_f else None
+    g = -_row_sum(d1 * e)
+    h = _row_sum(d1 * d1) - _row_sum(d2 * e)
     return f, g, h
 
 

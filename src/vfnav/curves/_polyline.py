@@ -16,6 +16,7 @@ from ._base import (
     Curve,
     _broadcast_parameter,
     _row_norm,
+    _row_sum,
 )
 
 __all__ = ["Polyline"]
@@ -271,7 +272,7 @@ class Polyline(Curve):
         dist_c = dist[idx]
         avg = tan_c + self._directions[other]
         dhat = vec[idx] / np.where(dist_c > 0, dist_c, 1.0)[:, None]
-        proj = avg - np.sum(avg * dhat, axis=-1, keepdims=True) * dhat
+        proj = avg - _row_sum(avg * dhat)[:, None] * dhat
         pn = _row_norm(proj)
         an = _row_norm(avg)
         off = (dist_c > 0) & (pn > _TANGENT_EPS * np.maximum(an, 1.0))
