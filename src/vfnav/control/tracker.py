@@ -14,8 +14,6 @@ from .ground import feedback_linearization
 
 __all__ = ["TrajectoryTracker"]
 
-#: Samples of the arc-length table that turns time into the curve parameter.
-_TABLE_SAMPLES = 4096
 
 
 class TrajectoryTracker:
@@ -51,10 +49,7 @@ class TrajectoryTracker:
         self.k = as_positive(k, "k")
         self.saturation = None if saturation is None else as_positive(saturation, "saturation")
         self.start = as_finite_scalar(start, "start")
-        s = np.linspace(*curve.interval, _TABLE_SAMPLES)
-        self._s_table = s
-        self._l_table = curve.arc_length(s)
-        self._length = float(self._l_table[-1])
+        self._length = curve.length()
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Reference position and velocity at time ``t``.
@@ -73,7 +68,7 @@ class TrajectoryTracker:
         """
         ell = self.start + self.speed * t
         ell = ell % self._length if self.curve.closed else min(ell, self._length)
-        s = np.interp(ell, self._l_table, self._s_table)
+        s = float(self.curve.parameter_at_length(ell))
         r = self.curve.point(np.array([s]))[0]
         T = self.curve.tangent(np.array([s]))[0]
         moving = self.curve.closed or ell < self._length

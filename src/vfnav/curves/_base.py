@@ -447,7 +447,15 @@ class Curve(ABC):
         s = self.parameter_grid(m)
         return s, self.derivatives(s, t, 0)[0]
 
+    @cached_property
+    def _static_arc_table(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._build_arc_table(0.0)
+
     def _arc_table(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Cumulative arc length at the grid nodes (built once for a static curve)."""
+        return self._build_arc_table(t) if self._time_varying else self._static_arc_table
+
+    def _build_arc_table(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Cumulative arc length at the grid nodes, by 5-point Gauss-Legendre per interval."""
         s0, s1 = self._interval
         nodes = np.linspace(s0, s1, self._samples + 1)
