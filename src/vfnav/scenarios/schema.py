@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = [
     "Scenario", "RunCase", "CurveSpec", "GainSpec", "RobotSpec", "ControllerSpec",
@@ -514,7 +514,7 @@ class Scenario(_Model):
     """A whole scenario file."""
 
     name: Slug
-    title: str
+    title: str = ""
     thesis: str = ""
     description: str = ""
     curve: CurveSpec
@@ -534,6 +534,14 @@ class Scenario(_Model):
     runs: list[RunCase] = []
     checks: list[CheckSpec] = []
     outputs: OutputSpec = OutputSpec()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_title(cls, data: Any) -> Any:
+        """A file without a ``title`` is titled by its ``name``."""
+        if isinstance(data, dict) and not data.get("title") and isinstance(data.get("name"), str):
+            data = {**data, "title": data["name"]}
+        return data
 
     def with_duration(self, duration: float) -> Scenario:
         """A copy with another ``time.duration`` (the ``--duration`` option).
