@@ -9,7 +9,7 @@ import numpy as np
 
 from .._validation import as_finite_array, as_nonnegative, as_positive, expected
 from ..field import VectorField
-from ..sim.models import skid_steer_wheel_speeds
+from ..sim.models import control_point, skid_steer_wheel_speeds
 from ._guidance import Guidance, check_field
 from .integrators import field_signals
 
@@ -79,7 +79,7 @@ class DifferentialDrive:
         numpy.ndarray, shape (2,)
             Control point, m.
         """
-        return pose[:2] + self.d * np.array([np.cos(pose[2]), np.sin(pose[2])])
+        return control_point(pose, self.d)
 
     def body_command(self, t: float, pose: Any, memory: Any = None) -> tuple[np.ndarray, Any, Any]:
         """``[v, omega]`` for the robot's pose.

@@ -9,7 +9,7 @@ import numpy as np
 
 from .._validation import as_finite_scalar, as_positive, expected
 from ..curves import Curve
-from ..sim.models import skid_steer_wheel_speeds
+from ..sim.models import control_point, skid_steer_wheel_speeds
 from .ground import feedback_linearization
 
 __all__ = ["TrajectoryTracker"]
@@ -143,7 +143,7 @@ class TrajectoryTracker:
         skid = a is not None and b is not None
 
         def policy(t: float, x: np.ndarray, memory: Any) -> Step:
-            p = x[:2] + d * np.array([np.cos(x[2]), np.sin(x[2])])
+            p = control_point(x, d)
             v, w = feedback_linearization(self.velocity(t, p), x[2], d)
             body = np.array([v, w])
             u = skid_steer_wheel_speeds(body, a, b) if skid else body

@@ -16,6 +16,7 @@ from vfnav.sim.models import (
     SingleIntegrator,
     SkidSteer,
     Unicycle,
+    control_point,
     skid_steer_body_velocity,
     skid_steer_wheel_speeds,
 )
@@ -38,6 +39,7 @@ __all__ = [
     "JointArm",
     "skid_steer_wheel_speeds",
     "skid_steer_body_velocity",
+    "control_point",
     "disturbances",
     "Constant",
     "RandomBounded",

@@ -33,6 +33,7 @@ __all__ = [
     "JointArm",
     "skid_steer_wheel_speeds",
     "skid_steer_body_velocity",
+    "control_point",
 ]
 
 #: Largest deviation from orthonormality, ``max |R^T R - I|``, accepted for the attitude part of
@@ -485,8 +486,27 @@ def _arc_step(x: np.ndarray, v: float, w: float, dt: float) -> np.ndarray:
     return np.array([x[0] + chord * np.cos(th_mid), x[1] + chord * np.sin(th_mid), th + w * dt])
 
 
-def _control_point(x: np.ndarray, d: float) -> np.ndarray:
-    x = np.asarray(x)
+def _unicycle_rate(x: np.ndarray, v: float, w: float) -> np.ndarray:
+    """Unicycle kinematics ``[v cos(theta), v sin(theta), w]``."""
+    return np.array([v * np.cos(x[2]), v * np.sin(x[2]), w])
+
+
+def control_point(x: Any, d: float) -> np.ndarray:
+    """The point ``d`` ahead of a planar robot, whose velocity (2.1) imposes (Figure 2.5).
+
+    Parameters
+    ----------
+    x : array_like, shape (..., 3)
+        Poses ``[x, y, theta]``, m and rad.
+    d : float
+        Distance ahead of the wheel axis, m.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 2)
+        ``[x + d cos(theta), y + d sin(theta)]``, m.
+    """
+    x = np.asarray(x, dtype=np.float64)
     th = x[..., 2]
     return np.stack([x[..., 0] + d * np.cos(th), x[..., 1] + d * np.sin(th)], axis=-1)
 
@@ -535,7 +555,7 @@ class Unicycle(ModelBase):
         numpy.ndarray, shape (3,)
             ``[v cos(theta), v sin(theta), omega]``.
         """
-        return np.array([u[0] * np.cos(x[2]), u[0] * np.sin(x[2]), u[1]])
+        return _unicycle_rate(x, u[0], u[1])
 
     def step(self, t: float, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         """Exact motion over ``dt`` with ``[v, omega]`` held.
@@ -571,7 +591,7 @@ class Unicycle(ModelBase):
         numpy.ndarray, shape (..., 2)
             ``[x + d cos(theta), y + d sin(theta)]``, m.
         """
-        return _control_point(x, self.d)
+        return control_point(x, self.d)
 
 
 def _wheel_gain(a: float, b: float) -> float:
@@ -718,7 +738,7 @@ class SkidSteer(ModelBase):
         if self.slipping(t):
             return np.zeros(3)
         v, w = self._body(u)
-        return np.array([v * np.cos(x[2]), v * np.sin(x[2]), w])
+        return _unicycle_rate(x, v, w)
 
     def step(self, t: float, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         """Exact motion over ``dt`` with the wheel speeds held (none while slipping).
@@ -757,7 +777,7 @@ class SkidSteer(ModelBase):
         numpy.ndarray, shape (..., 2)
             ``[x + d cos(theta), y + d sin(theta)]``, m.
         """
-        return _control_point(x, self.d)
+        return control_point(x, self.d)
 
 
 # ---------------------------------------------------------------------------------------------
