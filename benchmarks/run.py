@@ -17,7 +17,9 @@ Cases (see ``benchmarks/README.md``):
 
 * ``polyline`` N = 1000 and N = 100000: a closed 3D polyline sampling the knot (5.2) at N
   equally spaced parameters; ``closest`` is :meth:`Polyline.closest` (the exact global closest
-  point), ``evaluate`` is :meth:`VectorField.evaluate` with it (v_r = 4, G = (2/pi) atan(D)).
+  point), ``evaluate`` is :meth:`VectorField.evaluate` with it (v_r = 4, G = (2/pi) atan(D)),
+  the field with its whole record; ``velocity`` is :meth:`VectorField.velocity`, the field
+  alone (for a polyline one compiled kernel from the query point to the velocity).
 * ``kernel`` (polylines only): the compiled search ``vfnav.curves._segments.closest`` alone,
   the floor under ``closest``.
 * ``knot``: the parametric knot ``vfnav.curves.named("knot")`` (dense polyline candidate,
@@ -80,11 +82,11 @@ QUAD_X0 = [3.0, 3.0, 1.0]
 
 #: The targets of issue 8, checked against the medians (reported, never asserted).
 TARGETS = [
-    {"case": "polyline N=1000 evaluate single", "metric": "us_per_call", "op": "<=",
+    {"case": "polyline N=1000 velocity single", "metric": "us_per_call", "op": "<=",
      "value": 2.0, "text": "N=1000 single call <= 2 us from Python"},
-    {"case": "polyline N=1000 evaluate batch", "metric": "queries_per_s", "op": ">=",
+    {"case": "polyline N=1000 velocity batch", "metric": "queries_per_s", "op": ">=",
      "value": 5e6, "text": "N=1000 batch >= 5e6 queries/s"},
-    {"case": "polyline N=100000 evaluate batch", "metric": "us_per_query", "op": "<=",
+    {"case": "polyline N=100000 velocity batch", "metric": "us_per_query", "op": "<=",
      "value": 10.0, "text": "N=1e5 batch <= 10 us/query (uniform: inside the loops too)"},
     {"case": "quadcopter step", "metric": "us_per_call", "op": "<=", "value": 50.0,
      "text": "quadcopter controller step <= 50 us"},
@@ -323,9 +325,17 @@ def check_exact(label: str, curve: curves.Curve, field: VectorField, q: np.ndarr
         "evaluate_velocity_unique": float(np.max(
             np.linalg.norm(rec.velocity - phi_ref, axis=-1)[uniq], initial=0.0)),
     }
+    # velocity: the compiled path for polylines; everywhere the field of evaluate (the same
+    # minimizer where it is not unique).
+    vel = field.velocity(q)
+    errs["velocity_unique"] = float(np.max(np.linalg.norm(vel - phi_ref, axis=-1)[uniq],
+                                           initial=0.0))
+    errs["velocity_vs_evaluate"] = float(np.max(np.linalg.norm(vel - rec.velocity, axis=-1)))
     # The single-call path: the same points one per call must give the same results.
     one_cp = [curve.closest(q[i]) for i in single_idx]
     one_rec = [field.evaluate(q[i]) for i in single_idx]
+    errs["single_velocity_vs_batch"] = float(max(
+        np.linalg.norm(field.velocity(q[i]) - vel[i]) for i in single_idx))
     errs["single_closest_distance"] = float(max(
         abs(float(c.distance) - ref["distance"][i]) for c, i in zip(one_cp, single_idx,
                                                                    strict=True)))
@@ -361,7 +371,8 @@ def query_cases(label: str, curve: curves.Curve, field: VectorField, sets: dict[
     """closest / evaluate x single / batch x query sets for one curve (and, for a polyline,
     the bare compiled kernel, the floor of ``closest``)."""
     ops: list[tuple[str, Callable[[np.ndarray], Any]]] = [("closest", curve.closest),
-                                                          ("evaluate", field.evaluate)]
+                                                          ("evaluate", field.evaluate),
+                                                          ("velocity", field.velocity)]
     if isinstance(curve, curves.Polyline):
         index, atol = curve._index, curve._atol
 
@@ -469,7 +480,8 @@ def _find(results: list[dict[str, Any]], case: str, queries: str | None = None
 
 
 def ratios(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Batch vs single, evaluate vs closest, and the thesis' 45 us per arrow."""
+    """Batch vs single, evaluate vs closest, closest vs kernel, evaluate vs velocity, and the
+    thesis' 45 us per arrow."""
     out = []
     for r in results:
         if r["mode"] != "batch":
@@ -479,22 +491,18 @@ def ratios(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             out.append({"ratio": f"{r['case'].replace(' batch', '')} ({r['queries']}): "
                         "single-call time / batch time per query",
                         "value": single["median"] / r["us_per_query"]})
-    for r in results:
-        if r["op"] == "evaluate":
-            c = _find(results, r["case"].replace("evaluate", "closest"), r["queries"])
-            if c:
+    # Time of one operation over another's on the same curve, queries and mode.
+    for num, den in (("evaluate", "closest"), ("closest", "kernel"), ("evaluate", "velocity")):
+        for r in results:
+            other = _find(results, r["case"].replace(num, den), r["queries"]) if (
+                r["op"] == num) else None
+            if other:
                 key = "us_per_query" if r["mode"] == "batch" else "median"
-                out.append({"ratio": f"{r['case']} ({r['queries']}): evaluate / closest time",
-                            "value": r[key] / c[key]})
+                label = "bare kernel" if den == "kernel" else den
+                out.append({"ratio": f"{r['case']} ({r['queries']}): {num} / {label} time",
+                            "value": r[key] / other[key]})
     for r in results:
-        if r["op"] == "closest":
-            kern = _find(results, r["case"].replace("closest", "kernel"), r["queries"])
-            if kern:
-                key = "us_per_query" if r["mode"] == "batch" else "median"
-                out.append({"ratio": f"{r['case']} ({r['queries']}): closest / bare kernel time",
-                            "value": r[key] / kern[key]})
-    for r in results:
-        if r["op"] == "evaluate" and r["curve"] in ("polyline N=1000", "knot"):
+        if r["op"] in ("evaluate", "velocity") and r["curve"] in ("polyline N=1000", "knot"):
             t = r["us_per_query"] if r["mode"] == "batch" else r["median"]
             out.append({"ratio": f"{r['case']} ({r['queries']}): thesis 45 us per arrow / "
                         "this time", "value": THESIS_US_PER_ARROW / t})

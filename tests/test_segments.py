@@ -354,7 +354,7 @@ def test_single_segment_and_triangle():
     v = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
     index = S.build_index(v, False)
     assert index.n_segments == 1
-    assert index.node_box.shape == (1, 2, 3) and index.depth == 1
+    assert index.node_box.shape == (1, 6) and index.depth == 1
     x = np.array([[1.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [5.0, 0.0, 4.0], [0.5, 0.0, 0.0]])
     res = S.closest(index, x)
     np.testing.assert_array_equal(res.seg, 0)
@@ -381,6 +381,7 @@ def test_single_segment_and_triangle():
 def test_tree_invariants():
     rng = np.random.default_rng(3)
     v = make_curve("walk", 1001, 3, rng)
+    n = v.shape[1]
     for closed in (False, True):
         for leaf_size in (1, 5, 8, 2000):
             index = S.build_index(v, closed, leaf_size)
@@ -395,15 +396,14 @@ def test_tree_invariants():
             for node in leaves:
                 s0, s1 = index.node_segments[node]
                 pts = np.r_[a[s0:s1], b[s0:s1]]
-                np.testing.assert_array_equal(index.node_box[node, 0], pts.min(axis=0))
-                np.testing.assert_array_equal(index.node_box[node, 1], pts.max(axis=0))
+                np.testing.assert_array_equal(index.node_box[node, :n], pts.min(axis=0))
+                np.testing.assert_array_equal(index.node_box[node, n:], pts.max(axis=0))
             for node in np.flatnonzero(index.node_right >= 0):
                 for child in (node + 1, index.node_right[node]):
-                    assert np.all(index.node_box[node, 0] <= index.node_box[child, 0])
-                    assert np.all(index.node_box[node, 1] >= index.node_box[child, 1])
+                    assert np.all(index.node_box[node, :n] <= index.node_box[child, :n])
+                    assert np.all(index.node_box[node, n:] >= index.node_box[child, n:])
             assert index.depth <= int(np.ceil(np.log2(n_leaf))) + 1
             # Segment table: start, direction, squared length; the last row ends the last one.
-            n = v.shape[1]
             np.testing.assert_array_equal(index.seg_data[:-1, :n], a)
             np.testing.assert_array_equal(index.seg_data[1:, :n], b)
             np.testing.assert_array_equal(index.seg_data[:-1, n:2 * n], b - a)
@@ -431,7 +431,9 @@ def test_pure_python_kernel_matches_compiled():
         out = S._outputs(len(x), 3)
         S._query_rows.py_func(0, len(x), x, index.seg_data, True, index.node_box,
                               index.node_right, index.node_segments, index.node_capsule,
-                              index.depth, index.dim_tag, windowed, c, h, 1e-9, 1e-12, *out)
+                              index.depth, index.dim_tag, windowed, c, h, 1e-9, 1e-12, *out,
+                              *S._work.py_func(index.depth, 3, 3), index.grid_f,
+                              index.grid_i)
         ref = (S.closest_window(index, x, c, h, max_candidates=3) if windowed
                else S.closest(index, x, max_candidates=3))
         for got, want in zip(out, (ref.seg, ref.u, ref.distance, ref.n_minimizers,
@@ -546,3 +548,83 @@ def test_window_keeps_branch_at_self_intersection():
     np.testing.assert_allclose(near0.distance, near200.distance, rtol=1e-6)  # mirror branches
     glob = S.closest(index, x)
     assert glob.distance[0] <= min(near0.distance[0], near200.distance[0])
+
+
+# ------------------------------------------------------------------------------ grid
+
+
+GRID_CASES = [(kind, n_vert, dim, closed) for kind in ("walk", "circle", "elongated", "clustered")
+              for n_vert in (3, 64, 1000) for dim in (2, 3) for closed in (False, True)]
+
+
+def _grid_cells(index):
+    n = index.dim
+    res = index.grid_i[:n]
+    return res, int(np.prod(res))
+
+
+def _same_results(a, b):
+    for name in ("seg", "u", "distance", "n_minimizers", "cand_seg", "cand_u"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+@pytest.mark.parametrize("kind,n_vert,dim,closed", GRID_CASES)
+def test_grid_gives_the_tree_results(kind, n_vert, dim, closed):
+    # The cell lists hold every leaf that can hold a minimizer within the pruning radius, so
+    # the search over them keeps the same local minima as the tree: identical results, bit for
+    # bit (the buffer keeps the smallest minima within the radius whatever the visiting order).
+    rng = np.random.default_rng(zlib.crc32(f"grid-{kind}-{n_vert}-{dim}-{closed}".encode()))
+    v = make_curve(kind, n_vert, dim, rng)
+    x = make_queries(v, closed, rng)
+    tree = S.build_index(v, closed)
+    grid = S.build_index(v, closed, grid=True)
+    assert tree.grid_i.size == 0 and grid.grid_i.size > 0
+    # Points on the cell walls and corners, where the cell index of a query may round either
+    # way: the half diagonal's slack covers both neighbours.
+    res, _ = _grid_cells(grid)
+    lo, inv = grid.grid_f[:dim], grid.grid_f[dim:2 * dim]
+    k = rng.integers(0, res + 1, size=(60, dim))
+    walls = lo + k / inv
+    walls[:30, 0] += rng.random(30) / inv[0]  # on a wall of axis 0 only
+    x = np.ascontiguousarray(np.concatenate([x, walls]))
+    for rtol, atol, cand in ((1e-9, 1e-12, 4), (1e-3, 0.0, 6), (0.3, 0.0, 6)):
+        # rtol 0.3 is beyond what the grid serves: the tree is searched, the same results.
+        _same_results(S.closest(grid, x, rtol=rtol, atol=atol, max_candidates=cand),
+                      S.closest(tree, x, rtol=rtol, atol=atol, max_candidates=cand))
+    check_against_brute(v, closed, x, S.closest(grid, x))
+    # Windows (5.1) always descend the tree.
+    c = rng.integers(0, max(1, len(v) - 1), size=len(x))
+    _same_results(S.closest_window(grid, x, c, 3), S.closest_window(tree, x, c, 3))
+
+
+def test_grid_lists_are_complete_and_sorted():
+    # The invariant the exactness rests on, checked directly: for random points of random
+    # cells, the leaf holding the brute-force minimizer is in the cell's list.
+    rng = np.random.default_rng(11)
+    v = make_curve("walk", 800, 3, rng)
+    index = S.build_index(v, True, grid=True)
+    res, n_cells = _grid_cells(index)
+    lo, inv = index.grid_f[:3], index.grid_f[3:6]
+    starts = index.grid_i[3:3 + n_cells + 1]
+    for cell in rng.integers(0, n_cells, size=200):
+        k = np.array(np.unravel_index(cell, tuple(res)))
+        x = lo + (k + rng.random((20, 3))) / inv
+        inside = np.all(np.floor((x - lo) * inv) == k, axis=1)
+        x = np.ascontiguousarray(x[inside])
+        nodes = index.grid_i[starts[cell]:starts[cell + 1]]
+        bounds = index.grid_f[starts[cell]:starts[cell + 1]]
+        assert np.all(np.diff(bounds) >= 0)
+        if len(x) == 0:
+            continue
+        best = np.argmin(brute(v, True, x)[0], axis=1)
+        runs = [tuple(index.node_segments[nd]) for nd in nodes]
+        for s in best:
+            assert any(a <= s < b for a, b in runs)
+
+
+def test_no_grid_where_it_does_not_pay():
+    rng = np.random.default_rng(3)
+    assert S.build_index(make_curve("walk", 50, 5, rng), True, grid=True).grid_i.size == 0
+    assert S.build_index(make_curve("walk", 50, 1, rng), True, grid=True).grid_i.size == 0
+    many = make_curve("walk", S._GRID_MAX_LEAVES * S.DEFAULT_LEAF_SIZE + 10, 2, rng)
+    assert S.build_index(many, True, grid=True).grid_i.size == 0

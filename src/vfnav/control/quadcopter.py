@@ -217,6 +217,13 @@ class Quadcopter:
         curves; the previous ``s*`` is the explicit memory.
     window : float, optional
         Half window of the local search, in the curve's parameter.
+    compiled : bool
+        Use the compiled step (:mod:`vfnav.control._quad_fast`, numba) when it covers the
+        configuration: a :class:`vfnav.VectorField` of a static named curve in 3D
+        (:func:`vfnav.curves.named`, e.g. the knot (5.2)) with a built-in gain, linear drag, a
+        fixed or ``"field"`` heading and the global closest point. It returns the same command
+        as the numpy path to rounding, about 80 times faster. ``False`` forces the numpy path;
+        every other configuration takes it anyway. :attr:`compiled` says which is in use.
     """
 
     def __init__(
@@ -232,6 +239,7 @@ class Quadcopter:
         thrust_max: float | None = None,
         local_search: bool = False,
         window: float | None = None,
+        compiled: bool = True,
     ) -> None:
         check_field(field)
         if field.dim != 3:
@@ -265,6 +273,18 @@ class Quadcopter:
             self._heading = lambda t, p, v, phi: psi
         self.thrust_max = None if thrust_max is None else as_positive(thrust_max, "thrust_max")
         self._static = _static_field(field)
+        self._kernel = None
+        if compiled:
+            from ._quad_fast import quad_kernel
+
+            self._kernel = quad_kernel(self, heading, {
+                "step": _RR_STEP, "free_fall": _FREE_FALL_ACCEL,
+                "degenerate": _DEGENERATE_HEADING, "vertical": _VERTICAL_FIELD_SPEED})
+
+    @property
+    def compiled(self) -> bool:
+        """Whether calls run the compiled step (numba) rather than the numpy path."""
+        return self._kernel is not None
 
     # ------------------------------------------------------------------ references
     def _drag(self, V: np.ndarray) -> np.ndarray:
@@ -343,6 +363,11 @@ class Quadcopter:
             Thrust (N), body rates (rad/s, body frame) and the intermediate references.
         """
         t = as_finite_scalar(t, "t")
+        if self._kernel is not None:
+            cmd = self._compiled_call(t, position, velocity, rotation)
+            if cmd is not None:
+                return cmd
+            # Input the compiled step refused: the checks below say what is wrong with it.
         p = self._vector(position, "position")
         v = self._vector(velocity, "velocity")
         R = as_finite_array(rotation, "rotation")
@@ -371,6 +396,38 @@ class Quadcopter:
         return QuadcopterCommand(
             thrust=thrust, body_rates=body_rates, a_d=a_d, a_r=a_r, R_r=R_r, omega_r=omega_r,
             beta=beta, heading=psi, field=rec, memory=new_memory)
+
+    def _compiled_call(self, t: float, position: Any, velocity: Any, rotation: Any
+                       ) -> QuadcopterCommand | None:
+        """The command from the compiled step (the same quantities as the numpy path).
+
+        None for input it refuses (not numeric, wrong shape, NaN or infinite), which the
+        numpy path's checks then report.
+        """
+        try:
+            p = np.asarray(position, dtype=np.float64)
+            v = np.asarray(velocity, dtype=np.float64)
+            R = np.asarray(rotation, dtype=np.float64)
+        except (TypeError, ValueError):
+            return None
+        if p.shape != (3,) or v.shape != (3,) or R.shape != (3, 3):
+            return None
+        o = self._kernel.step(t, p, v, R)
+        if o is None:
+            return None
+        # The record's constant parts (a static curve: no feed-forward, eta = v_r, the global
+        # query's minimizer) are shared read-only arrays; the rest are views of the output.
+        c = self._kernel.constants
+        rec = FieldRecord(
+            velocity=o[24:27], distance=o[..., 27], vector=o[28:31], s=o[..., 31],
+            point=o[32:35], tangent=o[35:38], convergent=o[38:41], traversal=o[41:44],
+            feedforward=c["feedforward"], eta=c["eta"], G=o[..., 44],
+            unique=c["true"] if o[45] != 0.0 else c["false"], choice=c["choice"],
+            speed_ok=c["true"])
+        return QuadcopterCommand(
+            thrust=float(o[0]), body_rates=o[1:4], a_d=o[4:7], a_r=o[7:10],
+            R_r=o[10:19].reshape(3, 3), omega_r=o[19:22], beta=float(o[22]),
+            heading=float(o[23]), field=rec, memory=None)
 
     # ------------------------------------------------------------------ simulation
     def policy(self) -> Callable[[float, np.ndarray, Any], Any]:

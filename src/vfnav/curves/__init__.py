@@ -105,7 +105,7 @@ def named(name: str, **params: Any) -> Curve:
         pts = letter(name[len(_LETTER_PREFIX):], **params)
         return Polyline.from_points(pts, closed=True)
     spec = CURVES[name]
-    p = spec.resolve(params)  # TypeError naming an unknown key, ValueError for a bad value
+    p = spec.values(params)  # TypeError naming an unknown key, ValueError for a bad value
     # The unchecked formulas: the parameters are checked above, and the curve's queries check
     # their points and times at their own boundary.
     k = spec.kernels
@@ -124,5 +124,8 @@ def named(name: str, **params: Any) -> Curve:
         dr=lambda s: dr(s, 0.0, p), d2r=lambda s: d2r(s, 0.0, p),
         d3r=lambda s: d3r(s, 0.0, p), time_varying=False)
     curve._all_derivatives = lambda s, t, order: every(s, 0.0, p, order)
+    # The compiled form of the same formula (``vfnav.curves._kernels``), for the compiled
+    # controller step: its code and parameter values.
+    curve._formula = None if spec.code is None else (spec.code, p)
     return curve
 

@@ -556,7 +556,9 @@ class Curve(ABC):
             s_mid, chords = 0.5 * (s + s_next), 0.5 * (pts + pts_next)
         mids = self.derivatives(self.wrap(s_mid), t, 0)[0]
         sagitta = float(np.max(np.linalg.norm(mids - chords, axis=-1)))
-        index = _segments.build_index(np.ascontiguousarray(pts), self._closed)
+        # A static curve's index is built once: it gets the grid of leaf lists too.
+        index = _segments.build_index(np.ascontiguousarray(pts), self._closed,
+                                      grid=not self._time_varying)
         return s, index, sagitta
 
     def _index_at(self, t: float) -> tuple[np.ndarray, _segments.SegmentIndex, float]:

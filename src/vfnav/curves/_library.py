@@ -30,6 +30,10 @@ Formula = Callable[[np.ndarray, float, Mapping[str, float]], np.ndarray]
 
 _TWO_PI = 2.0 * np.pi
 
+#: Codes of the formulas compiled in :mod:`vfnav.curves._kernels` (:attr:`CurveSpec.code`).
+(FORMULA_CIRCLE, FORMULA_ELLIPSE, FORMULA_KNOT, FORMULA_RIPPLE, FORMULA_EIGHT,
+ FORMULA_ESPCOPTER, FORMULA_TREFOIL, FORMULA_LEMNISCATE) = range(8)
+
 
 # ---------------------------------------------------------------------------- the spec
 @dataclass(frozen=True, eq=False)
@@ -71,6 +75,12 @@ class CurveSpec:
         Parameters that must be ``> 0`` (radii, semi-axes, scales).
     integer : frozenset of str
         Parameters that must be integers (a frequency that keeps the curve closed).
+    kernels : Mapping[str, callable]
+        The unchecked formulas ``f(s, t, values)``, ``values`` from :meth:`values`.
+    basis, columns : callable or None
+        The formula in two parts, written once for numpy arrays and scalars (see below).
+    code : int or None
+        Code of the compiled formula (None: numpy only).
     """
 
     name: str
@@ -88,12 +98,23 @@ class CurveSpec:
     d2r_dsdt: Callable[..., np.ndarray]
     positive: frozenset[str] = frozenset()
     integer: frozenset[str] = frozenset()
-    #: The same formulas without the boundary checks, ``f(s, t, params)`` with ``s`` a float
-    #: array and ``params`` already resolved: the hot path of :func:`vfnav.curves.named`.
+    #: The same formulas without the boundary checks, ``f(s, t, values)`` with ``s`` a float
+    #: array and ``values`` the resolved parameters as a tuple in the order of :attr:`defaults`
+    #: (:meth:`values`): the hot path of :func:`vfnav.curves.named`.
     #: Besides the six above, ``"derivatives"``: ``(s, t, params, order) -> (r, dr, ...)`` up
     #: to ``order``, the same values computed in one evaluation (shared trigonometric terms).
     kernels: Mapping[str, Callable[..., np.ndarray]] = field(
         default_factory=lambda: MappingProxyType({}))
+    #: The formula itself, in two parts written with numpy ufuncs so that they work on arrays
+    #: and on scalars alike: ``basis(s, t, values)`` (the trigonometric terms, a tuple) and
+    #: ``columns(order, basis, t, values)`` (the ``dim`` coordinates of ``d^order r/ds^order``).
+    #: The numpy path calls them on arrays; :mod:`vfnav.curves._kernels` compiles the very same
+    #: functions for one parameter.
+    basis: Callable[..., tuple] | None = None
+    columns: Callable[..., tuple] | None = None
+    #: Code of the compiled formula in :mod:`vfnav.curves._kernels` (None: numpy only, the
+    #: time-varying ``saddle``).
+    code: int | None = None
 
     def resolve(self, params: Mapping[str, Any] | None = None) -> dict[str, float]:
         """Merge ``params`` into the defaults after checking them.
@@ -117,6 +138,25 @@ class CurveSpec:
             parameter in :attr:`positive`, or a non-integer one in :attr:`integer`.
         """
         return _resolve(self.name, self.defaults, self.positive, self.integer, params)
+
+    def values(self, params: Mapping[str, Any] | None = None) -> tuple[float, ...]:
+        """The checked parameters as a tuple in the order of :attr:`defaults`.
+
+        This is the form the raw formulas (:attr:`kernels`, :attr:`basis`, :attr:`columns`)
+        take.
+
+        Parameters
+        ----------
+        params : Mapping[str, float] or None
+            Overrides of some of :attr:`defaults` (checked as by :meth:`resolve`).
+
+        Returns
+        -------
+        tuple of float
+            Every parameter of the curve, in the order of :attr:`defaults`.
+        """
+        p = self.resolve(params)
+        return tuple(p[k] for k in self.defaults)
 
 
 def _resolve(
@@ -161,7 +201,7 @@ def _public(
         s_arr = as_finite_array(s, "s")
         t_val = as_finite_scalar(t, "t")
         p = _resolve(name, defaults, positive, integer, params)
-        return kernel(s_arr, t_val, p)
+        return kernel(s_arr, t_val, tuple(p[k] for k in defaults))
 
     f.__name__ = f.__qualname__ = f"{name}_{label}"
     f.__doc__ = (
@@ -228,6 +268,7 @@ def _make(
     integer: tuple[str, ...] = (),
     interval: tuple[float, float] = (0.0, _TWO_PI),
     closed: bool = True,
+    code: int | None = None,
 ) -> CurveSpec:
     """Build a :class:`CurveSpec` from its formulas (``None`` time derivatives: static)."""
     time_varying = dr_dt is not None
@@ -261,6 +302,9 @@ def _make(
         kernels=MappingProxyType({"r": r, "dr": dr, "d2r": d2r, "d3r": d3r, "dr_dt": dr_dt,
                                   "d2r_dsdt": d2r_dsdt,
                                   "derivatives": _derivatives(basis, columns, dim)}),
+        basis=basis,
+        columns=columns,
+        code=code,
     )
 
 
@@ -274,16 +318,17 @@ def _stack(*cols: np.ndarray | float, like: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------- circle (2D)
 # r = [cx + R cos s, cy + R sin s]; each s-derivative turns (cos, sin) by 90 degrees.
-def _cos_sin(s, t, p):
+def cos_sin(s, t, p):
     """``cos s, sin s``."""
     return np.cos(s), np.sin(s)
 
 
-def _circle_columns(order, b, t, p):
-    R = p["radius"]
+def circle_columns(order, b, t, p):
+    """Columns of ``d^order r / ds^order`` of the circle; ``p = (radius, center_x, center_y)``."""
+    R = p[0]
     cs, sn = b
     if order == 0:
-        return p["center_x"] + R * cs, p["center_y"] + R * sn
+        return p[1] + R * cs, p[2] + R * sn
     if order == 1:
         return -R * sn, R * cs
     if order == 2:
@@ -293,30 +338,33 @@ def _circle_columns(order, b, t, p):
 
 # ---------------------------------------------------------------------- ellipse (2D)
 # r = [cx + a cos s, cy + b sin s]  (Figure 3.2 with a = 2.0, b = 1.2; Sections 5.3.2.1, 5.3.2.4)
-def _ellipse_columns(order, b, t, p):
+def ellipse_columns(order, b, t, p):
+    """Columns of the ellipse; ``p = (a, b, center_x, center_y)``."""
+    a, bb = p[0], p[1]
     cs, sn = b
     if order == 0:
-        return p["center_x"] + p["a"] * cs, p["center_y"] + p["b"] * sn
+        return p[2] + a * cs, p[3] + bb * sn
     if order == 1:
-        return -p["a"] * sn, p["b"] * cs
+        return -a * sn, bb * cs
     if order == 2:
-        return -p["a"] * cs, -p["b"] * sn
-    return p["a"] * sn, -p["b"] * cs
+        return -a * cs, -bb * sn
+    return a * sn, -bb * cs
 
 
 # ------------------------------------------------------------------------ knot (5.2)
 # r = k [sin s + 2 sin 2s, cos s - 2 cos 2s, -sin 3s] + [0, 0, z0]
-def _knot_basis(s, t, p):
+def knot_basis(s, t, p):
     """``sin s, cos s, sin 2s, cos 2s, sin 3s, cos 3s``."""
     return (np.sin(s), np.cos(s), np.sin(2 * s), np.cos(2 * s), np.sin(3 * s),
             np.cos(3 * s))
 
 
-def _knot_columns(order, b, t, p):
-    k = p["scale"]
+def knot_columns(order, b, t, p):
+    """Columns of the knot (5.2); ``p = (scale, offset_z)``."""
+    k = p[0]
     sn, cs, sn2, cs2, sn3, cs3 = b
     if order == 0:
-        return k * (sn + 2 * sn2), k * (cs - 2 * cs2), p["offset_z"] - k * sn3
+        return k * (sn + 2 * sn2), k * (cs - 2 * cs2), p[1] - k * sn3
     if order == 1:
         return k * (cs + 4 * cs2), k * (-sn + 4 * sn2), -3 * k * cs3
     if order == 2:
@@ -326,17 +374,18 @@ def _knot_columns(order, b, t, p):
 
 # --------------------------------------------------------------- ripple circle (5.3)
 # r = [R cos s, R sin s, h + A cos(w s)]
-def _ripple_basis(s, t, p):
+def ripple_basis(s, t, p):
     """``cos s, sin s, cos ws, sin ws``."""
-    ws = p["frequency"] * s
+    ws = p[2] * s
     return np.cos(s), np.sin(s), np.cos(ws), np.sin(ws)
 
 
-def _ripple_columns(order, b, t, p):
-    R, A, w = p["radius"], p["amplitude"], p["frequency"]
+def ripple_columns(order, b, t, p):
+    """Columns of the rippled circle (5.3); ``p = (radius, amplitude, frequency, height)``."""
+    R, A, w = p[0], p[1], p[2]
     cs, sn, cw, sw = b
     if order == 0:
-        return R * cs, R * sn, p["height"] + A * cw
+        return R * cs, R * sn, p[3] + A * cw
     if order == 1:
         return -R * sn, R * cs, -A * w * sw
     if order == 2:
@@ -346,20 +395,22 @@ def _ripple_columns(order, b, t, p):
 
 # ------------------------------------------------------------------------ eight (5.5)
 # r = [c1 cos s, c2 sin 2s, h0 + c3 sin s]
-def _cos_sin_2(s, t, p):
+def cos_sin_2(s, t, p):
     """``cos s, sin s, cos 2s, sin 2s``."""
     return np.cos(s), np.sin(s), np.cos(2 * s), np.sin(2 * s)
 
 
-def _eight_columns(order, b, t, p):
+def eight_columns(order, b, t, p):
+    """Columns of the figure eight (5.5); ``p = (c1, c2, c3, h0)``."""
+    c1, c2, c3 = p[0], p[1], p[2]
     cs, sn, cs2, sn2 = b
     if order == 0:
-        return p["c1"] * cs, p["c2"] * sn2, p["h0"] + p["c3"] * sn
+        return c1 * cs, c2 * sn2, p[3] + c3 * sn
     if order == 1:
-        return -p["c1"] * sn, 2 * p["c2"] * cs2, p["c3"] * cs
+        return -c1 * sn, 2 * c2 * cs2, c3 * cs
     if order == 2:
-        return -p["c1"] * cs, -4 * p["c2"] * sn2, -p["c3"] * sn
-    return p["c1"] * sn, -8 * p["c2"] * cs2, -p["c3"] * cs
+        return -c1 * cs, -4 * c2 * sn2, -c3 * sn
+    return c1 * sn, -8 * c2 * cs2, -c3 * cs
 
 
 # ----------------------------------------------------------------------- saddle (5.6)
@@ -381,11 +432,11 @@ def _rot_z_prime(theta: float, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray
 
 def _saddle_q_columns(order, b, t, p):
     """``d^order q / ds^order`` of the unrotated saddle from ``cos s, sin s, cos 2s, sin 2s``."""
-    c1, c2 = p["c1"], p["c2"]
-    C = p["c3"] * np.cos(p["w2"] * t)
+    c1, c2 = p[0], p[1]
+    C = p[2] * np.cos(p[4] * t)
     cs, sn, c2s, s2s = b
     if order == 0:
-        return c1 * cs, c2 * sn, p["h0"] + C * cs**2
+        return c1 * cs, c2 * sn, p[5] + C * cs**2
     if order == 1:
         return -c1 * sn, c2 * cs, -C * s2s
     if order == 2:
@@ -395,45 +446,48 @@ def _saddle_q_columns(order, b, t, p):
 
 def _saddle_q(s, t, p, order):
     """``d^order q / ds^order`` of the unrotated saddle, as three columns."""
-    return _saddle_q_columns(order, _cos_sin_2(s, t, p), t, p)
+    return _saddle_q_columns(order, cos_sin_2(s, t, p), t, p)
 
 
 def _saddle_columns(order, b, t, p):
     x, y, z = _saddle_q_columns(order, b, t, p)
-    xr, yr = _rot_z(p["w1"] * t, x, y)
+    xr, yr = _rot_z(p[3] * t, x, y)
     return xr, yr, z
 
 
 def _saddle_dr_dt(s, t, p):
     x, y, _ = _saddle_q(s, t, p, 0)
-    xr, yr = _rot_z_prime(p["w1"] * t, x, y)
-    dC = -p["c3"] * p["w2"] * np.sin(p["w2"] * t)
-    return _stack(p["w1"] * xr, p["w1"] * yr, dC * np.cos(s) ** 2, like=s)
+    xr, yr = _rot_z_prime(p[3] * t, x, y)
+    dC = -p[2] * p[4] * np.sin(p[4] * t)
+    return _stack(p[3] * xr, p[3] * yr, dC * np.cos(s) ** 2, like=s)
 
 
 def _saddle_d2r_dsdt(s, t, p):
     x, y, _ = _saddle_q(s, t, p, 1)
-    xr, yr = _rot_z_prime(p["w1"] * t, x, y)
-    dC = -p["c3"] * p["w2"] * np.sin(p["w2"] * t)
-    return _stack(p["w1"] * xr, p["w1"] * yr, -dC * np.sin(2 * s), like=s)
+    xr, yr = _rot_z_prime(p[3] * t, x, y)
+    dC = -p[2] * p[4] * np.sin(p[4] * t)
+    return _stack(p[3] * xr, p[3] * yr, -dC * np.sin(2 * s), like=s)
 
 
 # -------------------------------------------------------------------- espcopter (5.7)
 # r = [x0 - c1 cos s, y0 + c2 sin 2s, h0]
-def _esp_columns(order, b, t, p):
+def esp_columns(order, b, t, p):
+    """Columns of the ESPcopter curve (5.7); ``p = (c1, c2, x0, y0, h0)``."""
+    c1, c2 = p[0], p[1]
     cs, sn, cs2, sn2 = b
     if order == 0:
-        return p["x0"] - p["c1"] * cs, p["y0"] + p["c2"] * sn2, p["h0"]
+        return p[2] - c1 * cs, p[3] + c2 * sn2, p[4]
     if order == 1:
-        return p["c1"] * sn, 2 * p["c2"] * cs2, 0.0
+        return c1 * sn, 2 * c2 * cs2, 0.0
     if order == 2:
-        return p["c1"] * cs, -4 * p["c2"] * sn2, 0.0
-    return -p["c1"] * sn, -8 * p["c2"] * cs2, 0.0
+        return c1 * cs, -4 * c2 * sn2, 0.0
+    return -c1 * sn, -8 * c2 * cs2, 0.0
 
 
 # ---------------------------------------------------------------------- trefoil (5.8)
 # r = [cos s + cos 2s, sin s - sin 2s]
-def _trefoil_columns(order, b, t, p):
+def trefoil_columns(order, b, t, p):
+    """Columns of the trefoil (5.8); no parameters."""
     cs, sn, cs2, sn2 = b
     if order == 0:
         return cs + cs2, sn - sn2
@@ -451,31 +505,34 @@ def _trefoil_columns(order, b, t, p):
 # and the derivatives follow from Leibniz's rule on N h and M h, with
 #   h' = -g'/g^2,  h'' = -g''/g^2 + 2 g'^2/g^3,  h''' = -g'''/g^2 + 6 g' g''/g^3 - 6 g'^3/g^4,
 #   g' = 2 sin 2s,  g'' = 4 cos 2s,  g''' = -8 sin 2s.
-def _lemniscate_parts(s, t, p):
-    """Derivatives 0..3 of ``N``, ``M`` and ``h`` (lists indexed by order)."""
-    a, b = p["a"], p["b"]
+def lemniscate_basis(s, t, p):
+    """Derivatives 0..3 of ``N``, ``M`` and ``h``, flat: ``(N0..N3, M0..M3, h0..h3)``;
+    ``p = (a, b)``."""
+    a, b = p[0], p[1]
     cs, sn = np.cos(s), np.sin(s)
     c2s, s2s = np.cos(2 * s), np.sin(2 * s)
     kb = 2.0 * np.sqrt(2.0) * b
-    N = [2 * a * cs, -2 * a * sn, -2 * a * cs, 2 * a * sn]
-    M = [kb * s2s, 2 * kb * c2s, -4 * kb * s2s, -8 * kb * c2s]
     g, g1, g2, g3 = 3.0 - c2s, 2.0 * s2s, 4.0 * c2s, -8.0 * s2s
     h0 = 1.0 / g
     h1 = -g1 * h0**2
     h2 = -g2 * h0**2 + 2 * g1**2 * h0**3
     h3 = -g3 * h0**2 + 6 * g1 * g2 * h0**3 - 6 * g1**3 * h0**4
-    return N, M, [h0, h1, h2, h3]
+    return (2 * a * cs, -2 * a * sn, -2 * a * cs, 2 * a * sn,
+            kb * s2s, 2 * kb * c2s, -4 * kb * s2s, -8 * kb * c2s,
+            h0, h1, h2, h3)
 
 
-_BINOMIAL = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1))
-
-
-def _lemniscate_columns(order, parts, t, p):
-    N, M, h = parts
-    co = _BINOMIAL[order]
-    x = sum(co[k] * N[order - k] * h[k] for k in range(order + 1))
-    y = sum(co[k] * M[order - k] * h[k] for k in range(order + 1))
-    return x, y
+def lemniscate_columns(order, b, t, p):
+    """Columns of the lemniscate (5.10) by Leibniz's rule on ``N h`` and ``M h``."""
+    N0, N1, N2, N3, M0, M1, M2, M3, h0, h1, h2, h3 = b
+    if order == 0:
+        return N0 * h0, M0 * h0
+    if order == 1:
+        return N1 * h0 + N0 * h1, M1 * h0 + M0 * h1
+    if order == 2:
+        return (N2 * h0 + 2 * N1 * h1 + N0 * h2, M2 * h0 + 2 * M1 * h1 + M0 * h2)
+    return (N3 * h0 + 3 * N2 * h1 + 3 * N1 * h2 + N0 * h3,
+            M3 * h0 + 3 * M2 * h1 + 3 * M1 * h2 + M0 * h3)
 
 
 # --------------------------------------------------------------------------- registry
@@ -486,57 +543,58 @@ CURVES: dict[str, CurveSpec] = {
             "circle",
             "Circle [cx + R cos s, cy + R sin s] (Sections 2.1.1 and 5.3.3; no equation number)",
             2, {"radius": 1.0, "center_x": 0.0, "center_y": 0.0},
-            _cos_sin, _circle_columns, positive=("radius",),
+            cos_sin, circle_columns, positive=("radius",), code=FORMULA_CIRCLE,
         ),
         _make(
             "ellipse",
             "Ellipse [cx + a cos s, cy + b sin s] (Section 3.3.1, Figure 3.2: a = 2.0, b = 1.2)",
             2, {"a": 2.0, "b": 1.2, "center_x": 0.0, "center_y": 0.0},
-            _cos_sin, _ellipse_columns, positive=("a", "b"),
+            cos_sin, ellipse_columns, positive=("a", "b"), code=FORMULA_ELLIPSE,
         ),
         _make(
             "knot",
             "Trefoil knot k[sin s + 2 sin 2s, cos s - 2 cos 2s, -sin 3s] + [0, 0, z0] (5.2)",
             3, {"scale": 1.0, "offset_z": 0.0},
-            _knot_basis, _knot_columns, positive=("scale",),
+            knot_basis, knot_columns, positive=("scale",), code=FORMULA_KNOT,
         ),
         _make(
             "ripple_circle",
             "Rippled circle [R cos s, R sin s, h + A cos(w s)], R = 2, A = 0.2, w = 6 (5.3)",
             3, {"radius": 2.0, "amplitude": 0.2, "frequency": 6.0, "height": 0.0},
-            _ripple_basis, _ripple_columns,
-            positive=("radius",), integer=("frequency",),
+            ripple_basis, ripple_columns,
+            positive=("radius",), integer=("frequency",), code=FORMULA_RIPPLE,
         ),
         _make(
             "eight",
             "Figure eight [c1 cos s, c2 sin 2s, h0 + c3 sin s], c1=6, c2=3, c3=1, h0=5 (5.5)",
             3, {"c1": 6.0, "c2": 3.0, "c3": 1.0, "h0": 5.0},
-            _cos_sin_2, _eight_columns,
+            cos_sin_2, eight_columns, code=FORMULA_EIGHT,
         ),
         _make(
             "saddle",
             "Rotating saddle R_z(w1 t)[c1 cos s, c2 sin s, h0 + c3 cos(w2 t) cos^2 s] (5.6)",
             3, {"c1": 5.0, "c2": 5.0, "c3": 3.5, "w1": 0.05, "w2": 0.025, "h0": 7.0},
-            _cos_sin_2, _saddle_columns,
+            cos_sin_2, _saddle_columns,
             dr_dt=_saddle_dr_dt, d2r_dsdt=_saddle_d2r_dsdt,
         ),
         _make(
             "espcopter",
             "ESPcopter curve [x0 - c1 cos s, y0 + c2 sin 2s, h0] (5.7; planar eight at h0)",
             3, {"c1": 1.2, "c2": 0.75, "x0": -0.3, "y0": 0.1, "h0": 0.6},
-            _cos_sin_2, _esp_columns,
+            cos_sin_2, esp_columns, code=FORMULA_ESPCOPTER,
         ),
         _make(
             "trefoil",
             "Trefoil [cos s + cos 2s, sin s - sin 2s], triple point at 0 (5.8)",
             2, {},
-            _cos_sin_2, _trefoil_columns,
+            cos_sin_2, trefoil_columns, code=FORMULA_TREFOIL,
         ),
         _make(
             "lemniscate",
             "Lemniscate [a cos s, 2 sqrt(2) b cos s sin s] / (1 + sin^2 s), a = 4, b = 1.5 (5.10)",
             2, {"a": 4.0, "b": 1.5},
-            _lemniscate_parts, _lemniscate_columns, positive=("a", "b"),
+            lemniscate_basis, lemniscate_columns, positive=("a", "b"),
+            code=FORMULA_LEMNISCATE,
         ),
     )
 }

@@ -90,7 +90,7 @@ class Polyline(Curve):
 
     def __init__(self, vertices: np.ndarray, closed: bool) -> None:
         self._vertices = np.ascontiguousarray(vertices, dtype=np.float64)
-        self._index = _segments.build_index(self._vertices, bool(closed))
+        self._index = _segments.build_index(self._vertices, bool(closed), grid=True)
         nxt = np.roll(self._vertices, -1, axis=0) if closed else self._vertices[1:]
         base = self._vertices if closed else self._vertices[:-1]
         edges = nxt - base

@@ -15,6 +15,14 @@ minimizer tolerance). Unlike a k-d tree over vertices it stays fast for points f
 vertex, such as points inside a closed curve. The window search (5.1) is the same traversal,
 restricted to the segments of the window.
 
+A static polyline in two or three dimensions also gets a grid of cells over its bounding box
+(slightly enlarged). Each cell lists, nearest first, the leaves that can hold a minimizer for
+some point of the cell: with ``c`` the cell's centre and ``h`` its half diagonal, every point
+``x`` of the cell has ``D(x) <= D(c) + h``, and a leaf whose capsule is farther than
+``(D(c) + h)(1 + rtol) + atol + h`` from ``c`` is farther than the pruning radius from every
+such ``x``. A query inside the grid scans its cell's list with the same leaf tests instead of
+descending the tree: for points far from the curve the descent was most of the cost.
+
 Local minima and distinct minimizers
 ------------------------------------
 Along the polyline the distance has a local minimum at every interior foot of a perpendicular
@@ -36,23 +44,12 @@ Python: correct, but about a thousand times slower.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._jit import njit, prange
 from .._validation import expected
-
-try:
-    from numba import njit, prange
-except ImportError:  # pragma: no cover - numba is the optional "fast" extra
-
-    def njit(*args, **kwargs):
-        """Stand-in for :func:`numba.njit` without numba: the plain Python function."""
-        if len(args) == 1 and callable(args[0]) and not kwargs:
-            return args[0]
-        return lambda f: f
-
-    prange = range
 
 __all__ = ["SegmentIndex", "ClosestSegments", "build_index", "closest", "closest_window"]
 
@@ -79,6 +76,22 @@ _CHUNK = 128
 #: Default number of consecutive segments per leaf (see ``benchmarks/bench_segments.py``).
 DEFAULT_LEAF_SIZE = 8
 
+#: Grid of leaf lists: about this many cells per leaf, between the two bounds; polylines of
+#: more leaves than ``_GRID_MAX_LEAVES`` (cells much larger than leaves: long lists) or of
+#: other dimensions than 2 and 3 use the tree alone.
+_GRID_CELLS_PER_LEAF = 64
+_GRID_MIN_CELLS, _GRID_MAX_CELLS = 1024, 65536
+_GRID_MAX_LEAVES = 4096
+#: The grid covers the bounding box enlarged by this fraction of its largest extent per side.
+_GRID_MARGIN = 0.1
+#: Largest ``rtol`` and ``atol`` (relative to the polyline's extent) a grid serves; queries
+#: with larger tolerances descend the tree.
+_GRID_RTOL = 1e-3
+_GRID_ATOL_REL = 1e-6
+#: Relative inflation of the half diagonal and of the list radius, covering the rounding of a
+#: query's cell index and of the distances (generous: it only adds a few entries).
+_GRID_SLACK = 1e-6
+
 
 @dataclass(frozen=True, eq=False)
 class SegmentIndex:
@@ -95,8 +108,8 @@ class SegmentIndex:
         Whether the last vertex joins the first.
     leaf_size : int
         Segments per leaf: leaf ``j`` holds segments ``[j * leaf_size, (j + 1) * leaf_size)``.
-    node_box : numpy.ndarray, shape (K, 2, n)
-        Lower (``[:, 0]``) and upper (``[:, 1]``) corners of each node's box, ``K = 2 L - 1``
+    node_box : numpy.ndarray, shape (K, 2 n)
+        Lower (``[:, :n]``) and upper (``[:, n:]``) corners of each node's box, ``K = 2 L - 1``
         nodes for ``L`` leaves, in depth-first order (the left child of node ``k`` is ``k + 1``).
     node_right : numpy.ndarray, shape (K,)
         Right child of each internal node, ``-1`` for a leaf.
@@ -115,6 +128,16 @@ class SegmentIndex:
         smooth curve). Zero for internal nodes.
     dim_tag : tuple
         ``n`` zeros; its length selects the kernel compiled for dimension ``n``.
+    grid_i : numpy.ndarray of int64
+        The grid of leaf lists (see the module docstring): the cells per axis (``n`` values),
+        the start of each cell's list (``C + 1`` positions in ``grid_i`` for ``C`` cells,
+        row-major), then the lists of leaf nodes. Empty without a grid.
+    grid_f : numpy.ndarray of float64, shape like ``grid_i``
+        The grid's lower corner, the inverse cell size per axis, the largest ``rtol`` and
+        ``atol`` it serves and the half diagonal ``h`` of a cell; then, at the position of each
+        leaf of a list in ``grid_i``, the lower bound of its distance from the cell's centre
+        (the lists are sorted by it, so a scan stops at the first one beyond the pruning
+        radius plus ``h``). Empty without a grid.
     """
 
     vertices: np.ndarray
@@ -127,6 +150,8 @@ class SegmentIndex:
     seg_data: np.ndarray
     node_capsule: np.ndarray
     dim_tag: tuple
+    grid_f: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    grid_i: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def n_segments(self) -> int:
@@ -183,27 +208,27 @@ def _build_kernel(vertices, closed, leaf_size):
     n_vert, n = vertices.shape
     nseg = n_vert if closed else n_vert - 1
     n_leaf = (nseg + leaf_size - 1) // leaf_size
-    leaf_box = np.empty((n_leaf, 2, n))
+    leaf_box = np.empty((n_leaf, 2 * n))
     centre = np.empty((n_leaf, n))
     for j in range(n_leaf):
         s0 = j * leaf_size
         s1 = min(s0 + leaf_size, nseg)
         for a in range(n):
-            leaf_box[j, 0, a] = vertices[s0, a]
-            leaf_box[j, 1, a] = vertices[s0, a]
+            leaf_box[j, a] = vertices[s0, a]
+            leaf_box[j, n + a] = vertices[s0, a]
         for v in range(s0 + 1, s1 + 1):  # the end vertex of the run is ``s1`` (mod N)
             vv = v if v < n_vert else 0
             for a in range(n):
                 c = vertices[vv, a]
-                if c < leaf_box[j, 0, a]:
-                    leaf_box[j, 0, a] = c
-                elif c > leaf_box[j, 1, a]:
-                    leaf_box[j, 1, a] = c
+                if c < leaf_box[j, a]:
+                    leaf_box[j, a] = c
+                elif c > leaf_box[j, n + a]:
+                    leaf_box[j, n + a] = c
         for a in range(n):
-            centre[j, a] = 0.5 * (leaf_box[j, 0, a] + leaf_box[j, 1, a])
+            centre[j, a] = 0.5 * (leaf_box[j, a] + leaf_box[j, n + a])
 
     n_node = 2 * n_leaf - 1
-    node_box = np.empty((n_node, 2, n))
+    node_box = np.empty((n_node, 2 * n))
     node_right = np.empty(n_node, dtype=np.int64)
     node_segments = np.empty((n_node, 2), dtype=np.int64)
     perm = np.arange(n_leaf)
@@ -258,8 +283,8 @@ def _build_kernel(vertices, closed, leaf_size):
             continue
         left = node + 1
         for a in range(n):
-            node_box[node, 0, a] = min(node_box[left, 0, a], node_box[right, 0, a])
-            node_box[node, 1, a] = max(node_box[left, 1, a], node_box[right, 1, a])
+            node_box[node, a] = min(node_box[left, a], node_box[right, a])
+            node_box[node, n + a] = max(node_box[left, n + a], node_box[right, n + a])
         node_segments[node, 0] = min(node_segments[left, 0], node_segments[right, 0])
         node_segments[node, 1] = max(node_segments[left, 1], node_segments[right, 1])
     seg_data = np.zeros((nseg + 1, 2 * n + 1))
@@ -307,15 +332,16 @@ def _build_kernel(vertices, closed, leaf_size):
     return node_box, node_right, node_segments, depth, seg_data, node_capsule
 
 
-def build_index(vertices: np.ndarray, closed: bool, leaf_size: int = DEFAULT_LEAF_SIZE
-                ) -> SegmentIndex:
-    """Build the bounding-volume hierarchy of a polyline.
+def build_index(vertices: np.ndarray, closed: bool, leaf_size: int = DEFAULT_LEAF_SIZE,
+                grid: bool = False) -> SegmentIndex:
+    """Build the bounding-volume hierarchy of a polyline, and optionally its grid.
 
     Fast enough to rebuild at every call for a time-varying curve: about 0.15 ms for
     ``N = 2000`` and 11 ms for ``N = 100000`` (``O(N log^2 N)``; see
     ``benchmarks/bench_segments.py``). The leaves are the runs of ``leaf_size`` consecutive
     segments; the tree over them is built by median splits of the leaf centres along the
-    widest axis.
+    widest axis. The grid of leaf lists (module docstring) costs a query per cell, a few
+    milliseconds to tens of milliseconds: worth it for a static polyline.
 
     Parameters
     ----------
@@ -326,6 +352,9 @@ def build_index(vertices: np.ndarray, closed: bool, leaf_size: int = DEFAULT_LEA
         Whether segment ``N - 1 -> 0`` closes the polyline.
     leaf_size : int
         Consecutive segments per leaf of the tree, ``>= 1``.
+    grid : bool
+        Also build the grid of leaf lists (in 2 and 3 dimensions, up to
+        ``_GRID_MAX_LEAVES`` leaves; otherwise none is built).
 
     Returns
     -------
@@ -341,14 +370,139 @@ def build_index(vertices: np.ndarray, closed: bool, leaf_size: int = DEFAULT_LEA
     closed = bool(closed)
     node_box, node_right, node_segments, depth, seg_data, node_capsule = _build_kernel(
         v, closed, leaf_size)
-    return SegmentIndex(v, closed, leaf_size, node_box, node_right, node_segments, int(depth),
-                        seg_data, node_capsule, (0,) * v.shape[1])
+    index = SegmentIndex(v, closed, leaf_size, node_box, node_right, node_segments, int(depth),
+                         seg_data, node_capsule, (0,) * v.shape[1])
+    n_leaf = (node_right.shape[0] + 1) // 2
+    if grid and v.shape[1] in (2, 3) and n_leaf <= _GRID_MAX_LEAVES:
+        index = _with_grid(index, n_leaf)
+    return index
+
+
+def _with_grid(index: SegmentIndex, n_leaf: int) -> SegmentIndex:
+    """The index with its grid of leaf lists (see the module docstring)."""
+    v = index.vertices
+    n = v.shape[1]
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    margin = _GRID_MARGIN * float(np.max(hi - lo))
+    lo, hi = lo - margin, hi + margin
+    ext = hi - lo
+    cells = min(max(_GRID_CELLS_PER_LEAF * n_leaf, _GRID_MIN_CELLS), _GRID_MAX_CELLS)
+    edge = float(np.prod(ext)) ** (1.0 / n) / cells ** (1.0 / n)
+    res = np.maximum(np.ceil(ext / edge), 1).astype(np.int64)
+    cell = ext / res
+    scale = float(np.max(np.abs(np.concatenate([lo, hi]))))
+    # Half diagonal, inflated for the rounding of the cell index of a query near a cell wall.
+    h = 0.5 * float(np.sqrt(np.sum(cell * cell))) * (1.0 + _GRID_SLACK) + (
+        64.0 * np.finfo(np.float64).eps * math.sqrt(n) * scale)
+    atol = _GRID_ATOL_REL * float(np.max(ext))
+    starts, nodes, bounds = _build_grid(index.seg_data, index.closed, index.node_box,
+                                        index.node_right, index.node_segments,
+                                        index.node_capsule, index.depth, index.dim_tag, lo, cell,
+                                        res, h, _GRID_RTOL, atol)
+    head = n + len(starts)
+    grid_i = np.concatenate([res, starts + head, nodes])
+    grid_f = np.zeros(len(grid_i))
+    grid_f[:2 * n + 3] = np.concatenate([lo, 1.0 / cell, [_GRID_RTOL, atol, h]])
+    grid_f[head:] = bounds
+    return SegmentIndex(index.vertices, index.closed, index.leaf_size, index.node_box,
+                        index.node_right, index.node_segments, index.depth, index.seg_data,
+                        index.node_capsule, index.dim_tag, grid_f, grid_i)
+
+
+@njit(cache=True)
+def _build_grid(seg_data, closed, node_box, node_right, node_segments, node_capsule, depth,
+                dim_tag, lo, cell, res, h, rtol, atol):
+    """Each cell's list of leaves, nearest first: the offsets (``C + 1``), the leaf nodes and
+    the lower bounds of their distances from the cell's centre.
+
+    A leaf enters the list of the cell of centre ``c`` when a lower bound of its distance
+    from ``c`` (the larger of the distances to its box and to its capsule) is within
+    ``R = ((D(c) + h)(1 + rtol) + atol + h)(1 + _GRID_SLACK)``, ``h`` the half diagonal.
+    """
+    dim = len(dim_tag)
+    n_cells = 1
+    for a in range(dim):
+        n_cells *= res[a]
+    centres = np.empty((n_cells, dim))
+    for c in range(n_cells):
+        rem = c
+        for a in range(dim - 1, -1, -1):
+            k = rem % res[a]
+            rem //= res[a]
+            centres[c, a] = lo[a] + (k + 0.5) * cell[a]
+    out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu = outputs(n_cells, 1)
+    no_window = np.zeros(0, dtype=np.int64)
+    _query_block(0, n_cells, centres, seg_data, closed, node_box, node_right, node_segments,
+                 node_capsule, depth, dim_tag, False, no_window, no_window, 0.0, 0.0, out_seg,
+                 out_u, out_dist, out_nmin, out_cseg, out_cu, np.zeros(0), no_window)
+    n_node = node_right.shape[0]
+    starts = np.empty(n_cells + 1, dtype=np.int64)
+    nodes = np.empty(16 * n_cells, dtype=np.int64)
+    bounds = np.empty(16 * n_cells)
+    found = np.empty(n_node, dtype=np.int64)
+    found_lb = np.empty(n_node)
+    stack = np.empty(depth + 1, dtype=np.int64)
+    total = 0
+    for c in range(n_cells):
+        starts[c] = total
+        reach = ((out_dist[c] + h) * (1.0 + rtol) + atol + h) * (1.0 + _GRID_SLACK)
+        reach2 = reach * reach
+        n_found = 0
+        stack[0] = 0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            node = stack[sp]
+            b2 = 0.0
+            for a in range(dim):
+                t = max(node_box[node, a] - centres[c, a],
+                        centres[c, a] - node_box[node, dim + a], 0.0)
+                b2 += t * t
+            if b2 > reach2:
+                continue
+            if node_right[node] >= 0:
+                stack[sp] = node + 1
+                stack[sp + 1] = node_right[node]
+                sp += 2
+                continue
+            tn = 0.0
+            for a in range(dim):
+                tn += (centres[c, a] - node_capsule[node, a]) * node_capsule[node, dim + a]
+            l2 = node_capsule[node, 2 * dim]
+            u = min(max(tn / l2 if l2 > 0.0 else 0.0, 0.0), 1.0)
+            c2 = 0.0
+            for a in range(dim):
+                r = centres[c, a] - (node_capsule[node, a] + u * node_capsule[node, dim + a])
+                c2 += r * r
+            lb = max(math.sqrt(b2), math.sqrt(c2) - node_capsule[node, 2 * dim + 1])
+            if lb > reach:
+                continue
+            found[n_found] = node
+            found_lb[n_found] = lb
+            n_found += 1
+        if total + n_found > nodes.shape[0]:
+            grown = np.empty(2 * nodes.shape[0] + n_found, dtype=np.int64)
+            grown[:total] = nodes[:total]
+            nodes = grown
+            grown_b = np.empty(grown.shape[0])
+            grown_b[:total] = bounds[:total]
+            bounds = grown_b
+        order = np.argsort(found_lb[:n_found])
+        for k in range(n_found):
+            nodes[total + k] = found[order[k]]
+            bounds[total + k] = found_lb[order[k]]
+        total += n_found
+    starts[n_cells] = total
+    return starts, nodes[:total].copy(), bounds[:total].copy()
 
 
 # --------------------------------------------------------------------------------- kernels
 # The query kernel is one function on purpose: numba reference-counts the arrays passed to a
 # function that it does not inline, which costs more than the geometry of a leaf. Only scalar
-# helpers are called from it.
+# helpers are called from it. It is itself inlined (numba's IR inlining) into
+# ``_query_block``, which the batch kernels call, and into the one-point field kernel of
+# ``vfnav.field._fast``: a call with its twenty-odd arrays costs about 0.5 us, a one-point
+# query's whole budget.
 
 
 @njit(cache=True)
@@ -394,10 +548,11 @@ def _adjacent(f1, c1, f2, c2, nseg, cyclic):
     return False
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_segments,
                 node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol,
-                out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
+                out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, work_f, work_i,
+                work_rows, grid_f, grid_i):
     """Closest points of queries ``[q0, q1)`` by branch and bound over the tree.
 
     Each query searches the segments ``lo, ..., lo + width - 1`` (modulo ``nseg``): all of them,
@@ -409,19 +564,25 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
     distinct minimizers at the end.
 
     ``dim_tag`` is a tuple of length ``n``: its length is a compile-time constant, so the loops
-    over coordinates are unrolled (one compiled specialization per dimension).
+    over coordinates are unrolled (one compiled specialization per dimension). ``work_f``,
+    ``work_i`` and ``work_rows`` are the scratch arrays of :func:`_work_sizes` (the caller
+    allocates them once, so that a one-point query allocates nothing; ``work_rows`` may have
+    more columns than it uses, ``out_cu`` as many as ``out_cseg`` or more). ``grid_f`` and
+    ``grid_i`` are the grid of :class:`SegmentIndex` (empty: none): a global query inside it
+    whose tolerances it serves scans its cell's leaves instead of descending the tree.
     """
     dim = len(dim_tag)
     nseg = seg_data.shape[0] - 1
     n_cand = out_cseg.shape[1]
-    stack_node = np.empty(depth + 1, dtype=np.int64)
-    stack_lb = np.empty(depth + 1)
     size = _BUFFER_PER_CANDIDATE * n_cand
-    buf_d2 = np.empty(size)
-    buf_u = np.empty(size)
-    buf_int = np.empty((size, 3), dtype=np.int64)  # segment, first segment of set, set size
-    accepted = np.empty((n_cand, 2), dtype=np.int64)
-    x = np.empty(dim)
+    stack_lb = work_f[:depth + 1]
+    buf_d2 = work_f[depth + 1:depth + 1 + size]
+    buf_u = work_f[depth + 1 + size:depth + 1 + 2 * size]
+    x = work_f[depth + 1 + 2 * size:depth + 1 + 2 * size + dim]
+    stack_node = work_i[:depth + 1]
+    # segment, first segment of the set, set size
+    buf_int = work_rows[:size]
+    accepted = work_rows[size:size + n_cand]
     for q in range(q0, q1):
         x_size = 0.0
         for a in range(dim):
@@ -443,11 +604,37 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
         stack_node[0] = 0
         stack_lb[0] = 0.0
         sp = 1
-        while sp > 0:
-            sp -= 1
-            if stack_lb[sp] > radius2:
-                continue
-            node = stack_node[sp]
+        # The cell's list of leaves [c_pos, c_end) when the query is inside the grid.
+        c_pos = 0
+        c_end = -1
+        cell_h = 0.0
+        if (grid_i.shape[0] > 0 and not windowed and rtol <= grid_f[2 * dim]
+                and atol <= grid_f[2 * dim + 1]):
+            cell_h = grid_f[2 * dim + 2]
+            cell = 0
+            for a in range(dim):
+                k = math.floor((x[a] - grid_f[a]) * grid_f[dim + a])
+                if not 0 <= k < grid_i[a]:
+                    cell = -1
+                    break
+                cell = cell * grid_i[a] + int(k)
+            if cell >= 0:
+                c_pos = grid_i[dim + cell]
+                c_end = grid_i[dim + cell + 1]
+        while True:
+            if c_end >= 0:
+                # The rest of the list is beyond the radius from anywhere in the cell.
+                if c_pos == c_end or grid_f[c_pos] - cell_h > radius:
+                    break
+                node = grid_i[c_pos]
+                c_pos += 1
+            elif sp == 0:
+                break
+            else:
+                sp -= 1
+                if stack_lb[sp] > radius2:
+                    continue
+                node = stack_node[sp]
             # Descend to a leaf through the nearer children, pushing the farther ones.
             while node >= 0 and node_right[node] >= 0:
                 left = node + 1
@@ -455,9 +642,9 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
                 d_left = 0.0
                 d_right = 0.0
                 for a in range(dim):
-                    t = max(node_box[left, 0, a] - x[a], x[a] - node_box[left, 1, a], 0.0)
+                    t = max(node_box[left, a] - x[a], x[a] - node_box[left, dim + a], 0.0)
                     d_left += t * t
-                    t = max(node_box[right, 0, a] - x[a], x[a] - node_box[right, 1, a], 0.0)
+                    t = max(node_box[right, a] - x[a], x[a] - node_box[right, dim + a], 0.0)
                     d_right += t * t
                 if windowed:  # skip subtrees whose segments all lie outside the window
                     if not (node_segments[left, 1] > lo and node_segments[left, 0] < hi
@@ -601,27 +788,65 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
 
 
 @njit(cache=True)
+def _work_sizes(depth, n_cand, dim):
+    """Lengths of the float and int scratch arrays of :func:`_query_rows`, and the rows of
+    its scratch table (``_WORK_COLUMNS`` int64 columns)."""
+    size = _BUFFER_PER_CANDIDATE * n_cand
+    return depth + 1 + 2 * size + dim, depth + 1, size + n_cand
+
+
+#: Columns of the int scratch table of :func:`_query_rows` (a minimum's segment, the first
+#: segment of its set and the set's size).
+_WORK_COLUMNS = 3
+
+
+@njit(cache=True)
+def _work(depth, n_cand, dim):
+    """Fresh scratch arrays of :func:`_query_rows`."""
+    nf, ni, rows = _work_sizes(depth, n_cand, dim)
+    return np.empty(nf), np.empty(ni, dtype=np.int64), np.empty((rows, _WORK_COLUMNS),
+                                                                 dtype=np.int64)
+
+
+@njit(cache=True, error_model="numpy")
+def _query_block(q0, q1, points, seg_data, closed, node_box, node_right, node_segments,
+                 node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol,
+                 out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i):
+    """Queries ``[q0, q1)`` of :func:`_query_rows` with fresh scratch.
+
+    Not inlined: the batch kernels call it (one call per block costs nothing per query), so
+    the search is compiled once per argument types here rather than into each of them.
+    """
+    work_f, work_i, work_rows = _work(depth, out_cseg.shape[1], len(dim_tag))
+    _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_segments,
+                node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol,
+                out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, work_f, work_i,
+                work_rows, grid_f, grid_i)
+
+
+@njit(cache=True)
 def _query_serial(points, seg_data, closed, node_box, node_right, node_segments, node_capsule,
                   depth, dim_tag, windowed, center_seg, half_width, rtol, atol, out_seg, out_u,
-                  out_dist, out_nmin, out_cseg, out_cu):
+                  out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i):
     """All queries on the calling thread."""
-    _query_rows(0, points.shape[0], points, seg_data, closed, node_box, node_right,
-                node_segments, node_capsule, depth, dim_tag, windowed, center_seg, half_width,
-                rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu)
+    _query_block(0, points.shape[0], points, seg_data, closed, node_box, node_right,
+                 node_segments, node_capsule, depth, dim_tag, windowed, center_seg, half_width,
+                 rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f,
+                 grid_i)
 
 
 @njit(cache=True, parallel=True)
 def _query_parallel(points, seg_data, closed, node_box, node_right, node_segments,
                     node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol,
-                    out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu):
+                    out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i):
     """Queries in chunks of ``_CHUNK``, the chunks spread over threads (numba ``prange``)."""
     m = points.shape[0]
     n_chunk = (m + _CHUNK - 1) // _CHUNK
     for c in prange(n_chunk):
-        _query_rows(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, seg_data, closed, node_box,
-                    node_right, node_segments, node_capsule, depth, dim_tag, windowed, center_seg,
-                    half_width, rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg,
-                    out_cu)
+        _query_block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, seg_data, closed, node_box,
+                     node_right, node_segments, node_capsule, depth, dim_tag, windowed,
+                     center_seg, half_width, rtol, atol, out_seg, out_u, out_dist, out_nmin,
+                     out_cseg, out_cu, grid_f, grid_i)
 
 
 # ------------------------------------------------------------------------------ interface
@@ -634,6 +859,10 @@ def _outputs(m: int, max_candidates: int) -> tuple[np.ndarray, ...]:
     """Uninitialised output arrays of :class:`ClosestSegments` for ``m`` queries."""
     return (np.empty(m, dtype=np.int64), np.empty(m), np.empty(m), np.empty(m, dtype=np.int64),
             np.empty((m, max_candidates), dtype=np.int64), np.empty((m, max_candidates)))
+
+
+#: :func:`_outputs` for compiled callers.
+outputs = njit(cache=True)(_outputs)
 
 
 def _check_query(index: SegmentIndex, points: np.ndarray, max_candidates: int) -> int:
@@ -676,7 +905,7 @@ def closest(index: SegmentIndex, points: np.ndarray, rtol: float = 1e-9, atol: f
     kernel = _query_parallel if points.shape[0] >= _PARALLEL_MIN_QUERIES else _query_serial
     kernel(points, index.seg_data, index.closed, index.node_box, index.node_right,
            index.node_segments, index.node_capsule, index.depth, index.dim_tag, False,
-           _NO_WINDOW, _NO_WINDOW, float(rtol), float(atol), *out)
+           _NO_WINDOW, _NO_WINDOW, float(rtol), float(atol), *out, index.grid_f, index.grid_i)
     return ClosestSegments(*out)
 
 
@@ -723,5 +952,5 @@ def closest_window(index: SegmentIndex, points: np.ndarray, center_seg: np.ndarr
     kernel = _query_parallel if m >= _PARALLEL_MIN_QUERIES else _query_serial
     kernel(points, index.seg_data, index.closed, index.node_box, index.node_right,
            index.node_segments, index.node_capsule, index.depth, index.dim_tag, True, center,
-           half, float(rtol), float(atol), *out)
+           half, float(rtol), float(atol), *out, index.grid_f, index.grid_i)
     return ClosestSegments(*out)

@@ -17,6 +17,7 @@ import numpy as np
 from .._validation import as_finite_scalar, as_points, as_positive, expected
 from ..curves import ClosestPoint, Curve
 from ..curves._base import _row_norm
+from ._fast import polyline_kernel
 from .gains import Gain, SingularAwareGain, atan
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError"]
@@ -54,6 +55,14 @@ _SINGULAR_SUBDIVISIONS = 24
 _SINGULAR_JUMP_RTOL = 1e-6
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(_RAMP_NODES)
+
+
+def _as_float_array(p: Any) -> np.ndarray | None:
+    """``p`` as a ``float64`` array, or None when it is not numeric (the checks report it)."""
+    try:
+        return np.asarray(p, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
 
 
 class SpeedAssumptionError(ValueError):
@@ -230,6 +239,9 @@ class VectorField:
             from scipy.spatial import cKDTree
 
             self._singular_tree = cKDTree(pts)
+        # The compiled path of ``velocity`` (static polylines with a built-in gain).
+        self._fast = None if self._singular_tree is not None else polyline_kernel(
+            self, _END_RTOL * self._span)
 
     @property
     def dim(self) -> int:
@@ -314,7 +326,34 @@ class VectorField:
         -------
         numpy.ndarray, shape (..., n)
             Velocity, units/s.
+
+        Notes
+        -----
+        For a static polyline with a built-in gain (and numba installed) and no ``previous``,
+        the whole computation, closest point included, runs in one compiled kernel
+        (:mod:`vfnav.field._fast`): about a microsecond per call for one point, batches in
+        parallel. It gives what :meth:`evaluate` gives, to rounding.
         """
+        fast = self._fast
+        if fast is not None and previous is None and (
+                (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
+            # The compiled path. Its kernels accept float64 C-contiguous arrays only (numba
+            # raises TypeError for others: they take the numpy path, which converts them);
+            # the shape is checked here, finiteness in the kernel.
+            try:
+                if p.__class__ is np.ndarray and p.shape == fast.shape:
+                    out = np.empty(fast.dim)
+                    if fast.one(p, fast.table, fast.floats, fast.ints, fast.pairs, out) == 0:
+                        return out
+                else:
+                    q = p if p.__class__ is np.ndarray else _as_float_array(p)
+                    if q is not None and q.ndim > 1 and q.shape[-1] == fast.dim:
+                        out = fast.velocity_batch(np.ascontiguousarray(
+                            q.reshape(-1, fast.dim), dtype=np.float64))
+                        if out is not None:
+                            return out.reshape(q.shape)
+            except TypeError:
+                pass
         return self.evaluate(p, t, previous).velocity
 
     def from_closest(self, p: np.ndarray, t: float, cp: ClosestPoint) -> FieldRecord:

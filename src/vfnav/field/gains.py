@@ -20,7 +20,10 @@ import numpy as np
 from .._validation import as_positive, expected
 
 __all__ = ["Gain", "atan", "rational", "reach_quadratic", "custom", "singular_aware",
-           "SingularAwareGain"]
+           "SingularAwareGain", "GAIN_ATAN", "GAIN_RATIONAL", "GAIN_REACH"]
+
+#: Codes of the built-in gains in :attr:`Gain.kernel`, for the compiled field kernels.
+GAIN_ATAN, GAIN_RATIONAL, GAIN_REACH = 0, 1, 2
 
 #: Points where a user's G is checked to be G-type (in units of the distance scale).
 _CHECK_DISTANCES = np.concatenate([[0.0], np.geomspace(1e-6, 1e6, 241)])
@@ -51,6 +54,10 @@ class Gain:
         ``G^{-1}(y)`` for ``y`` in ``[0, sup G)``; ``inf`` where ``y`` is not reached.
     params : dict
         The gain's parameters, for reports.
+    kernel : tuple of (int, float), optional
+        ``(code, parameter)`` of a built-in gain whose formula the compiled field kernels
+        evaluate (:data:`GAIN_ATAN`, :data:`GAIN_RATIONAL`, :data:`GAIN_REACH`); None for a
+        user's gain, which the fields evaluate through numpy only.
     """
 
     name: str
@@ -58,6 +65,7 @@ class Gain:
     dG: Callable[[np.ndarray], np.ndarray]
     inverse: Callable[[np.ndarray], np.ndarray]
     params: dict[str, float] = field(default_factory=dict)
+    kernel: tuple[int, float] | None = None
 
     def __call__(self, D: Any) -> np.ndarray:
         """Evaluate ``G(D)``.
@@ -108,6 +116,41 @@ class Gain:
         return np.where(h > 0, -g * self.dG(D) / np.where(h > 0, h, 1.0), 0.0)
 
 
+# The built-in formulas, written once for numpy arrays and scalars alike: the gains below call
+# them on arrays, and ``vfnav.field._kernels`` compiles the same functions for one distance.
+
+
+def atan_G(D: Any, k: float) -> Any:
+    """``(2/pi) atan(k D)``."""
+    return (2.0 / np.pi) * np.arctan(k * D)
+
+
+def atan_dG(D: Any, k: float) -> Any:
+    """Derivative of :func:`atan_G`."""
+    return (2.0 / np.pi) * k / (1.0 + (k * D) ** 2)
+
+
+def rational_G(D: Any, k: float) -> Any:
+    """``D / sqrt(D^2 + k)``."""
+    return D / np.sqrt(D * D + k)
+
+
+def rational_dG(D: Any, k: float) -> Any:
+    """Derivative of :func:`rational_G`."""
+    return k / (D * D + k) ** 1.5
+
+
+def reach_G(D: Any, d0: float) -> Any:
+    """``2 x - x^2`` with ``x = min(D / d0, 1)`` (3.47)."""
+    x = np.minimum(D / d0, 1.0)
+    return 2.0 * x - x * x
+
+
+def reach_dG(D: Any, d0: float) -> Any:
+    """Derivative of :func:`reach_G`: ``2/d0 - 2 D/d0^2`` below ``d0``, 0 above."""
+    return (D < d0) * (2.0 / d0 - 2.0 * D / d0**2)
+
+
 def atan(k_f: float = 1.0) -> Gain:
     """``G(D) = (2/pi) atan(k_f D)``, the gain of most of the thesis' experiments.
 
@@ -124,11 +167,12 @@ def atan(k_f: float = 1.0) -> Gain:
     k = as_positive(k_f, "k_f")
     return Gain(
         name=f"atan(k_f={k:g})",
-        G=lambda D: (2.0 / np.pi) * np.arctan(k * D),
-        dG=lambda D: (2.0 / np.pi) * k / (1.0 + (k * D) ** 2),
+        G=lambda D: atan_G(D, k),
+        dG=lambda D: atan_dG(D, k),
         inverse=lambda y: np.where(np.asarray(y) < 1.0,
                                    np.tan(0.5 * np.pi * np.minimum(y, 1.0)) / k, np.inf),
         params={"k_f": k},
+        kernel=(GAIN_ATAN, k),
     )
 
 
@@ -148,12 +192,13 @@ def rational(k_f: float = 1.0) -> Gain:
     k = as_positive(k_f, "k_f")
     return Gain(
         name=f"rational(k_f={k:g})",
-        G=lambda D: D / np.sqrt(D * D + k),
-        dG=lambda D: k / (D * D + k) ** 1.5,
+        G=lambda D: rational_G(D, k),
+        dG=lambda D: rational_dG(D, k),
         inverse=lambda y: np.where(np.asarray(y) < 1.0,
                                    np.sqrt(k * np.square(y) / np.maximum(1.0 - np.square(y),
                                                                         1e-300)), np.inf),
         params={"k_f": k},
+        kernel=(GAIN_RATIONAL, k),
     )
 
 
@@ -175,19 +220,15 @@ def reach_quadratic(delta_0: float) -> Gain:
         The gain; inverse ``delta_0 (1 - sqrt(1 - y))`` for ``y < 1``.
     """
     d0 = as_positive(delta_0, "delta_0")
-
-    def G(D: np.ndarray) -> np.ndarray:
-        x = np.minimum(D / d0, 1.0)
-        return 2.0 * x - x * x
-
     return Gain(
         name=f"reach_quadratic(delta_0={d0:g})",
-        G=G,
-        dG=lambda D: np.where(D < d0, 2.0 / d0 - 2.0 * D / d0**2, 0.0),
+        G=lambda D: reach_G(D, d0),
+        dG=lambda D: reach_dG(D, d0),
         inverse=lambda y: np.where(np.asarray(y) < 1.0,
                                    d0 * (1.0 - np.sqrt(np.maximum(1.0 - np.asarray(y), 0.0))),
                                    np.inf),
         params={"delta_0": d0},
+        kernel=(GAIN_REACH, d0),
     )
 
 

@@ -1,0 +1,453 @@
+"""The quadcopter controller step (thesis Section 4.2.2) as one compiled kernel.
+
+:class:`vfnav.control.Quadcopter` uses this path when numba is installed and the configuration
+is one the kernel covers (see :func:`quad_kernel`): a :class:`vfnav.VectorField` of a static
+named curve with a compiled formula (:mod:`vfnav.curves._kernels`), a built-in gain, linear
+drag, a fixed or ``"field"`` heading, and the global closest point. The kernel does what the
+numpy path does, in the same order of operations:
+
+1. the global closest point (3.1) on the curve (dense-polyline candidates, safeguarded Newton);
+2. the field (3.30) (:func:`vfnav.field._kernels.static_phi`) and its closed-form Jacobian
+   (:func:`vfnav.field._kernels.static_jacobian`);
+3. the desired acceleration (4.3), the reference acceleration, the heading and the reference
+   attitude (4.10), the thrust (4.11);
+4. the two predicted states ``p +- h v + h^2/2 a``, ``v +- h a`` evaluated on the branch of
+   ``s*`` (Newton from ``s*``, as ``closest_near``), their reference attitudes, the central
+   difference ``dR_r/dt`` and ``omega_r`` (4.15);
+5. the attitude error (4.16) and the body rates (4.18).
+
+The parameters travel in one ``float64`` and one ``int64`` array and the state in one
+``float64`` array (numba's dispatch costs about 0.15 us per argument).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .._jit import HAVE_NUMBA, njit
+from ..curves._base import (
+    _CANDIDATE_RTOL,
+    _DISTANCE_ATOL,
+    _KERNEL_CANDIDATES,
+    DEFAULT_UNIQUE_RTOL,
+    _candidate_atol,
+)
+from ..curves._kernels import (
+    MAX_CURVE_CODE,
+    closest_global,
+    closest_near,
+    curve_derivatives,
+    wrap_closed,
+)
+from ..field._kernels import static_jacobian, static_parts, static_phi
+from ..rotations import _LOG_SWITCH_COS, SMALL_ANGLE
+
+__all__ = ["QuadKernel", "quad_kernel", "HEADING_FIXED", "HEADING_FIELD"]
+
+#: Heading modes of the kernel: a fixed angle, or along the field (:func:`heading_along_field`).
+HEADING_FIXED, HEADING_FIELD = 0, 1
+
+# Layout of the float parameters (the curve's own parameter values follow at _F_CURVE).
+(_F_S0, _F_SPAN, _F_DS, _F_RTOL, _F_ATOL, _F_URTOL, _F_DATOL, _F_WINDOW, _F_SIGN, _F_GAIN,
+ _F_SPEED, _F_MASS, _F_KV, _F_KBETA, _F_KD, _F_G, _F_TMAX, _F_PSI, _F_STEP, _F_FREE_FALL,
+ _F_DEGENERATE, _F_VERTICAL, _F_CURVE) = range(23)
+# Layout of the int parameters.
+_I_CURVE, _I_GAIN, _I_HEADING, _I_TMAX, _I_DEPTH, _I_NCAND, _I_SIZE = range(7)
+
+# Layout of the output.
+(_O_THRUST, _O_RATES, _O_AD, _O_AR, _O_RR, _O_OMEGA, _O_BETA, _O_PSI, _O_VEL, _O_D, _O_VEC,
+ _O_S, _O_POINT, _O_TAN, _O_CONV, _O_TRAV, _O_G, _O_UNIQUE, _O_SIZE) = (
+    0, 1, 4, 7, 10, 19, 22, 23, 24, 27, 28, 31, 32, 35, 38, 41, 44, 45, 46)
+
+_DIM_TAG = (0, 0, 0)
+
+
+@njit(cache=True)
+def _field_at(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J):
+    """Field (3.30) and its Jacobian at ``q`` with the closest parameter ``s`` (already wrapped).
+
+    ``buf`` receives ``r, r', r''``; ``vec`` the distance vector, ``tan`` the unit tangent in
+    the direction of increasing ``s``. Returns ``G``.
+    """
+    curve_derivatives(code, wrap_closed(s, s0, span), prm, 2, buf)
+    sp2 = 0.0
+    for i in range(3):
+        vec[i] = q[i] - buf[0, i]
+        sp2 += buf[1, i] * buf[1, i]
+    sp = math.sqrt(sp2)
+    for i in range(3):
+        tan[i] = buf[1, i] / sp
+    G = static_phi(vec, tan, sign, gcode, gparam, speed, 1.0, False, vel)
+    static_jacobian(vec, buf[1], buf[2], sign, gcode, gparam, speed, J)
+    return G
+
+
+@njit(cache=True)
+def _attitude(v, vel, J, fpar, ihead, z_b, R_r):
+    """a_d (4.3), a_r, the heading and R_r (4.10) into ``R_r``; returns ``(psi, a_d, a_r)``."""
+    k_v = fpar[_F_KV]
+    k_d = fpar[_F_KD]
+    m = fpar[_F_MASS]
+    g = fpar[_F_G]
+    a_d = np.empty(3)
+    a_r = np.empty(3)
+    for i in range(3):
+        jv = 0.0
+        for j in range(3):
+            jv += J[i, j] * v[j]
+        a_d[i] = jv + k_v * (vel[i] - v[i]) + 0.0                   # (4.3), dPhi/dt = 0
+        a_r[i] = (a_d[i] + g * (1.0 if i == 2 else 0.0)) - (-k_d * v[i]) / m
+    if ihead == HEADING_FIELD:
+        if math.hypot(vel[0], vel[1]) < fpar[_F_VERTICAL]:
+            psi = 0.0
+        else:
+            psi = math.atan2(vel[1], vel[0])
+    else:
+        psi = fpar[_F_PSI]
+    # (4.10): z_r = a_r / ||a_r|| (the body axis where a_r vanishes), x_r from w_psi.
+    na = math.sqrt(a_r[0] * a_r[0] + a_r[1] * a_r[1] + a_r[2] * a_r[2])
+    z = np.empty(3)
+    for i in range(3):
+        z[i] = a_r[i] / na if na >= fpar[_F_FREE_FALL] else z_b[i]
+    w0 = math.cos(psi)
+    w1 = math.sin(psi)
+    wz = w0 * z[0] + w1 * z[1] + 0.0 * z[2]
+    x = np.empty(3)
+    x[0] = w0 - wz * z[0]
+    x[1] = w1 - wz * z[1]
+    x[2] = 0.0 - wz * z[2]
+    nx = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    if nx < fpar[_F_DEGENERATE]:
+        k = 0
+        for i in range(1, 3):
+            if abs(z[i]) < abs(z[k]):
+                k = i
+        ez = z[k]
+        for i in range(3):
+            x[i] = (1.0 if i == k else 0.0) - ez * z[i]
+        nx = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    for i in range(3):
+        x[i] = x[i] / nx
+    R_r[0, 0], R_r[1, 0], R_r[2, 0] = x[0], x[1], x[2]
+    R_r[0, 1] = z[1] * x[2] - z[2] * x[1]
+    R_r[1, 1] = z[2] * x[0] - z[0] * x[2]
+    R_r[2, 1] = z[0] * x[1] - z[1] * x[0]
+    R_r[0, 2], R_r[1, 2], R_r[2, 2] = z[0], z[1], z[2]
+    return psi, a_d, a_r
+
+
+@njit(cache=True)
+def _log_so3(M, out):
+    """Rotation vector of a rotation matrix (:func:`vfnav.rotations._log_so3`, one matrix)."""
+    a0 = 2.0 * (0.5 * (M[2, 1] - M[1, 2]))
+    a1 = 2.0 * (0.5 * (M[0, 2] - M[2, 0]))
+    a2 = 2.0 * (0.5 * (M[1, 0] - M[0, 1]))
+    s = 0.5 * math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    c = min(max(0.5 * ((M[0, 0] + M[1, 1] + M[2, 2]) - 1.0), -1.0), 1.0)
+    theta = math.atan2(s, c)
+    if c < _LOG_SWITCH_COS:  # beyond pi/2: the axis from the symmetric part
+        k = 0
+        best = -np.inf
+        for i in range(3):
+            d = 0.5 * (M[i, i] + M[i, i]) - c
+            if d > best:
+                best = d
+                k = i
+        col = np.empty(3)
+        for i in range(3):
+            col[i] = 0.5 * (M[i, k] + M[k, i]) - (c if i == k else 0.0)
+        nrm = math.sqrt(col[0] * col[0] + col[1] * col[1] + col[2] * col[2])
+        if nrm == 0.0:
+            nrm = 1.0
+        n0, n1, n2 = col[0] / nrm, col[1] / nrm, col[2] / nrm
+        sgn = -1.0 if n0 * a0 + n1 * a1 + n2 * a2 < 0.0 else 1.0
+        out[0] = (sgn * theta) * n0
+        out[1] = (sgn * theta) * n1
+        out[2] = (sgn * theta) * n2
+    else:
+        factor = 1.0 + theta * theta / 6.0 if theta < SMALL_ANGLE else theta / s
+        out[0] = 0.5 * factor * a0
+        out[1] = 0.5 * factor * a1
+        out[2] = 0.5 * factor * a2
+
+
+@njit(cache=True)
+def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
+              node_capsule, grid_f, grid_i, out):
+    """One controller step: thrust (4.11) and body rates (4.18) for ``state``.
+
+    Parameters
+    ----------
+    state : numpy.ndarray, shape (16,)
+        ``t``, position, velocity and the rotation matrix (row-major).
+    fpar, ipar : numpy.ndarray
+        Float and int parameters (:class:`QuadKernel`).
+    s_grid : numpy.ndarray
+        Parameters of the dense polyline's vertices.
+    seg_data, node_box, node_right, node_segments, node_capsule, grid_f, grid_i : ndarray
+        The dense polyline's segment index (:class:`vfnav.curves._segments.SegmentIndex`).
+    out : numpy.ndarray, shape (46,)
+        The command and the field record (layout ``_O_*``).
+
+    Returns
+    -------
+    int
+        0, or 1 (nothing computed) when the state holds a NaN or an infinity.
+    """
+    for i in range(state.shape[0]):
+        if not np.isfinite(state[i]):
+            return 1
+    code = ipar[_I_CURVE]
+    gcode = ipar[_I_GAIN]
+    prm = fpar[_F_CURVE:]
+    s0 = fpar[_F_S0]
+    span = fpar[_F_SPAN]
+    ds = fpar[_F_DS]
+    sign = fpar[_F_SIGN]
+    gparam = fpar[_F_GAIN]
+    speed = fpar[_F_SPEED]
+    m = fpar[_F_MASS]
+    g = fpar[_F_G]
+    k_d = fpar[_F_KD]
+    p = state[1:4]
+    v = state[4:7]
+    R = state[7:16].reshape((3, 3))
+    z_b = np.empty(3)
+    for i in range(3):
+        z_b[i] = R[i, 2]
+    # 1-2. Global closest point, the field and its Jacobian.
+    s, unique = closest_global(p, code, prm, s0, span, ds, s_grid, seg_data, node_box,
+                               node_right, node_segments, node_capsule, ipar[_I_DEPTH],
+                               grid_f, grid_i, _DIM_TAG,
+                               fpar[_F_RTOL], fpar[_F_ATOL], fpar[_F_URTOL], fpar[_F_DATOL],
+                               ipar[_I_NCAND])
+    buf = np.empty((3, 3))
+    vec = out[_O_VEC:_O_VEC + 3]
+    tan = np.empty(3)
+    vel = out[_O_VEL:_O_VEL + 3]
+    J = np.empty((3, 3))
+    _field_at(p, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J)
+    out[_O_G] = static_parts(vec, tan, sign, gcode, gparam, speed, out[_O_CONV:_O_CONV + 3],
+                             out[_O_TRAV:_O_TRAV + 3])
+    d2 = 0.0
+    for i in range(3):
+        d2 += vec[i] * vec[i]
+        out[_O_POINT + i] = buf[0, i]
+        out[_O_TAN + i] = sign * tan[i]
+    out[_O_D] = math.sqrt(d2)
+    out[_O_S] = s
+    out[_O_UNIQUE] = 1.0 if unique else 0.0
+    # 3. References and thrust.
+    R_r = np.empty((3, 3))
+    psi, a_d, a_r = _attitude(v, vel, J, fpar, ipar[_I_HEADING], z_b, R_r)
+    thrust = m * (z_b[0] * a_r[0] + z_b[1] * a_r[1] + z_b[2] * a_r[2])       # (4.11)
+    if ipar[_I_TMAX]:
+        thrust = min(max(thrust, 0.0), fpar[_F_TMAX])
+    acc = np.empty(3)
+    for i in range(3):
+        acc[i] = ((thrust / m) * z_b[i] - g * (1.0 if i == 2 else 0.0)) + (-k_d * v[i]) / m
+    # 4. dR_r/dt by a central difference along the predicted motion, on the branch of s*.
+    h = fpar[_F_STEP]
+    half_h2 = 0.5 * h * h
+    R_pm = np.empty((2, 3, 3))
+    Pk = np.empty(3)
+    Vk = np.empty(3)
+    velk = np.empty(3)
+    veck = np.empty(3)
+    Jk = np.empty((3, 3))
+    for side in range(2):
+        for i in range(3):
+            if side == 0:
+                Pk[i] = (p[i] + h * v[i]) + half_h2 * acc[i]
+                Vk[i] = v[i] + h * acc[i]
+            else:
+                Pk[i] = (p[i] - h * v[i]) + half_h2 * acc[i]
+                Vk[i] = v[i] - h * acc[i]
+        sk = closest_near(Pk, s, code, prm, s0, span, ds, fpar[_F_WINDOW])
+        _field_at(Pk, sk, code, prm, s0, span, sign, gcode, gparam, speed, buf, veck, tan, velk,
+                  Jk)
+        _attitude(Vk, velk, Jk, fpar, ipar[_I_HEADING], z_b, R_pm[side])
+    # (4.15): omega_r = R^T vee(dR_r/dt R_r^T), dR_r/dt the central difference.
+    W = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            acc_ij = 0.0
+            for k in range(3):
+                acc_ij += ((R_pm[0, i, k] - R_pm[1, i, k]) / (2.0 * h)) * R_r[j, k]
+            W[i, j] = acc_ij
+    w0 = 0.5 * (W[2, 1] - W[1, 2])
+    w1 = 0.5 * (W[0, 2] - W[2, 0])
+    w2 = 0.5 * (W[1, 0] - W[0, 1])
+    omega_r = np.empty(3)
+    for i in range(3):
+        omega_r[i] = R[0, i] * w0 + R[1, i] * w1 + R[2, i] * w2
+    # 5. (4.16) R_e = R^T R_r and its rotation vector n beta; (4.18).
+    Re = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            Re[i, j] = R[0, i] * R_r[0, j] + R[1, i] * R_r[1, j] + R[2, i] * R_r[2, j]
+    rotvec = np.empty(3)
+    _log_so3(Re, rotvec)
+    beta = math.sqrt(rotvec[0] * rotvec[0] + rotvec[1] * rotvec[1] + rotvec[2] * rotvec[2])
+    if beta > 0.0:
+        y = math.pi * (beta / math.pi)
+        gain = math.sin(y) / y          # sin(beta)/beta, np.sinc(beta / pi)
+    else:
+        gain = 1.0
+    k_beta = fpar[_F_KBETA]
+    out[_O_THRUST] = thrust
+    for i in range(3):
+        out[_O_RATES + i] = omega_r[i] + (k_beta * gain) * rotvec[i]
+        out[_O_AD + i] = a_d[i]
+        out[_O_AR + i] = a_r[i]
+        out[_O_OMEGA + i] = omega_r[i]
+        for j in range(3):
+            out[_O_RR + 3 * i + j] = R_r[i, j]
+    out[_O_BETA] = beta
+    out[_O_PSI] = psi
+    return 0
+
+
+class QuadKernel:
+    """A :class:`vfnav.control.Quadcopter` packed for :func:`quad_step`.
+
+    Parameters
+    ----------
+    ctrl : Quadcopter
+        A controller in a configuration the kernel covers (see :func:`quad_kernel`).
+    heading_mode : int
+        :data:`HEADING_FIXED` or :data:`HEADING_FIELD`.
+    psi : float
+        The fixed heading, rad (ignored for :data:`HEADING_FIELD`).
+    constants : dict
+        The controller's numerical constants: ``step`` (of the central difference, s),
+        ``free_fall``, ``degenerate`` and ``vertical`` (see
+        :mod:`vfnav.control.quadcopter`).
+    """
+
+    def __init__(self, ctrl: Any, heading_mode: int, psi: float, constants: dict) -> None:
+        field = ctrl.field
+        curve = field.curve
+        code, values = curve._formula
+        s_grid, index, sagitta = curve._static_index
+        s0, s1 = curve.interval
+        fpar = np.zeros(_F_CURVE + len(values))
+        fpar[_F_S0] = s0
+        fpar[_F_SPAN] = s1 - s0
+        fpar[_F_DS] = curve._grid_step(len(s_grid))
+        fpar[_F_RTOL] = _CANDIDATE_RTOL
+        fpar[_F_ATOL] = _candidate_atol(sagitta, curve._scale)
+        fpar[_F_URTOL] = DEFAULT_UNIQUE_RTOL
+        fpar[_F_DATOL] = _DISTANCE_ATOL * max(1.0, curve._scale)
+        fpar[_F_WINDOW] = 2.0 * curve._grid_step(curve.samples)   # closest_near's default
+        fpar[_F_SIGN] = field._sign
+        fpar[_F_GAIN] = field.gain.kernel[1]
+        fpar[_F_SPEED] = field.speed
+        fpar[_F_MASS] = ctrl.mass
+        fpar[_F_KV] = ctrl.k_v
+        fpar[_F_KBETA] = ctrl.k_beta
+        fpar[_F_KD] = ctrl._k_d
+        fpar[_F_G] = ctrl.g
+        fpar[_F_TMAX] = 0.0 if ctrl.thrust_max is None else ctrl.thrust_max
+        fpar[_F_PSI] = psi
+        fpar[_F_STEP] = constants["step"]
+        fpar[_F_FREE_FALL] = constants["free_fall"]
+        fpar[_F_DEGENERATE] = constants["degenerate"]
+        fpar[_F_VERTICAL] = constants["vertical"]
+        fpar[_F_CURVE:] = values
+        ipar = np.zeros(_I_SIZE, dtype=np.int64)
+        ipar[_I_CURVE] = code
+        ipar[_I_GAIN] = field.gain.kernel[0]
+        ipar[_I_HEADING] = heading_mode
+        ipar[_I_TMAX] = ctrl.thrust_max is not None
+        ipar[_I_DEPTH] = index.depth
+        ipar[_I_NCAND] = _KERNEL_CANDIDATES
+        self.fpar, self.ipar = fpar, ipar
+        #: Read-only constant parts of the field record of a static curve.
+        self.constants = {"feedforward": np.zeros(3), "eta": np.array(field.speed),
+                          "choice": np.array(0), "true": np.array(True),
+                          "false": np.array(False)}
+        for a in self.constants.values():
+            a.flags.writeable = False
+        self.arrays = (np.ascontiguousarray(s_grid, dtype=np.float64), index.seg_data,
+                       index.node_box, index.node_right, index.node_segments, index.node_capsule,
+                       index.grid_f, index.grid_i)
+
+    def step(self, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """Run :func:`quad_step` on one checked state.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        p, v : numpy.ndarray, shape (3,)
+            Position (m) and velocity (m/s), world frame.
+        R : numpy.ndarray, shape (3, 3)
+            Attitude, body to world.
+
+        Returns
+        -------
+        numpy.ndarray, shape (46,) or None
+            The command and the field record (layout ``_O_*``); None when the state is not
+            finite.
+        """
+        state = np.empty(16)
+        state[0] = t
+        state[1:4] = p
+        state[4:7] = v
+        state[7:16] = R.reshape(9)
+        out = np.empty(_O_SIZE)
+        if quad_step(state, self.fpar, self.ipar, *self.arrays, out):
+            return None
+        return out
+
+
+def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
+    """The compiled step of ``ctrl`` when the kernel covers its configuration, else None.
+
+    Covered: numba installed; ``ctrl.field`` a :class:`vfnav.VectorField` (not a subclass) of a
+    static, closed named curve of dimension 3 with a compiled formula
+    (:func:`vfnav.curves.named`), a built-in gain (:attr:`vfnav.gains.Gain.kernel`); linear
+    drag ``k_d``; a fixed heading or ``"field"``; the global closest point (no
+    ``local_search``). Anything else (a user's curve, gain, drag or heading callable, a
+    time-varying curve, the navigation field, local search) takes the numpy path.
+
+    Parameters
+    ----------
+    ctrl : Quadcopter
+        The controller.
+    heading : float, str or callable
+        The heading argument it was built with.
+    constants : dict
+        See :class:`QuadKernel`.
+
+    Returns
+    -------
+    QuadKernel or None
+        The packed kernel, or None for the numpy path.
+    """
+    from ..field import VectorField
+    from ..field.gains import Gain
+
+    if not HAVE_NUMBA:
+        return None
+    field = ctrl.field
+    if type(field) is not VectorField or ctrl.guidance.local_search or ctrl._k_d is None:
+        return None
+    curve = field.curve
+    formula = getattr(curve, "_formula", None)
+    if (formula is None or not 0 <= formula[0] <= MAX_CURVE_CODE or curve.time_varying
+            or not curve.closed or curve.dim != 3):
+        return None
+    if not isinstance(field.gain, Gain) or field.gain.kernel is None:
+        return None
+    if isinstance(heading, str):
+        mode, psi = HEADING_FIELD, 0.0
+    elif callable(heading):
+        return None
+    else:
+        mode, psi = HEADING_FIXED, float(heading)
+    return QuadKernel(ctrl, mode, psi, constants)

@@ -1,0 +1,402 @@
+"""Compiled named-curve formulas and the exact closest point on them, for one query point.
+
+The formulas are the very functions of :mod:`vfnav.curves._library` (``knot_basis``,
+``knot_columns``, ...), written with numpy ufuncs so that they work on arrays and scalars
+alike, compiled here with numba for one parameter ``s``: :func:`curve_derivatives` evaluates
+``r`` and its derivatives in ``s`` for the formula of a code (:attr:`CurveSpec.code`).
+
+:func:`closest_global` and :func:`closest_near` are the algorithm of
+:meth:`vfnav.curves.Curve.closest` and :meth:`vfnav.curves.Curve.closest_near` (Section 5.1
+made exact: candidate branches of the dense polyline from the compiled bounding-volume search
+of :mod:`vfnav.curves._segments`, then the safeguarded Newton iteration on the exact ``r(s)``
+of ``_newton_minimize``/``_follow_branch``) for one point of a closed static curve, in the same
+order of operations, so the two paths agree to rounding (numba's ``sin`` and ``cos`` are the C
+library's, numpy's its own; they differ by an ulp at times).
+
+Without numba the functions run as plain Python (the ``_jit`` stand-ins); callers use them
+only when :data:`vfnav._jit.HAVE_NUMBA` is true.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import njit
+from . import _segments
+from ._base import (
+    _MAX_EXPANSIONS,
+    _NEWTON_MAX_ITER,
+    _NEWTON_STEP_TOL,
+    _NEWTON_ULPS,
+)
+from ._library import (
+    FORMULA_CIRCLE,
+    FORMULA_EIGHT,
+    FORMULA_ELLIPSE,
+    FORMULA_ESPCOPTER,
+    FORMULA_KNOT,
+    FORMULA_LEMNISCATE,
+    FORMULA_RIPPLE,
+    FORMULA_TREFOIL,
+    circle_columns,
+    cos_sin,
+    cos_sin_2,
+    eight_columns,
+    ellipse_columns,
+    esp_columns,
+    knot_basis,
+    knot_columns,
+    lemniscate_basis,
+    lemniscate_columns,
+    ripple_basis,
+    ripple_columns,
+    trefoil_columns,
+)
+
+__all__ = ["curve_derivatives", "closest_global", "closest_near", "wrap_closed", "MAX_CURVE_CODE"]
+
+#: Codes ``0 .. MAX_CURVE_CODE`` have a compiled formula.
+MAX_CURVE_CODE = FORMULA_LEMNISCATE
+
+_cos_sin = njit(cache=True)(cos_sin)
+_cos_sin_2 = njit(cache=True)(cos_sin_2)
+_knot_basis = njit(cache=True)(knot_basis)
+_ripple_basis = njit(cache=True)(ripple_basis)
+_lemniscate_basis = njit(cache=True)(lemniscate_basis)
+_circle_columns = njit(cache=True)(circle_columns)
+_ellipse_columns = njit(cache=True)(ellipse_columns)
+_knot_columns = njit(cache=True)(knot_columns)
+_ripple_columns = njit(cache=True)(ripple_columns)
+_eight_columns = njit(cache=True)(eight_columns)
+_esp_columns = njit(cache=True)(esp_columns)
+_trefoil_columns = njit(cache=True)(trefoil_columns)
+_lemniscate_columns = njit(cache=True)(lemniscate_columns)
+
+
+@njit(cache=True)
+def _put(col, k, out):
+    """Row ``k`` of ``out`` from a tuple of coordinates."""
+    for i in range(len(col)):
+        out[k, i] = col[i]
+
+
+@njit(cache=True)
+def curve_derivatives(code, s, prm, order, out):
+    """``r(s)`` and its derivatives in ``s`` up to ``order`` of a compiled named curve.
+
+    The trigonometric terms are computed once (``basis``) and every derivative from them
+    (``columns``), as the numpy path of :func:`vfnav.curves.named` does.
+
+    Parameters
+    ----------
+    code : int
+        Formula code (:attr:`vfnav.curves._library.CurveSpec.code`).
+    s : float
+        Parameter (already wrapped into the interval).
+    prm : numpy.ndarray
+        Parameter values in the order of the curve's defaults (:meth:`CurveSpec.values`).
+    order : int
+        Highest derivative, 0 to 3.
+    out : numpy.ndarray, shape (>= order + 1, dim)
+        Row ``k`` receives ``d^k r / ds^k``.
+    """
+    t = 0.0
+    if code == FORMULA_KNOT:
+        b = _knot_basis(s, t, prm)
+        for k in range(order + 1):
+            _put(_knot_columns(k, b, t, prm), k, out)
+    elif code == FORMULA_CIRCLE:
+        b2 = _cos_sin(s, t, prm)
+        for k in range(order + 1):
+            _put(_circle_columns(k, b2, t, prm), k, out)
+    elif code == FORMULA_ELLIPSE:
+        b2 = _cos_sin(s, t, prm)
+        for k in range(order + 1):
+            _put(_ellipse_columns(k, b2, t, prm), k, out)
+    elif code == FORMULA_RIPPLE:
+        b4 = _ripple_basis(s, t, prm)
+        for k in range(order + 1):
+            _put(_ripple_columns(k, b4, t, prm), k, out)
+    elif code == FORMULA_EIGHT:
+        b4 = _cos_sin_2(s, t, prm)
+        for k in range(order + 1):
+            _put(_eight_columns(k, b4, t, prm), k, out)
+    elif code == FORMULA_ESPCOPTER:
+        b4 = _cos_sin_2(s, t, prm)
+        for k in range(order + 1):
+            _put(_esp_columns(k, b4, t, prm), k, out)
+    elif code == FORMULA_TREFOIL:
+        b4 = _cos_sin_2(s, t, prm)
+        for k in range(order + 1):
+            _put(_trefoil_columns(k, b4, t, prm), k, out)
+    else:
+        b12 = _lemniscate_basis(s, t, prm)
+        for k in range(order + 1):
+            _put(_lemniscate_columns(k, b12, t, prm), k, out)
+
+
+@njit(cache=True)
+def wrap_closed(s, s0, span):
+    """:meth:`vfnav.curves.Curve.wrap` of a closed curve: ``s0 + mod(s - s0, span)``.
+
+    Parameters
+    ----------
+    s : float
+        Parameter.
+    s0 : float
+        Start of the interval.
+    span : float
+        Length of the interval.
+
+    Returns
+    -------
+    float
+        The parameter in ``[s0, s0 + span)``.
+    """
+    return s0 + np.mod(s - s0, span)
+
+
+@njit(cache=True)
+def _slope(code, prm, s0, span, q, x, buf):
+    """``f = |q - r|^2 / 2``, ``f'`` and ``f''`` at ``x`` (``_base._slope``)."""
+    curve_derivatives(code, wrap_closed(x, s0, span), prm, 2, buf)
+    f = 0.0
+    g = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    for i in range(q.shape[0]):
+        e = q[i] - buf[0, i]
+        f += e * e
+        g += buf[1, i] * e
+        a1 += buf[1, i] * buf[1, i]
+        a2 += buf[2, i] * e
+    return 0.5 * f, -g, a1 - a2
+
+
+@njit(cache=True)
+def _half_square(code, prm, s0, span, q, x, buf):
+    """``|q - r(x)|^2 / 2``."""
+    curve_derivatives(code, wrap_closed(x, s0, span), prm, 0, buf)
+    f = 0.0
+    for i in range(q.shape[0]):
+        e = q[i] - buf[0, i]
+        f += e * e
+    return 0.5 * f
+
+
+@njit(cache=True)
+def _newton(code, prm, s0, span, q, s, lo, hi, ds, buf):
+    """``_base._newton_minimize`` for one query: the minimizer on ``[lo, hi]`` and its side."""
+    x0 = min(max(s, lo), hi)
+    if not (x0 > lo and x0 < hi):
+        x0 = 0.5 * (lo + hi)
+    f_lo, g_lo, _ = _slope(code, prm, s0, span, q, lo, buf)
+    f_hi, g_hi, _ = _slope(code, prm, s0, span, q, hi, buf)
+    _, g, h = _slope(code, prm, s0, span, q, x0, buf)
+    ends = not (g_lo < 0.0 and g_hi > 0.0)
+    use_lo = g_lo >= 0.0 and (g_hi > 0.0 or f_lo <= f_hi)
+    if ends:
+        if use_lo:
+            return lo, (-1 if g_lo > 0.0 else 0)
+        return hi, (1 if g_hi < 0.0 else 0)
+    x = x0
+    a = lo
+    b = hi
+    tol = _NEWTON_STEP_TOL * ds
+    for it in range(_NEWTON_MAX_ITER):
+        if it:
+            _, g, h = _slope(code, prm, s0, span, q, x, buf)
+        if g > 0.0:
+            b = x
+        if g < 0.0:
+            a = x
+        newton = x - g / (h if h > 0.0 else 1.0)
+        ok = h > 0.0 and ((newton > a and newton < b) or newton == x)
+        if g == 0.0:
+            x_new = x
+        elif ok:
+            x_new = newton
+        else:
+            x_new = 0.5 * (a + b)
+        step = abs(x_new - x)
+        x = x_new
+        if step <= tol + _NEWTON_ULPS * np.spacing(abs(x)) or b - a <= tol:
+            break
+    return x, 0
+
+
+@njit(cache=True)
+def _follow(code, prm, s0, span, q, s, lo, hi, ds, buf):
+    """``_base._follow_branch`` on a closed curve (no limits) for one candidate."""
+    s, side = _newton(code, prm, s0, span, q, s, lo, hi, ds, buf)
+    if side == 0:
+        return s
+    f_best = _half_square(code, prm, s0, span, q, s, buf)
+    width = hi - lo
+    for _ in range(_MAX_EXPANSIONS):
+        if side == 0:
+            break
+        left = side < 0
+        width *= 2.0
+        if left:
+            new_lo, new_hi = lo - width, lo
+        else:
+            new_lo, new_hi = hi, hi + width
+        lo, hi = new_lo, new_hi
+        s_m, side_m = _newton(code, prm, s0, span, q, 0.5 * (new_lo + new_hi), new_lo, new_hi,
+                              ds, buf)
+        f_m = _half_square(code, prm, s0, span, q, s_m, buf)
+        better = f_m < f_best
+        if better:
+            s = s_m
+            f_best = f_m
+        side = side_m if (better and width <= 2.0 * span) else 0
+    return s
+
+
+@njit(cache=True)
+def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_right,
+                   node_segments, node_capsule, depth, grid_f, grid_i, dim_tag, rtol, atol,
+                   unique_rtol, distance_atol, n_candidates):
+    """Global closest parameter (3.1) on a closed named curve: :meth:`Curve.closest` for one point.
+
+    Parameters
+    ----------
+    q : numpy.ndarray, shape (n,)
+        Query point.
+    code : int
+        Formula code.
+    prm : numpy.ndarray
+        The curve's parameter values.
+    s0, span : float
+        Start and length of the parameter interval.
+    ds : float
+        Parameter step of the dense polyline.
+    s_grid : numpy.ndarray
+        Parameters of the dense polyline's vertices.
+    seg_data, node_box, node_right, node_segments, node_capsule, depth, grid_f, grid_i
+        The polyline's :class:`vfnav.curves._segments.SegmentIndex` (empty ``grid_f`` and
+        ``grid_i`` without its grid of leaf lists).
+    dim_tag : tuple
+        ``n`` zeros (the dimension as a compile-time constant).
+    rtol, atol : float
+        Candidate tolerances of the polyline search.
+    unique_rtol : float
+        Relative distance under which a second minimizer makes the point non-unique.
+    distance_atol : float
+        Absolute distance slack (``_DISTANCE_ATOL`` times the curve's size, at least 1).
+    n_candidates : int
+        Candidate branches asked of the polyline search.
+
+    Returns
+    -------
+    s : float
+        ``s*``, wrapped into the interval.
+    unique : bool
+        Whether no other minimizer lies within the tolerance.
+    """
+    dim = len(dim_tag)
+    buf = np.empty((3, dim))
+    pts = np.empty((1, dim))
+    for i in range(dim):
+        pts[0, i] = q[i]
+    no_window = np.zeros(0, dtype=np.int64)
+    o_seg = np.empty(1, dtype=np.int64)
+    o_u = np.empty(1)
+    o_dist = np.empty(1)
+    o_nmin = np.empty(1, dtype=np.int64)
+    o_cseg = np.empty((1, n_candidates), dtype=np.int64)
+    o_cu = np.empty((1, n_candidates))
+    _segments._query_serial(pts, seg_data, True, node_box, node_right, node_segments,
+                            node_capsule, depth, dim_tag, False, no_window, no_window, rtol,
+                            atol, o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu, grid_f, grid_i)
+    n_grid = s_grid.shape[0]
+    s_end = s0 + span
+    # Candidates in the frame of the first one's segment (``Curve._refine``, closed, global).
+    ref = s_grid[o_cseg[0, 0]]
+    s_ref = np.full(n_candidates, np.nan)
+    d_ref = np.full(n_candidates, np.inf)
+    for k in range(n_candidates):
+        seg = o_cseg[0, k]
+        if seg < 0:
+            continue
+        base = s_grid[seg]
+        nxt = s_grid[seg + 1] if seg + 1 < n_grid else s_end
+        s_c = base + o_cu[0, k] * (nxt - base)
+        shift = span * math.floor((base - ref) / span)
+        base -= shift
+        s_c -= shift
+        lo = base - ds
+        hi = base + 2.0 * ds
+        s_c = min(max(s_c, lo), hi)
+        s_one = _follow(code, prm, s0, span, pts[0], s_c, lo, hi, ds, buf)
+        s_w = wrap_closed(s_one, s0, span)
+        s_ref[k] = s_w
+        curve_derivatives(code, s_w, prm, 0, buf)
+        d2 = 0.0
+        for i in range(dim):
+            e = q[i] - buf[0, i]
+            d2 += e * e
+        d_ref[k] = math.sqrt(d2)
+    # Stable sort by distance (insertion sort of at most a few candidates).
+    order = np.arange(n_candidates)
+    for k in range(1, n_candidates):
+        j = k
+        while j > 0 and d_ref[order[j - 1]] > d_ref[order[j]]:
+            order[j - 1], order[j] = order[j], order[j - 1]
+            j -= 1
+    best = order[0]
+    best_d = d_ref[best]
+    tol = unique_rtol * best_d + distance_atol
+    keep = np.zeros(n_candidates, dtype=np.bool_)
+    keep[0] = True
+    unique = True
+    for k in range(1, n_candidates):
+        dk = d_ref[order[k]]
+        if not (np.isfinite(dk) and dk - best_d <= tol):
+            continue
+        apart = True
+        for j in range(k):
+            if keep[j]:
+                gap = abs(s_ref[order[j]] - s_ref[order[k]])
+                gap = min(gap, span - gap)
+                if not gap > 0.5 * ds:
+                    apart = False
+                    break
+        if apart:
+            keep[k] = True
+            unique = False
+    return s_ref[best], unique
+
+
+@njit(cache=True)
+def closest_near(q, s_guess, code, prm, s0, span, ds, window):
+    """Closest parameter on the branch of ``s_guess``: :meth:`Curve.closest_near` for one point.
+
+    Parameters
+    ----------
+    q : numpy.ndarray, shape (n,)
+        Query point.
+    s_guess : float
+        Parameter on the wanted branch.
+    code : int
+        Formula code.
+    prm : numpy.ndarray
+        The curve's parameter values.
+    s0, span : float
+        Start and length of the parameter interval.
+    ds : float
+        Parameter step of the dense polyline (the Newton tolerances are relative to it).
+    window : float
+        Half width of the Newton bracket around the guess.
+
+    Returns
+    -------
+    float
+        The minimizer, wrapped into the interval.
+    """
+    buf = np.empty((3, q.shape[0]))
+    s, _ = _newton(code, prm, s0, span, q, s_guess, s_guess - window, s_guess + window, ds, buf)
+    return wrap_closed(s, s0, span)

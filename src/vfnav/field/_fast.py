@@ -1,0 +1,460 @@
+"""The field (3.30) of a polyline from query point to velocity in one compiled kernel.
+
+:meth:`vfnav.VectorField.velocity` uses this path for a static polyline with a built-in gain
+when numba is installed: the exact global closest point (the compiled bounding-volume search of
+:mod:`vfnav.curves._segments`), the tangent of the rounded corner at a vertex (3.13), and the
+field (3.30) with the stop ramp of an open polyline, all in compiled code, for one point or a
+batch (in parallel from :data:`_PARALLEL_MIN_QUERIES` points). It computes what the numpy path
+(:meth:`vfnav.VectorField.evaluate`) computes, in the same order of operations; the tests
+compare the two. The numpy path stays the reference and serves everything else: tie-breaks
+with a previous velocity, time-varying and parametric curves, a user's gain, the full record.
+
+The polyline's arrays are packed into four arrays (see :class:`PolylineKernel`) so that a
+call passes few arguments and the kernel reshapes nothing: both cost a large share of a
+microsecond query.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .._jit import HAVE_NUMBA, njit, prange
+from ..curves import _segments
+from ..curves._base import DEFAULT_UNIQUE_RTOL
+from ..curves._polyline import _TANGENT_EPS, Polyline
+from ._kernels import static_phi
+
+__all__ = ["PolylineKernel", "polyline_kernel"]
+
+#: Batches from this many points run in parallel over chunks of :data:`_CHUNK` points.
+_PARALLEL_MIN_QUERIES = 256
+_CHUNK = 128
+
+#: Columns of the packed float table (at least 2 n + 3 for the segment rows, and the
+#: parameters' row).
+_WIDTH = 10
+
+# Layout of the int64 header: the table sizes and the offsets of the packed blocks.
+(_H_DIM, _H_NSEG, _H_NNODE, _H_DEPTH, _H_CLOSED, _H_CODE, _H_RAMP,
+ _R_SEG, _R_BOX, _R_CAPSULE, _R_DIRS, _R_PARAMS, _R_POINT, _R_VEL, _R_CU,
+ _I_RIGHT, _I_GRID, _I_GRID_LEN, _I_WORK, _I_WORK_LEN, _I_OUT,
+ _F_GRID, _F_GRID_LEN, _F_WORK, _F_WORK_LEN, _F_OUT,
+ _S_SEGS, _S_WORK, _S_WORK_LEN, _S_OUT, _H_SIZE) = range(31)
+# Layout of the parameters' row.
+(_P_GAIN, _P_SPEED, _P_SIGN, _P_RTOL, _P_ATOL, _P_STOP, _P_S_FINAL, _P_S_RAMP, _P_END_TOL,
+ _P_TOTAL) = range(10)
+
+#: Columns of the packed int table: a leaf's segment run uses two, the search's scratch
+#: table ``_segments._WORK_COLUMNS``.
+_PAIRS = 3
+
+#: Status codes of the kernels.
+_OK, _NOT_FINITE = 0, 1
+
+
+class PolylineKernel:
+    """A static polyline's field packed for the compiled kernels.
+
+    Four arrays hold everything, so that a call passes few arguments (numba's dispatch costs
+    about 0.1 us per argument) and the kernel slices its tables out of them without reshaping
+    (a reshape costs about 60 ns in compiled code, a row slice nothing):
+
+    - ``table``, float64 ``(rows, _WIDTH)``: the segment rows (start ``a``, direction ``d``,
+      ``|d|^2``, length, arc length at the start: ``S + 1`` rows), the node boxes, the leaf
+      capsules, the unit directions, the parameters, and three scratch rows of the one-point
+      kernel (its query point, its velocity, its candidate's position);
+    - ``floats``, float64: the grid's float part, the search's scratch and two outputs;
+    - ``ints``, int64: the header (sizes and offsets), the right children, the grid's int
+      part, the search's scratch and two outputs;
+    - ``pairs``, int64 ``(rows, 3)``: the leaves' segment runs, the search's scratch table and
+      the candidate's segment.
+
+    The one-point kernel writes into the scratch; it holds the GIL, so calls never overlap.
+
+    Parameters
+    ----------
+    curve : Polyline
+        The polyline.
+    gain : tuple of (int, float)
+        The built-in gain, :attr:`vfnav.gains.Gain.kernel`.
+    speed : float
+        ``v_r``.
+    reverse : bool
+        Travel towards decreasing arc length.
+    stop_distance : float
+        Stop ramp of an open polyline (0: none).
+    s_final : float
+        Arc length of the final end of an open polyline.
+    s_ramp : float
+        Arc length where the stop ramp begins.
+    end_tol : float
+        A closest point within this arc length of ``s_final`` is the final end.
+    """
+
+    def __init__(self, curve: Polyline, gain: tuple[int, float], speed: float, reverse: bool,
+                 stop_distance: float, s_final: float, s_ramp: float, end_tol: float) -> None:
+        index = curve._index
+        n = curve.dim
+        nseg = index.n_segments
+        n_node = index.node_right.shape[0]
+        header = np.zeros(_H_SIZE, dtype=np.int64)
+        header[_H_DIM] = n
+        header[_H_NSEG] = nseg
+        header[_H_NNODE] = n_node
+        header[_H_DEPTH] = index.depth
+        header[_H_CLOSED] = int(curve.closed)
+        header[_H_CODE] = gain[0]
+        header[_H_RAMP] = int((not curve.closed) and stop_distance > 0)
+        # The field needs the global minimizer only (the numpy path's first, whatever the
+        # number kept). The one-point search keeps _PAIRS candidates: its candidate output is
+        # a row of ``pairs`` (a column slice would be another array type, another compiled
+        # specialization of the search).
+        nf, ni, n_rows = _segments._work_sizes(index.depth, _PAIRS, n)
+
+        seg = np.zeros((nseg + 1, _WIDTH))
+        seg[:, :2 * n + 1] = index.seg_data
+        seg[:nseg, 2 * n + 1] = curve._lengths
+        seg[:, 2 * n + 2] = curve._cum
+        box = np.zeros((n_node, _WIDTH))
+        box[:, :2 * n] = index.node_box
+        capsule = np.zeros((n_node, _WIDTH))
+        capsule[:, :2 * n + 2] = index.node_capsule
+        dirs = np.zeros((nseg, _WIDTH))
+        dirs[:, :n] = curve._directions
+        params = np.zeros((1, _WIDTH))
+        params[0, :_P_TOTAL + 1] = [gain[1], speed, -1.0 if reverse else 1.0,
+                                    DEFAULT_UNIQUE_RTOL, curve._atol, stop_distance, s_final,
+                                    s_ramp, end_tol, curve._cum[-1]]
+        self.table = self._pack(header, [(_R_SEG, seg), (_R_BOX, box), (_R_CAPSULE, capsule),
+                                         (_R_DIRS, dirs), (_R_PARAMS, params),
+                                         (_R_POINT, np.zeros((1, _WIDTH))),
+                                         (_R_VEL, np.zeros((1, _WIDTH))),
+                                         (_R_CU, np.zeros((1, _WIDTH)))])
+        self.floats = self._pack(header, [(_F_GRID, index.grid_f),
+                                          (_F_WORK, np.zeros(nf + 2 * n)),
+                                          (_F_OUT, np.zeros(2))])
+        self.pairs = self._pack(header, [(_S_SEGS, np.c_[index.node_segments,
+                                                           np.zeros(n_node, np.int64)]),
+                                         (_S_WORK, np.zeros((n_rows, _PAIRS), np.int64)),
+                                         (_S_OUT, np.zeros((1, _PAIRS), np.int64))])
+        ints = [(_I_RIGHT, index.node_right), (_I_GRID, index.grid_i),
+                (_I_WORK, np.zeros(ni, np.int64)), (_I_OUT, np.zeros(2, np.int64))]
+        offset = _H_SIZE
+        for key, arr in ints:
+            header[key] = offset
+            offset += len(arr)
+        header[_I_GRID_LEN] = len(index.grid_i)
+        header[_I_WORK_LEN] = ni
+        header[_F_GRID_LEN] = len(index.grid_f)
+        header[_F_WORK_LEN] = nf + 2 * n
+        header[_S_WORK_LEN] = n_rows
+        self.ints = np.concatenate([header] + [arr for _, arr in ints])
+        self.dim = n
+        self.shape = (n,)
+        self.one, self._serial, self._parallel = _kernels(n)
+
+    @staticmethod
+    def _pack(header: np.ndarray, blocks: list[tuple[int, np.ndarray]]) -> np.ndarray:
+        """Stack blocks along their first axis, writing each one's offset into ``header``."""
+        offset = 0
+        for key, arr in blocks:
+            header[key] = offset
+            offset += len(arr)
+        return np.ascontiguousarray(np.concatenate([arr for _, arr in blocks]))
+
+    def velocity_one(self, p: np.ndarray) -> np.ndarray | None:
+        """The field at one point.
+
+        Parameters
+        ----------
+        p : numpy.ndarray, shape (n,)
+            ``float64`` C-contiguous query point.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            The velocity, or None when ``p`` is not finite (the caller reports it).
+        """
+        out = np.empty(self.dim)
+        if self.one(p, self.table, self.floats, self.ints, self.pairs, out) != _OK:
+            return None
+        return out
+
+    def velocity_batch(self, points: np.ndarray) -> np.ndarray | None:
+        """The field at a batch of points.
+
+        Parameters
+        ----------
+        points : numpy.ndarray, shape (M, n)
+            ``float64`` C-contiguous query points.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            Velocities, shape (M, n), or None when a point is not finite.
+        """
+        out = np.empty(points.shape)
+        kernel = self._parallel if points.shape[0] >= _PARALLEL_MIN_QUERIES else self._serial
+        if kernel(points, self.table, self.floats, self.ints, self.pairs, out) != _OK:
+            return None
+        return out
+
+
+def polyline_kernel(field: Any, end_tol: float) -> PolylineKernel | None:
+    """The compiled kernel of a field, or None when the field is not one it covers.
+
+    Covered: numba installed, a static :class:`~vfnav.curves.Polyline` in 2 or 3 dimensions, a
+    built-in gain of the form ``G(D)`` (atan, rational, reach_quadratic).
+
+    Parameters
+    ----------
+    field : VectorField
+        The field.
+    end_tol : float
+        A closest point within this arc length of the final end of an open polyline is that
+        end (the numpy path's tolerance).
+
+    Returns
+    -------
+    PolylineKernel or None
+        The packed kernel data.
+    """
+    curve = field.curve
+    gain = getattr(field.gain, "kernel", None)
+    if (not HAVE_NUMBA or type(curve) is not Polyline or gain is None
+            or curve.dim not in _DIMS):
+        return None
+    s_ramp = field._s_ramp if field._s_ramp is not None else 0.0
+    return PolylineKernel(curve, gain, field.speed, field.reverse, field.stop_distance,
+                          field._s_final, s_ramp, end_tol)
+
+
+# --------------------------------------------------------------------------------- kernels
+
+
+@njit(cache=True)
+def _finite_rows(points):
+    """Whether every coordinate is finite."""
+    for i in range(points.shape[0]):
+        for a in range(points.shape[1]):
+            if not math.isfinite(points[i, a]):
+                return False
+    return True
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _tangent(seg, u, vec, dist, nseg, closed, seg_data, dirs, out):
+    """Unit tangent at the closest point ``(seg, u)``: the segment's direction inside it, the
+    rounded corner's tangent (the mean of the two directions made orthogonal to ``D``, Lemma 2,
+    (3.13)) at a vertex joining two segments; as :meth:`Polyline._corner_tangent`."""
+    n = vec.shape[0]
+    at_start = u <= 0.0
+    at_end = u >= 1.0
+    if closed:
+        corner = at_start or at_end
+    else:
+        corner = (at_start and seg > 0) or (at_end and seg < nseg - 1)
+    for a in range(n):
+        out[a] = dirs[seg, a]
+    if not corner:
+        return
+    if closed:
+        other = (seg - 1) % nseg if at_start else (seg + 1) % nseg
+    else:
+        other = min(max(seg - 1 if at_start else seg + 1, 0), nseg - 1)
+    scale = dist if dist > 0.0 else 1.0
+    dot = 0.0
+    for a in range(n):
+        dot += (out[a] + dirs[other, a]) * (vec[a] / scale)
+    p2 = 0.0
+    a2 = 0.0
+    for a in range(n):
+        avg = out[a] + dirs[other, a]
+        pr = avg - dot * (vec[a] / scale)
+        p2 += pr * pr
+        a2 += avg * avg
+    pn = math.sqrt(p2)
+    an = math.sqrt(a2)
+    if dist > 0.0 and pn > _TANGENT_EPS * max(an, 1.0):
+        for a in range(n):
+            out[a] = ((out[a] + dirs[other, a]) - dot * (vec[a] / scale)) / pn
+    elif dist == 0.0 and an > _TANGENT_EPS:
+        for a in range(n):
+            out[a] = (out[a] + dirs[other, a]) / an
+
+
+@njit(cache=True, inline="always")
+def _tables(table, floats, ints, pairs):
+    """The polyline's tables, views into the packed arrays (row slices: no copy, no reshape)."""
+    nseg = ints[_H_NSEG]
+    n_node = ints[_H_NNODE]
+    seg_data = table[ints[_R_SEG]:ints[_R_SEG] + nseg + 1]
+    node_box = table[ints[_R_BOX]:ints[_R_BOX] + n_node]
+    node_capsule = table[ints[_R_CAPSULE]:ints[_R_CAPSULE] + n_node]
+    dirs = table[ints[_R_DIRS]:ints[_R_DIRS] + nseg]
+    node_right = ints[ints[_I_RIGHT]:ints[_I_RIGHT] + n_node]
+    node_segments = pairs[ints[_S_SEGS]:ints[_S_SEGS] + n_node]
+    grid_f = floats[ints[_F_GRID]:ints[_F_GRID] + ints[_F_GRID_LEN]]
+    grid_i = ints[ints[_I_GRID]:ints[_I_GRID] + ints[_I_GRID_LEN]]
+    return seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, vec, tan):
+    """The field (3.30) of the queries ``[r0, r1)`` from their closest points into ``vel``.
+
+    ``vec`` and ``tan`` are ``n``-float scratch; ``points`` and ``vel`` may have more columns
+    than they use.
+    """
+    n = ints[_H_DIM]
+    nseg = ints[_H_NSEG]
+    closed = ints[_H_CLOSED] != 0
+    prm = table[ints[_R_PARAMS]]
+    code = ints[_H_CODE]
+    ramp = ints[_H_RAMP] != 0
+    sign = prm[_P_SIGN]
+    len_col = 2 * n + 1
+    for q in range(r0, r1):
+        seg = out_seg[q]
+        u = out_u[q]
+        # The point as the numpy record builds it: vertex + (u * length) * direction.
+        ell = u * seg_data[seg, len_col]
+        d2 = 0.0
+        for a in range(n):
+            v = points[q, a] - (seg_data[seg, a] + ell * dirs[seg, a])
+            vec[a] = v
+            d2 += v * v
+        dist = math.sqrt(d2)
+        _tangent(seg, u, vec, dist, nseg, closed, seg_data, dirs, tan)
+        weight = 1.0
+        at_final = False
+        if not closed:
+            s = seg_data[seg, len_col + 1] + ell
+            at_final = abs(s - prm[_P_S_FINAL]) <= prm[_P_END_TOL]
+            if ramp:
+                x = 1.0
+                near = s > prm[_P_S_RAMP] if sign > 0.0 else s < prm[_P_S_RAMP]
+                if near:
+                    x = min(max(abs(prm[_P_S_FINAL] - s) / prm[_P_STOP], 0.0), 1.0)
+                if at_final:
+                    x = 0.0
+                weight = x * (2.0 - x)
+        static_phi(vec, tan, sign, code, prm[_P_GAIN], prm[_P_SPEED], weight, at_final, vel[q])
+
+
+@njit(cache=True, error_model="numpy")
+def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out_seg, out_u, out_dist,
+           out_nmin, out_cseg, out_cu, out):
+    """Closest points (the search, not inlined: one call per block) and the field of the
+    queries ``[r0, r1)`` of a batch."""
+    seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i = (
+        _tables(table, floats, ints, pairs))
+    prm = table[ints[_R_PARAMS]]
+    no_window = ints[:0]
+    _segments._query_block(r0, r1, points, seg_data, ints[_H_CLOSED] != 0, node_box,
+                           node_right, node_segments, node_capsule, ints[_H_DEPTH], dim_tag,
+                           False, no_window, no_window, prm[_P_RTOL], prm[_P_ATOL], out_seg,
+                           out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i)
+    n = ints[_H_DIM]
+    scratch = np.empty(2 * n)
+    _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, out, scratch[:n],
+            scratch[n:])
+
+
+#: Signatures of the kernels: the only argument types they accept (any other raises
+#: TypeError instead of compiling a new specialization), checked by numba's dispatch.
+_SIG_ONE = ("int64(float64[::1], float64[:, ::1], float64[::1], int64[::1], int64[:, ::1], "
+            "float64[::1])")
+_SIG_BATCH = ("int64(float64[:, ::1], float64[:, ::1], float64[::1], int64[::1], "
+              "int64[:, ::1], float64[:, ::1])")
+
+
+def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
+    """The one-point, serial and parallel kernels for the dimension ``len(dim_tag)``."""
+
+    @njit(_SIG_ONE, cache=True, error_model="numpy")
+    def one(x, table, floats, ints, pairs, out):
+        """The field at one point ``x`` into ``out``; returns a status code."""
+        n = x.shape[0]
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return _NOT_FINITE
+        # Everything lives in the packed scratch: the point, the outputs, the work arrays.
+        o = ints[_R_POINT]
+        points = table[o:o + 1]
+        for a in range(n):
+            points[0, a] = x[a]
+        o = ints[_R_VEL]
+        vel = table[o:o + 1]
+        o = ints[_R_CU]
+        cu = table[o:o + 1]
+        o = ints[_I_OUT]
+        seg = ints[o:o + 1]
+        nmin = ints[o + 1:o + 2]
+        o = ints[_F_OUT]
+        u = floats[o:o + 1]
+        dist = floats[o + 1:o + 2]
+        o = ints[_S_OUT]
+        cseg = pairs[o:o + 1]
+        o = ints[_F_WORK]
+        work_f = floats[o:o + ints[_F_WORK_LEN]]
+        o = ints[_I_WORK]
+        work_i = ints[o:o + ints[_I_WORK_LEN]]
+        o = ints[_S_WORK]
+        work_rows = pairs[o:o + ints[_S_WORK_LEN]]
+        seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i = (
+            _tables(table, floats, ints, pairs))
+        prm = table[ints[_R_PARAMS]]
+        nf = work_f.shape[0] - 2 * n
+        _segments._query_rows(0, 1, points, seg_data, ints[_H_CLOSED] != 0, node_box,
+                              node_right, node_segments, node_capsule, ints[_H_DEPTH], dim_tag,
+                              False, work_i[:0], work_i[:0], prm[_P_RTOL], prm[_P_ATOL], seg, u,
+                              dist, nmin, cseg, cu, work_f[:nf], work_i, work_rows, grid_f,
+                              grid_i)
+        _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work_f[nf:nf + n],
+                work_f[nf + n:])
+        for a in range(n):
+            out[a] = vel[0, a]
+        return _OK
+
+    @njit(_SIG_BATCH, cache=True, error_model="numpy")
+    def serial(points, table, floats, ints, pairs, out):
+        """The field at a batch of points, on the calling thread; returns a status code."""
+        m = points.shape[0]
+        if not _finite_rows(points):
+            return _NOT_FINITE
+        seg, u, dist, nmin, cseg, cu = _segments.outputs(m, 1)
+        _block(0, m, points, table, floats, ints, pairs, dim_tag, seg, u, dist, nmin, cseg, cu,
+               out)
+        return _OK
+
+    @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
+    def parallel(points, table, floats, ints, pairs, out):
+        """The field at a batch of points, chunks spread over numba's threads."""
+        m = points.shape[0]
+        if not _finite_rows(points):
+            return _NOT_FINITE
+        seg, u, dist, nmin, cseg, cu = _segments.outputs(m, 1)
+        n_chunk = (m + _CHUNK - 1) // _CHUNK
+        for c in prange(n_chunk):
+            _block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, table, floats, ints, pairs,
+                   dim_tag, seg, u, dist, nmin, cseg, cu, out)
+        return _OK
+
+    return one, serial, parallel
+
+
+#: Dimensions with compiled kernels; they are compiled (or loaded from numba's cache) when
+#: the first field of that dimension needs them, not at import.
+_DIMS = (2, 3)
+_KERNELS: dict[int, tuple[Any, Any, Any]] = {}
+
+
+def _kernels(dim: int) -> tuple[Any, Any, Any]:
+    """The kernels of dimension ``dim``, made on first use."""
+    if dim not in _KERNELS:
+        _KERNELS[dim] = _make_kernels((0,) * dim)
+    return _KERNELS[dim]

@@ -1,0 +1,195 @@
+"""Tests of the compiled polyline field (``vfnav.field._fast``) behind ``VectorField.velocity``.
+
+Oracles: the numpy path (``VectorField.evaluate``), which the compiled kernel must reproduce,
+and brute force over all segments for the closest point, from which the field (3.30) is built
+here with the rounded-corner tangent (3.13). Randomness is seeded.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vfnav import VectorField, curves, gains
+from vfnav.field import _fast
+from vfnav.field._kernels import gain_slope, gain_value
+
+pytestmark = pytest.mark.skipif(not _fast.HAVE_NUMBA, reason="the compiled path needs numba")
+
+#: The kernel does the numpy path's operations in the same order; they differ only where
+#: the C library's atan and numpy's arctan round differently (an ulp of G), and in the
+#: remaining arc length of the stop ramp (the kernel takes it exact, numpy integrates the
+#: polyline's unit speed by Gauss-Legendre: 1e-16 relative). A few ulps of v_r.
+VEL_ATOL = 1e-12
+#: Brute-force field: the foot by the same projection formula, another order of operations.
+BRUTE_ATOL = 1e-10
+
+SPEED = 3.0
+
+
+def _knot(n: int, scale: float = 1.0) -> np.ndarray:
+    s = 2.0 * np.pi * np.arange(n) / n
+    return scale * np.c_[np.sin(s) + 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s),
+                         -np.sin(3 * s)]
+
+
+def _ellipse(n: int, closed: bool = True) -> np.ndarray:
+    s = (2.0 * np.pi * np.arange(n) / n) if closed else np.linspace(0.0, 1.5 * np.pi, n)
+    return np.c_[2.0 * np.cos(s), np.sin(s)]
+
+
+def _queries(v: np.ndarray, rng: np.random.Generator, m: int = 400) -> np.ndarray:
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    ext = hi - lo
+    k = rng.integers(0, len(v), size=m)
+    parts = [v[k] + rng.normal(size=(m, v.shape[1])) * 0.05 * ext.max(),  # near the curve
+             lo + rng.random((m, v.shape[1])) * ext,  # inside the box (inside the loops)
+             lo + (rng.random((m, v.shape[1])) * 5 - 2) * ext,  # outside the grid too
+             v[k[:50]],  # on vertices (D = 0, the corner tangent of the vertex itself)
+             0.5 * (v[k[:50]] + v[(k[:50] + 1) % len(v)])]  # on segments
+    return np.ascontiguousarray(np.concatenate(parts))
+
+
+FIELDS = [
+    ("knot", lambda: curves.Polyline.from_points(_knot(300), closed=True), gains.atan(1.5),
+     False, None),
+    ("knot reverse rational", lambda: curves.Polyline.from_points(_knot(300), closed=True),
+     gains.rational(0.5), True, None),
+    ("ellipse reach", lambda: curves.Polyline.from_points(_ellipse(200), closed=True),
+     gains.reach_quadratic(0.4), False, None),
+    ("open arc with ramp", lambda: curves.Polyline.from_points(_ellipse(150, False),
+                                                               closed=False),
+     gains.atan(2.0), False, None),
+    ("open arc reverse ramp", lambda: curves.Polyline.from_points(_ellipse(150, False),
+                                                                  closed=False),
+     gains.atan(2.0), True, 0.8),
+    ("open arc no ramp", lambda: curves.Polyline.from_points(_ellipse(150, False),
+                                                             closed=False),
+     gains.atan(2.0), False, 0.0),
+    ("open 3D", lambda: curves.Polyline.from_points(_knot(200)[:120], closed=False),
+     gains.atan(1.0), False, None),
+]
+
+
+@pytest.mark.parametrize("name,make,gain,reverse,stop", FIELDS, ids=[f[0] for f in FIELDS])
+def test_compiled_velocity_is_the_numpy_field(name, make, gain, reverse, stop):
+    curve = make()
+    field = VectorField(curve, speed=SPEED, gain=gain, reverse=reverse, stop_distance=stop)
+    assert field._fast is not None
+    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    q = _queries(curve.vertices, rng)
+    want = field.evaluate(q).velocity
+    got = field.velocity(q)  # a batch, in parallel (more than _PARALLEL_MIN_QUERIES)
+    assert len(q) >= _fast._PARALLEL_MIN_QUERIES
+    np.testing.assert_allclose(got, want, rtol=0.0, atol=VEL_ATOL)
+    small = field.velocity(q[:40])  # a serial batch
+    np.testing.assert_allclose(small, want[:40], rtol=0.0, atol=VEL_ATOL)
+    ones = np.array([field.velocity(x) for x in q[::7]])  # one point per call
+    np.testing.assert_allclose(ones, want[::7], rtol=0.0, atol=VEL_ATOL)
+    # Leading axes are kept.
+    np.testing.assert_allclose(field.velocity(q[:60].reshape(3, 20, -1)),
+                               want[:60].reshape(3, 20, -1), rtol=0.0, atol=VEL_ATOL)
+
+
+def test_compiled_velocity_against_brute_force():
+    # An independent oracle: every segment's foot, the rounded-corner tangent at a vertex
+    # (3.13), and (3.30) for a static curve.
+    rng = np.random.default_rng(5)
+    v = _knot(257, 1.3)
+    curve = curves.Polyline.from_points(v, closed=True)
+    field = VectorField(curve, speed=SPEED, gain=gains.atan(1.0))
+    q = rng.uniform(v.min(axis=0) - 1, v.max(axis=0) + 1, size=(500, 3))
+    a, b = v, np.roll(v, -1, axis=0)
+    d = b - a
+    u = np.clip(np.einsum("mkn,kn->mk", q[:, None] - a[None], d) / np.sum(d * d, axis=1), 0, 1)
+    foot = a[None] + u[..., None] * d[None]
+    dist = np.linalg.norm(q[:, None] - foot, axis=-1)
+    order = np.sort(dist, axis=1)
+    ok = order[:, 1] - order[:, 0] > 1e-9  # a unique nearest segment: an interior foot
+    k = np.argmin(dist, axis=1)
+    uk = u[np.arange(len(q)), k]
+    ok &= (uk > 1e-9) & (uk < 1 - 1e-9)
+    assert ok.mean() > 0.8
+    D = q - foot[np.arange(len(q)), k]
+    Dn = np.linalg.norm(D, axis=1)
+    T = d[k] / np.linalg.norm(d[k], axis=1)[:, None]
+    G = (2 / np.pi) * np.arctan(Dn)
+    raw = -G[:, None] * D / Dn[:, None] + np.sqrt(1 - G * G)[:, None] * T
+    want = SPEED * raw / np.linalg.norm(raw, axis=1)[:, None]
+    np.testing.assert_allclose(field.velocity(q)[ok], want[ok], rtol=0.0, atol=BRUTE_ATOL)
+
+
+def test_points_with_several_closest_points_take_the_global_querys_one():
+    # The centre of a regular polygon is at the same distance from every segment; there, and
+    # at points with two nearest segments, the kernel takes the numpy path's choice (the
+    # first minimizer of the search), with the norm v_r.
+    th = 2 * np.pi * np.arange(12) / 12
+    curve = curves.Polyline.from_points(np.c_[np.cos(th), np.sin(th)], closed=True)
+    field = VectorField(curve, speed=SPEED)
+    for x in (np.zeros(2), np.array([0.0, 0.3]), np.array([0.3, 0.0])):
+        np.testing.assert_allclose(field.velocity(x), field.evaluate(x).velocity, rtol=0.0,
+                                   atol=VEL_ATOL)
+        assert abs(np.linalg.norm(field.velocity(x)) - SPEED) <= VEL_ATOL
+
+
+def test_other_inputs_take_the_numpy_path_or_convert():
+    curve = curves.Polyline.from_points(_knot(100), closed=True)
+    field = VectorField(curve, speed=SPEED)
+    x = np.array([0.5, -1.0, 0.25])  # exact in float32 too
+    want = field.evaluate(x).velocity
+    for p in (x.tolist(), tuple(x), x.astype(np.float32).astype(np.float64),
+              np.asarray(x, dtype=">f8"), np.repeat(x, 2)[::2]):
+        np.testing.assert_allclose(field.velocity(p), want, rtol=0.0, atol=VEL_ATOL)
+    for t in (1, np.float64(2.0), 3.5):
+        np.testing.assert_allclose(field.velocity(x, t), want, rtol=0.0, atol=VEL_ATOL)
+    batch = np.tile(x, (300, 1)).astype(np.float32)
+    np.testing.assert_allclose(field.velocity(batch), field.evaluate(batch).velocity, rtol=0.0,
+                               atol=VEL_ATOL)
+    assert field.velocity(np.zeros((0, 3))).shape == (0, 3)
+
+
+@pytest.mark.parametrize("bad,match", [
+    (np.array([np.nan, 0.0, 0.0]), "finite"),
+    (np.array([np.inf, 0.0, 0.0]), "finite"),
+    (np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]]), "finite"),
+    (np.zeros(2), "shape"),
+    (np.zeros((4, 2)), "shape"),
+    ("abc", "p"),
+])
+def test_bad_input_gets_the_numpy_paths_error(bad, match):
+    field = VectorField(curves.Polyline.from_points(_knot(50), closed=True), speed=SPEED)
+    with pytest.raises((ValueError, TypeError), match=match):
+        field.velocity(bad)
+    with pytest.raises(ValueError, match="t"):
+        field.velocity(np.zeros(3), np.inf)
+
+
+def test_fields_the_kernel_does_not_cover_use_numpy():
+    poly = curves.Polyline.from_points(_knot(50), closed=True)
+    custom = gains.custom(lambda D: np.tanh(D), name="tanh")
+    assert VectorField(poly, speed=1.0, gain=custom)._fast is None
+    assert VectorField(curves.named("knot"), speed=1.0)._fast is None
+    four = curves.Polyline.from_points(np.c_[_knot(50), np.arange(50.0) % 3], closed=True)
+    assert VectorField(four, speed=1.0)._fast is None
+    assert VectorField(poly, speed=1.0, gain=gains.singular_aware(),
+                       singular_set=np.zeros((1, 3)))._fast is None
+
+
+def test_without_numba_the_numpy_path_serves(monkeypatch):
+    monkeypatch.setattr(_fast, "HAVE_NUMBA", False)
+    field = VectorField(curves.Polyline.from_points(_knot(50), closed=True), speed=SPEED)
+    assert field._fast is None
+    x = np.array([0.5, -1.0, 0.3])
+    np.testing.assert_array_equal(field.velocity(x), field.evaluate(x).velocity)
+
+
+@pytest.mark.parametrize("gain", [gains.atan(0.7), gains.rational(2.0),
+                                  gains.reach_quadratic(0.5)], ids=lambda g: g.name)
+def test_compiled_gain_formulas_are_the_numpy_ones(gain):
+    # The same source functions, compiled: equal to the last ulp or one (libm against numpy).
+    code, param = gain.kernel
+    D = np.concatenate([[0.0], np.geomspace(1e-8, 1e4, 200), [0.5 - 1e-12, 0.5, 0.5 + 1e-12]])
+    G = np.array([gain_value(code, param, d) for d in D])
+    dG = np.array([gain_slope(code, param, d) for d in D])
+    np.testing.assert_allclose(G, gain(D), rtol=4e-16, atol=0.0)
+    np.testing.assert_allclose(dG, gain.dG(D), rtol=4e-16, atol=0.0)
