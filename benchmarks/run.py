@@ -394,8 +394,10 @@ def query_cases(label: str, curve: curves.Curve, field: VectorField, sets: dict[
                 _print_row(r)
 
 
-def quad_cases(repeats: int, quick: bool, results: list[dict[str, Any]]) -> dict[str, Any]:
-    """The controller step on the states of a run, and the whole 20 s scenario."""
+def quad_cases(repeats: int, quick: bool, results: list[dict[str, Any]]
+               ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The controller step on the states of a run (compiled and numpy paths, and their
+    agreement), and the whole 20 s scenario."""
     field = VectorField(curves.named("knot"), speed=SPEED, gain=gains.atan(k_f=K_F))
     ctrl = Quadcopter(field, mass=QUAD["mass"], k_v=QUAD["k_v"], k_beta=QUAD["k_beta"],
                       drag=QUAD["drag"])
@@ -406,22 +408,33 @@ def quad_cases(repeats: int, quick: bool, results: list[dict[str, Any]]) -> dict
     P, V, R = sim.Quadcopter.unpack(states)
     ts = warm.t[:: 2 if quick else 1]
     rows = [(float(ts[i]), P[i].copy(), V[i].copy(), R[i].copy()) for i in range(len(ts))]
-    ctrl(*rows[0])
-    wall, cpu = [], []
-    load = _load()
-    for _ in range(repeats):
-        c0, t0 = time.process_time(), time.perf_counter()
-        for t, p, v, Rm in rows:
-            ctrl(t, p, v, Rm)
-        wall.append((time.perf_counter() - t0) / len(rows) * 1e6)
-        cpu.append((time.process_time() - c0) / len(rows) * 1e6)
-    r = {"case": "quadcopter step", "curve": "knot", "op": "controller", "mode": "single",
-         "queries": "run states", "unit": "us/call", **_stats(wall),
-         "cpu_median": float(np.median(cpu)), "calls_per_repeat": len(rows),
-         "load_average": load}
-    r["us_per_call"] = r["median"]
-    results.append(r)
-    _print_row(r)
+    numpy_ctrl = Quadcopter(field, mass=QUAD["mass"], k_v=QUAD["k_v"], k_beta=QUAD["k_beta"],
+                            drag=QUAD["drag"], compiled=False)
+    cases = [("quadcopter step", ctrl), ("quadcopter step (numpy path)", numpy_ctrl)]
+    for case, c in cases:
+        c(*rows[0])
+        wall, cpu = [], []
+        load = _load()
+        for _ in range(repeats if c is ctrl else max(1, repeats // 2)):
+            c0, t0 = time.process_time(), time.perf_counter()
+            for t, p, v, Rm in rows:
+                c(t, p, v, Rm)
+            wall.append((time.perf_counter() - t0) / len(rows) * 1e6)
+            cpu.append((time.process_time() - c0) / len(rows) * 1e6)
+        r = {"case": case, "curve": "knot", "op": "controller", "mode": "single",
+             "queries": "run states", "unit": "us/call", **_stats(wall),
+             "cpu_median": float(np.median(cpu)), "calls_per_repeat": len(rows),
+             "compiled": c.compiled, "load_average": load}
+        r["us_per_call"] = r["median"]
+        results.append(r)
+        _print_row(r)
+    # The compiled step gives the numpy path's command: thrust and body rates on every state.
+    gap = {"thrust": 0.0, "body_rates": 0.0}
+    for t, p, v, Rm in rows:
+        a, b = ctrl(t, p, v, Rm), numpy_ctrl(t, p, v, Rm)
+        gap["thrust"] = max(gap["thrust"], abs(a.thrust - b.thrust))
+        gap["body_rates"] = max(gap["body_rates"], float(np.max(np.abs(a.body_rates
+                                                                         - b.body_rates))))
 
     duration = 20.0
     n_rep = 1 if quick else 3
@@ -443,7 +456,10 @@ def quad_cases(repeats: int, quick: bool, results: list[dict[str, Any]]) -> dict
          "final_distance": float(D[-1]), "load_average": load}
     results.append(r)
     _print_row(r)
-    return {"finished": bool(res.finished), "final_distance": float(D[-1])}
+    check = {"check": "quadcopter compiled vs numpy", "points": len(rows), "unique": 0,
+             "single_calls": len(rows), "max_errors": gap, "max_error": max(gap.values()),
+             "tolerance": EXACT_TOL, "ok": bool(max(gap.values()) <= EXACT_TOL)}
+    return {"finished": bool(res.finished), "final_distance": float(D[-1])}, check
 
 
 # ------------------------------------------------------------------------------- report
@@ -646,7 +662,9 @@ def main(argv: list[str] | None = None) -> int:
         checks.append(check_row_sum())
     scenario = None
     if "quad" not in skip:
-        scenario = quad_cases(3 if quick else 5, quick, results)
+        scenario, quad_check = quad_cases(3 if quick else 5, quick, results)
+        if "exact" not in skip:
+            checks.append(quad_check)
     rat = ratios(results)
     tgt = target_report(results)
     print("\nratios")

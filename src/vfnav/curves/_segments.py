@@ -134,10 +134,11 @@ class SegmentIndex:
         row-major), then the lists of leaf nodes. Empty without a grid.
     grid_f : numpy.ndarray of float64, shape like ``grid_i``
         The grid's lower corner, the inverse cell size per axis, the largest ``rtol`` and
-        ``atol`` it serves and the half diagonal ``h`` of a cell; then, at the position of each
+        ``atol`` it serves, the half diagonal ``h`` of a cell and the cell size per axis (the
+        centre of cell ``k`` is ``lower + (k + 1/2) size``); then, at the position of each
         leaf of a list in ``grid_i``, the lower bound of its distance from the cell's centre
         (the lists are sorted by it, so a scan stops at the first one beyond the pruning
-        radius plus ``h``). Empty without a grid.
+        radius plus the query's distance from the centre). Empty without a grid.
     """
 
     vertices: np.ndarray
@@ -402,7 +403,7 @@ def _with_grid(index: SegmentIndex, n_leaf: int) -> SegmentIndex:
     head = n + len(starts)
     grid_i = np.concatenate([res, starts + head, nodes])
     grid_f = np.zeros(len(grid_i))
-    grid_f[:2 * n + 3] = np.concatenate([lo, 1.0 / cell, [_GRID_RTOL, atol, h]])
+    grid_f[:3 * n + 3] = np.concatenate([lo, 1.0 / cell, [_GRID_RTOL, atol, h], cell])
     grid_f[head:] = bounds
     return SegmentIndex(index.vertices, index.closed, index.leaf_size, index.node_box,
                         index.node_right, index.node_segments, index.depth, index.seg_data,
@@ -505,6 +506,25 @@ def _build_grid(seg_data, closed, node_box, node_right, node_segments, node_caps
 # query's whole budget.
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _segment_d2(x, seg_data, i, dim):
+    """Squared distance from ``x`` to segment ``i``, its projection ``u`` and the clamped
+    ``u`` of the foot (the end vertex itself at ``u >= 1``)."""
+    tn = 0.0
+    for a in range(dim):
+        tn += (x[a] - seg_data[i, a]) * seg_data[i, dim + a]
+    l2 = seg_data[i, 2 * dim]
+    u = tn / l2 if l2 > 0.0 else 0.0
+    # Foot without branches: a + u d, clamped; the end vertex itself at u >= 1.
+    uc = min(max(u, 0.0), 1.0)
+    d2 = 0.0
+    for a in range(dim):
+        f = seg_data[i, a] + uc * seg_data[i, dim + a]
+        r = x[a] - (seg_data[i + 1, a] if uc >= 1.0 else f)
+        d2 += r * r
+    return d2, u, uc
+
+
 @njit(cache=True)
 def _radius(d2, rtol, atol):
     """Pruning radius ``D + atol + rtol D`` for the best distance ``D = sqrt(d2)``."""
@@ -600,6 +620,14 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
         radius2 = np.inf
         best_seg = 0
         best_u = 0.0
+        if q > q0 and not windowed:
+            # Warm start: the previous query's segment bounds the distance (consecutive
+            # points of a trajectory are close). Only the radius starts lower, never below
+            # the final one, so every minimum within the final radius is still collected.
+            best_seg = out_seg[q - 1]
+            best_d2, u, best_u = _segment_d2(x, seg_data, best_seg, dim)
+            radius = _radius(best_d2, rtol, atol)
+            radius2 = radius * radius * (1.0 + _PRUNE_SLACK)
         n_buf = 0
         stack_node[0] = 0
         stack_lb[0] = 0.0
@@ -607,24 +635,29 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
         # The cell's list of leaves [c_pos, c_end) when the query is inside the grid.
         c_pos = 0
         c_end = -1
-        cell_h = 0.0
+        from_centre = 0.0
         if (grid_i.shape[0] > 0 and not windowed and rtol <= grid_f[2 * dim]
                 and atol <= grid_f[2 * dim + 1]):
-            cell_h = grid_f[2 * dim + 2]
             cell = 0
+            e2 = 0.0
             for a in range(dim):
                 k = math.floor((x[a] - grid_f[a]) * grid_f[dim + a])
                 if not 0 <= k < grid_i[a]:
                     cell = -1
                     break
                 cell = cell * grid_i[a] + int(k)
+                e = x[a] - (grid_f[a] + (k + 0.5) * grid_f[2 * dim + 3 + a])  # the centre
+                e2 += e * e
             if cell >= 0:
                 c_pos = grid_i[dim + cell]
                 c_end = grid_i[dim + cell + 1]
+                from_centre = math.sqrt(e2)
         while True:
             if c_end >= 0:
-                # The rest of the list is beyond the radius from anywhere in the cell.
-                if c_pos == c_end or grid_f[c_pos] - cell_h > radius:
+                # The rest of the list is beyond the radius: a leaf at least ``lb`` from the
+                # centre is at least ``lb - |x - centre|`` from the query.
+                if c_pos == c_end or grid_f[c_pos] > (radius + from_centre) * (
+                        1.0 + _GRID_SLACK):
                     break
                 node = grid_i[c_pos]
                 c_pos += 1
@@ -686,18 +719,7 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
                     i0 = node_segments[node, 0]
                     i1 = min(node_segments[node, 1], wrap_stop)
                 for i in range(i0, i1):
-                    tn = 0.0
-                    for a in range(dim):
-                        tn += (x[a] - seg_data[i, a]) * seg_data[i, dim + a]
-                    l2 = seg_data[i, 2 * dim]
-                    u = tn / l2 if l2 > 0.0 else 0.0
-                    # Foot without branches: a + u d, clamped; the end vertex itself at u >= 1.
-                    uc = min(max(u, 0.0), 1.0)
-                    d2 = 0.0
-                    for a in range(dim):
-                        f = seg_data[i, a] + uc * seg_data[i, dim + a]
-                        r = x[a] - (seg_data[i + 1, a] if uc >= 1.0 else f)
-                        d2 += r * r
+                    d2, u, uc = _segment_d2(x, seg_data, i, dim)
                     if d2 > radius2:
                         continue
                     if d2 < best_d2:

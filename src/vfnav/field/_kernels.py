@@ -55,7 +55,7 @@ def gain_slope(code, param, D):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def static_coefficients(vec, tangent, sign, code, param, speed, weight, at_final):
+def static_coefficients(vec, tangent, sign, code, param, speed, weight, at_final, nhat):
     """The scalars of the field (3.30) of a static curve at one point.
 
     ``Phi = -c_conv grad D + c_trav T*`` with ``grad D = D / ||D||`` (3.19, zero on the
@@ -81,6 +81,8 @@ def static_coefficients(vec, tangent, sign, code, param, speed, weight, at_final
         Stop-ramp weight ``w`` of the traversal part.
     at_final : bool
         Whether the closest point is the final end of an open curve.
+    nhat : numpy.ndarray, shape (n,)
+        Receives ``grad D``.
 
     Returns
     -------
@@ -97,6 +99,7 @@ def static_coefficients(vec, tangent, sign, code, param, speed, weight, at_final
     r2 = 0.0
     for a in range(n):
         nh = vec[a] / D if D > 0.0 else 0.0
+        nhat[a] = nh
         r = -G * nh + H * (sign * tangent[a])
         r2 += r * r
     nrm = 1.0 if at_final else math.sqrt(r2)
@@ -118,10 +121,9 @@ def static_phi(vec, tangent, sign, code, param, speed, weight, at_final, out):
         The velocity.
     """
     D, G, c_conv, c_trav = static_coefficients(vec, tangent, sign, code, param, speed, weight,
-                                               at_final)
+                                               at_final, out)
     for a in range(vec.shape[0]):
-        nh = vec[a] / D if D > 0.0 else 0.0
-        out[a] = -c_conv * nh + c_trav * (sign * tangent[a])
+        out[a] = -c_conv * out[a] + c_trav * (sign * tangent[a])
     return G
 
 
@@ -141,10 +143,9 @@ def static_parts(vec, tangent, sign, code, param, speed, conv, trav):
         The two parts.
     """
     D, G, c_conv, c_trav = static_coefficients(vec, tangent, sign, code, param, speed, 1.0,
-                                               False)
+                                               False, conv)
     for a in range(vec.shape[0]):
-        nh = vec[a] / D if D > 0.0 else 0.0
-        conv[a] = -c_conv * nh
+        conv[a] = -c_conv * conv[a]
         trav[a] = c_trav * (sign * tangent[a])
     return G
 
