@@ -76,10 +76,12 @@ _lemniscate_columns = njit(cache=True)(lemniscate_columns)
 
 
 @njit(cache=True)
-def _put(col, k, out):
-    """Row ``k`` of ``out`` from a tuple of coordinates."""
-    for i in range(len(col)):
-        out[k, i] = col[i]
+def _fill(columns, basis, order, t, prm, out):
+    """Rows ``0 .. order`` of ``out`` from a formula's ``columns`` and its ``basis`` values."""
+    for k in range(order + 1):
+        col = columns(k, basis, t, prm)
+        for i in range(len(col)):
+            out[k, i] = col[i]
 
 
 @njit(cache=True)
@@ -104,37 +106,21 @@ def curve_derivatives(code, s, prm, order, out):
     """
     t = 0.0
     if code == FORMULA_KNOT:
-        b = _knot_basis(s, t, prm)
-        for k in range(order + 1):
-            _put(_knot_columns(k, b, t, prm), k, out)
+        _fill(_knot_columns, _knot_basis(s, t, prm), order, t, prm, out)
     elif code == FORMULA_CIRCLE:
-        b2 = _cos_sin(s, t, prm)
-        for k in range(order + 1):
-            _put(_circle_columns(k, b2, t, prm), k, out)
+        _fill(_circle_columns, _cos_sin(s, t, prm), order, t, prm, out)
     elif code == FORMULA_ELLIPSE:
-        b2 = _cos_sin(s, t, prm)
-        for k in range(order + 1):
-            _put(_ellipse_columns(k, b2, t, prm), k, out)
+        _fill(_ellipse_columns, _cos_sin(s, t, prm), order, t, prm, out)
     elif code == FORMULA_RIPPLE:
-        b4 = _ripple_basis(s, t, prm)
-        for k in range(order + 1):
-            _put(_ripple_columns(k, b4, t, prm), k, out)
+        _fill(_ripple_columns, _ripple_basis(s, t, prm), order, t, prm, out)
     elif code == FORMULA_EIGHT:
-        b4 = _cos_sin_2(s, t, prm)
-        for k in range(order + 1):
-            _put(_eight_columns(k, b4, t, prm), k, out)
+        _fill(_eight_columns, _cos_sin_2(s, t, prm), order, t, prm, out)
     elif code == FORMULA_ESPCOPTER:
-        b4 = _cos_sin_2(s, t, prm)
-        for k in range(order + 1):
-            _put(_esp_columns(k, b4, t, prm), k, out)
+        _fill(_esp_columns, _cos_sin_2(s, t, prm), order, t, prm, out)
     elif code == FORMULA_TREFOIL:
-        b4 = _cos_sin_2(s, t, prm)
-        for k in range(order + 1):
-            _put(_trefoil_columns(k, b4, t, prm), k, out)
+        _fill(_trefoil_columns, _cos_sin_2(s, t, prm), order, t, prm, out)
     else:
-        b12 = _lemniscate_basis(s, t, prm)
-        for k in range(order + 1):
-            _put(_lemniscate_columns(k, b12, t, prm), k, out)
+        _fill(_lemniscate_columns, _lemniscate_basis(s, t, prm), order, t, prm, out)
 
 
 @njit(cache=True)
