@@ -45,10 +45,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .._jit import njit, prange
+from .._jit import njit, prange, run_parallel
 from .._validation import expected
 
 __all__ = ["SegmentIndex", "ClosestSegments", "build_index", "closest", "closest_window"]
@@ -887,6 +888,14 @@ def _outputs(m: int, max_candidates: int) -> tuple[np.ndarray, ...]:
 outputs = njit(cache=True)(_outputs)
 
 
+def _run(m: int, *args: Any) -> None:
+    """The serial kernel, or from ``_PARALLEL_MIN_QUERIES`` queries the parallel one."""
+    if m >= _PARALLEL_MIN_QUERIES:
+        run_parallel(_query_parallel, *args)
+    else:
+        _query_serial(*args)
+
+
 def _check_query(index: SegmentIndex, points: np.ndarray, max_candidates: int) -> int:
     """Cheap shape checks that keep the compiled kernels in bounds; returns ``max_candidates``."""
     if points.ndim != 2 or points.shape[1] != index.vertices.shape[1]:
@@ -924,10 +933,10 @@ def closest(index: SegmentIndex, points: np.ndarray, rtol: float = 1e-9, atol: f
     """
     k = _check_query(index, points, max_candidates)
     out = _outputs(points.shape[0], k)
-    kernel = _query_parallel if points.shape[0] >= _PARALLEL_MIN_QUERIES else _query_serial
-    kernel(points, index.seg_data, index.closed, index.node_box, index.node_right,
-           index.node_segments, index.node_capsule, index.depth, index.dim_tag, False,
-           _NO_WINDOW, _NO_WINDOW, float(rtol), float(atol), *out, index.grid_f, index.grid_i)
+    _run(points.shape[0], points, index.seg_data, index.closed, index.node_box,
+         index.node_right, index.node_segments, index.node_capsule, index.depth, index.dim_tag,
+         False, _NO_WINDOW, _NO_WINDOW, float(rtol), float(atol), *out, index.grid_f,
+         index.grid_i)
     return ClosestSegments(*out)
 
 
@@ -971,8 +980,7 @@ def closest_window(index: SegmentIndex, points: np.ndarray, center_seg: np.ndarr
     half = np.empty(m, dtype=np.int64)
     half[...] = half_width
     out = _outputs(m, k)
-    kernel = _query_parallel if m >= _PARALLEL_MIN_QUERIES else _query_serial
-    kernel(points, index.seg_data, index.closed, index.node_box, index.node_right,
-           index.node_segments, index.node_capsule, index.depth, index.dim_tag, True, center,
-           half, float(rtol), float(atol), *out, index.grid_f, index.grid_i)
+    _run(m, points, index.seg_data, index.closed, index.node_box, index.node_right,
+         index.node_segments, index.node_capsule, index.depth, index.dim_tag, True, center,
+         half, float(rtol), float(atol), *out, index.grid_f, index.grid_i)
     return ClosestSegments(*out)

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .._jit import HAVE_NUMBA, njit, prange
+from .._jit import HAVE_NUMBA, njit, prange, run_parallel
 from ..curves import _segments
 from ..curves._base import DEFAULT_UNIQUE_RTOL
 from ..curves._polyline import _TANGENT_EPS, Polyline
@@ -197,10 +197,12 @@ class PolylineKernel:
             Velocities, shape (M, n), or None when a point is not finite.
         """
         out = np.empty(points.shape)
-        kernel = self._parallel if points.shape[0] >= _PARALLEL_MIN_QUERIES else self._serial
-        if kernel(points, self.table, self.floats, self.ints, self.pairs, out) != _OK:
-            return None
-        return out
+        args = (points, self.table, self.floats, self.ints, self.pairs, out)
+        if points.shape[0] >= _PARALLEL_MIN_QUERIES:
+            status = run_parallel(self._parallel, *args)
+        else:
+            status = self._serial(*args)
+        return out if status == _OK else None
 
 
 def polyline_kernel(field: Any, end_tol: float) -> PolylineKernel | None:
