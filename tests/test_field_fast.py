@@ -105,7 +105,10 @@ def test_compiled_velocity_against_brute_force():
     foot = a[None] + u[..., None] * d[None]
     dist = np.linalg.norm(q[:, None] - foot, axis=-1)
     order = np.sort(dist, axis=1)
-    ok = order[:, 1] - order[:, 0] > 1e-9  # a unique nearest segment: an interior foot
+    # Compared only where the nearest segment is clear and its foot interior: a margin of
+    # 1e-9 (far above the ~1e-15 rounding of either side) keeps ties and vertex feet, whose
+    # tangent is the rounded corner's, out of this oracle.
+    ok = order[:, 1] - order[:, 0] > 1e-9
     k = np.argmin(dist, axis=1)
     uk = u[np.arange(len(q)), k]
     ok &= (uk > 1e-9) & (uk < 1 - 1e-9)

@@ -11,7 +11,7 @@ from .._validation import as_finite_array, as_nonnegative, as_positive, expected
 from ..field import VectorField
 from ..sim.models import control_point, skid_steer_wheel_speeds
 from ._guidance import Guidance, check_field
-from .integrators import field_signals
+from .integrators import field_policy
 
 __all__ = ["DifferentialDrive", "SkidSteer", "feedback_linearization"]
 
@@ -135,15 +135,7 @@ class DifferentialDrive:
         callable
             ``policy(t, x, memory) -> Step``.
         """
-        from ..sim import Step
-
-        def policy(t: float, x: np.ndarray, memory: Any) -> Step:
-            u, rec, memory = self(t, x, memory)
-            sig = field_signals(rec)
-            sig["command"] = u
-            return Step(u=u, memory=memory, signals=sig)
-
-        return policy
+        return field_policy(self, log_command=True)
 
 
 class SkidSteer(DifferentialDrive):

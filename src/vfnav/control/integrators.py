@@ -11,7 +11,7 @@ from .._validation import as_positive
 from ..field import VectorField
 from ._guidance import Guidance, acceleration_reference, check_field
 
-__all__ = ["SingleIntegrator", "DoubleIntegrator", "field_signals"]
+__all__ = ["SingleIntegrator", "DoubleIntegrator", "field_signals", "field_policy"]
 
 
 def field_signals(rec: Any, v: np.ndarray | None = None) -> dict[str, Any]:
@@ -34,6 +34,36 @@ def field_signals(rec: Any, v: np.ndarray | None = None) -> dict[str, Any]:
     if v is not None:
         out["speed_error"] = float(np.linalg.norm(rec.velocity - v))
     return out
+
+
+def field_policy(controller: Callable[..., Any], log_command: bool = False
+                 ) -> Callable[[float, np.ndarray, Any], Any]:
+    """A :func:`vfnav.sim.simulate` policy from a controller ``(t, x, memory) -> (u, rec,
+    memory)`` whose state is its control input's point: it applies ``u`` and logs
+    :func:`field_signals` (and ``u`` as ``command`` with ``log_command``).
+
+    Parameters
+    ----------
+    controller : callable
+        ``controller(t, x, memory) -> (u, record, memory)``.
+    log_command : bool
+        Also log ``u`` as the signal ``command``.
+
+    Returns
+    -------
+    callable
+        ``policy(t, x, memory) -> Step``.
+    """
+    from ..sim import Step
+
+    def policy(t: float, x: np.ndarray, memory: Any) -> Step:
+        u, rec, memory = controller(t, x, memory)
+        sig = field_signals(rec)
+        if log_command:
+            sig["command"] = u
+        return Step(u=u, memory=memory, signals=sig)
+
+    return policy
 
 
 class SingleIntegrator:
@@ -86,13 +116,7 @@ class SingleIntegrator:
         callable
             ``policy(t, x, memory) -> Step``.
         """
-        from ..sim import Step
-
-        def policy(t: float, x: np.ndarray, memory: Any) -> Step:
-            u, rec, memory = self(t, x, memory)
-            return Step(u=u, memory=memory, signals=field_signals(rec))
-
-        return policy
+        return field_policy(self)
 
 
 class DoubleIntegrator:

@@ -10,7 +10,7 @@ import numpy as np
 from .._validation import as_finite_array, expected
 from ..field import VectorField
 from ._guidance import Guidance, check_field
-from .integrators import field_signals
+from .integrators import field_policy
 
 __all__ = ["JointVelocity"]
 
@@ -85,10 +85,4 @@ class JointVelocity:
         callable
             ``policy(t, x, memory) -> Step``.
         """
-        from ..sim import Step
-
-        def policy(t: float, x: np.ndarray, memory: Any) -> Step:
-            u, rec, memory = self(t, x, memory)
-            return Step(u=u, memory=memory, signals=field_signals(rec))
-
-        return policy
+        return field_policy(self)

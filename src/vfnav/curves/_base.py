@@ -564,6 +564,25 @@ class Curve(ABC):
     def _index_at(self, t: float) -> tuple[np.ndarray, _segments.SegmentIndex, float]:
         return self._build_index(t) if self._time_varying else self._static_index
 
+    def _local_arguments(self, p: Any, s_previous: Any, t: Any, window: Any,
+                         unique_rtol: Any) -> tuple[np.ndarray, np.ndarray, float, float,
+                                                    float, tuple[int, ...]]:
+        """The checked arguments of a local query (5.1), for every curve kind.
+
+        Returns the query points flattened to ``(M, n)``, the previous parameters broadcast
+        to the leading shape, ``t``, the half width of the window (1/20 of the parameter
+        interval by default), ``unique_rtol`` and the leading shape of ``p``.
+        """
+        p = as_points(p, self._dim, "p")
+        t = as_finite_scalar(t, "t")
+        unique_rtol = as_positive(unique_rtol, "unique_rtol")
+        lead = p.shape[:-1]
+        q = np.ascontiguousarray(p.reshape(-1, self._dim))
+        s_prev = _broadcast_parameter(s_previous, lead, "s_previous")
+        s0, s1 = self._interval
+        width = (s1 - s0) / 20.0 if window is None else as_positive(window, "window")
+        return q, s_prev, t, width, unique_rtol, lead
+
     def _grid_step(self, n_grid: int) -> float:
         """Parameter step of a grid of ``n_grid`` samples from :meth:`parameter_grid`."""
         s0, s1 = self._interval
@@ -644,14 +663,9 @@ class Curve(ABC):
         ClosestPoint
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self._dim, "p")
-        t = as_finite_scalar(t, "t")
-        unique_rtol = as_positive(unique_rtol, "unique_rtol")
-        lead = p.shape[:-1]
-        q = np.ascontiguousarray(p.reshape(-1, self._dim))
-        s_prev = _broadcast_parameter(s_previous, lead, "s_previous")
-        s0, s1 = self._interval
-        width = (s1 - s0) / 20.0 if window is None else as_positive(window, "window")
+        q, s_prev, t, width, unique_rtol, lead = self._local_arguments(
+            p, s_previous, t, window, unique_rtol)
+        s0 = self.interval[0]
         s_grid, index, sagitta = self._index_at(t)
         ds = self._grid_step(len(s_grid))
         nseg = index.n_segments

@@ -14,7 +14,6 @@ from ._base import (
     MAX_CANDIDATES,
     ClosestPoint,
     Curve,
-    _broadcast_parameter,
     _row_norm,
     _row_sum,
 )
@@ -408,13 +407,8 @@ class Polyline(Curve):
         ClosestPoint
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self.dim, "p")
-        as_finite_scalar(t, "t")
-        unique_rtol = as_positive(unique_rtol, "unique_rtol")
-        lead = p.shape[:-1]
-        q = np.ascontiguousarray(p.reshape(-1, self.dim))
-        s_prev = _broadcast_parameter(s_previous, lead, "s_previous")
-        width = self._cum[-1] / 20.0 if window is None else as_positive(window, "window")
+        q, s_prev, t, width, unique_rtol, lead = self._local_arguments(
+            p, s_previous, t, window, unique_rtol)
         center, half = self._window_segments(s_prev, width)
         res = _segments.closest_window(self._index, q, center, half,
                                        rtol=unique_rtol, atol=self._atol,

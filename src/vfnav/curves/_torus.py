@@ -30,7 +30,6 @@ from ._base import (
     MAX_CANDIDATES,
     ClosestPoint,
     Curve,
-    _broadcast_parameter,
     _FlatClosest,
     _global_limits,
     _refine_candidates,
@@ -397,14 +396,9 @@ class Torus(Curve):
         ClosestPoint
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self.dim, "p")
-        t = as_finite_scalar(t, "t")
-        unique_rtol = as_positive(unique_rtol, "unique_rtol")
-        lead = p.shape[:-1]
-        q = np.ascontiguousarray(p.reshape(-1, self.dim))
-        s_prev = _broadcast_parameter(s_previous, lead, "s_previous")
-        s0, s1 = self.interval
-        width = (s1 - s0) / 20.0 if window is None else as_positive(window, "window")
+        q, s_prev, t, width, unique_rtol, lead = self._local_arguments(
+            p, s_previous, t, window, unique_rtol)
+        s0 = self.interval[0]
         if isinstance(self._base, Polyline):
             return self._polyline_local(q, s_prev, width, unique_rtol, lead)
         s_grid, pts, slack = self._grid_at(t)

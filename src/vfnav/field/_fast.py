@@ -25,13 +25,14 @@ from .._jit import HAVE_NUMBA, njit, prange, run_parallel
 from ..curves import _segments
 from ..curves._base import DEFAULT_UNIQUE_RTOL
 from ..curves._polyline import _TANGENT_EPS, Polyline
+from ..curves._segments import _CHUNK, _PARALLEL_MIN_QUERIES
 from ._kernels import static_phi
+
+# Batches run in parallel, over chunks of _CHUNK points, from _PARALLEL_MIN_QUERIES points
+# (the closest-point search's own thresholds).
 
 __all__ = ["PolylineKernel", "polyline_kernel"]
 
-#: Batches from this many points run in parallel over chunks of :data:`_CHUNK` points.
-_PARALLEL_MIN_QUERIES = 256
-_CHUNK = 128
 
 #: Columns of the packed float table (at least 2 n + 3 for the segment rows, and the
 #: parameters' row).
@@ -44,8 +45,8 @@ _WIDTH = 10
  _F_GRID, _F_GRID_LEN, _F_WORK, _F_WORK_LEN, _F_OUT,
  _S_SEGS, _S_WORK, _S_WORK_LEN, _S_OUT, _H_SIZE) = range(31)
 # Layout of the parameters' row.
-(_P_GAIN, _P_SPEED, _P_SIGN, _P_RTOL, _P_ATOL, _P_STOP, _P_S_FINAL, _P_S_RAMP, _P_END_TOL,
- _P_TOTAL) = range(10)
+(_P_GAIN, _P_SPEED, _P_SIGN, _P_RTOL, _P_ATOL, _P_STOP, _P_S_FINAL, _P_S_RAMP,
+ _P_END_TOL) = range(9)
 
 #: Columns of the packed int table: a leaf's segment run uses two, the search's scratch
 #: table ``_segments._WORK_COLUMNS``.
@@ -125,9 +126,9 @@ class PolylineKernel:
         dirs = np.zeros((nseg, _WIDTH))
         dirs[:, :n] = curve._directions
         params = np.zeros((1, _WIDTH))
-        params[0, :_P_TOTAL + 1] = [gain[1], speed, -1.0 if reverse else 1.0,
-                                    DEFAULT_UNIQUE_RTOL, curve._atol, stop_distance, s_final,
-                                    s_ramp, end_tol, curve._cum[-1]]
+        params[0, :_P_END_TOL + 1] = [gain[1], speed, -1.0 if reverse else 1.0,
+                                      DEFAULT_UNIQUE_RTOL, curve._atol, stop_distance, s_final,
+                                      s_ramp, end_tol]
         self.table = self._pack(header, [(_R_SEG, seg), (_R_BOX, box), (_R_CAPSULE, capsule),
                                          (_R_DIRS, dirs), (_R_PARAMS, params),
                                          (_R_POINT, np.zeros((1, _WIDTH))),
@@ -164,24 +165,6 @@ class PolylineKernel:
             header[key] = offset
             offset += len(arr)
         return np.ascontiguousarray(np.concatenate([arr for _, arr in blocks]))
-
-    def velocity_one(self, p: np.ndarray) -> np.ndarray | None:
-        """The field at one point.
-
-        Parameters
-        ----------
-        p : numpy.ndarray, shape (n,)
-            ``float64`` C-contiguous query point.
-
-        Returns
-        -------
-        numpy.ndarray or None
-            The velocity, or None when ``p`` is not finite (the caller reports it).
-        """
-        out = np.empty(self.dim)
-        if self.one(p, self.table, self.floats, self.ints, self.pairs, out) != _OK:
-            return None
-        return out
 
     def velocity_batch(self, points: np.ndarray) -> np.ndarray | None:
         """The field at a batch of points.
