@@ -597,6 +597,53 @@ def test_grid_gives_the_tree_results(kind, n_vert, dim, closed):
     _same_results(S.closest_window(grid, x, c, 3), S.closest_window(tree, x, c, 3))
 
 
+def _nearest_rows(index, x, rtol=1e-9, atol=1e-12):
+    seg = np.empty(len(x), dtype=np.int64)
+    u = np.empty(len(x))
+    S.nearest_rows(0, len(x), x, index.seg_data, index.closed, index.node_capsule,
+                   index.node_segments, index.dim_tag, rtol, atol, index.grid_f, index.grid_i,
+                   np.empty(index.dim), seg, u)
+    return seg, u
+
+
+@pytest.mark.parametrize("kind,n_vert,dim,closed", GRID_CASES)
+def test_nearest_rows_is_the_global_minimizer_of_closest(kind, n_vert, dim, closed):
+    # The nearest-only search keeps the smallest (D^2, segment) among the local minima: what
+    # closest() reports first, bit for bit, at random points, on cell walls, at the vertices
+    # and midpoints (distance 0, ties between segments) and outside the grid (segment -1).
+    rng = np.random.default_rng(zlib.crc32(f"nearest-{kind}-{n_vert}-{dim}-{closed}".encode()))
+    v = make_curve(kind, n_vert, dim, rng)
+    index = S.build_index(v, closed, grid=True)
+    res, _ = _grid_cells(index)
+    lo, inv = index.grid_f[:dim], index.grid_f[dim:2 * dim]
+    walls = lo + rng.integers(0, res + 1, size=(60, dim)) / inv
+    far = v.mean(axis=0) + 10.0 * (v.max(axis=0) - v.min(axis=0)) * rng.normal(size=(20, dim))
+    x = np.ascontiguousarray(np.concatenate([make_queries(v, closed, rng), walls, v,
+                                             0.5 * (v[1:] + v[:-1]), far]))
+    seg, u = _nearest_rows(index, x)
+    ref = S.closest(index, x)
+    k = np.floor((x - lo) * inv)  # the cell index as the kernel computes it
+    inside = np.all((k >= 0) & (k < res), axis=1)
+    assert np.all(seg[~inside] == -1) and np.all(seg[inside] >= 0)
+    assert inside.sum() >= 2 * len(v) - 1  # the vertices and midpoints at least
+    np.testing.assert_array_equal(seg[inside], ref.seg[inside])
+    np.testing.assert_array_equal(u[inside], ref.u[inside])
+    # Tolerances beyond what the grid serves, or no grid: every query is left to the tree.
+    assert np.all(_nearest_rows(index, x, rtol=0.3)[0] == -1)
+    assert np.all(_nearest_rows(S.build_index(v, closed), x)[0] == -1)
+
+
+def test_grid_seeds_are_the_closest_segments_to_the_centres():
+    rng = np.random.default_rng(12)
+    v = make_curve("walk", 300, 3, rng)
+    index = S.build_index(v, False, grid=True)
+    res, n_cells = _grid_cells(index)
+    lo, size = index.grid_f[:3], index.grid_f[9:12]
+    seeds = index.grid_i[3 + n_cells + 1:3 + 2 * n_cells + 1]
+    centres = lo + (np.indices(res).reshape(3, -1).T + 0.5) * size
+    np.testing.assert_array_equal(seeds, S.closest(index, np.ascontiguousarray(centres)).seg)
+
+
 def test_grid_lists_are_complete_and_sorted():
     # The invariant the exactness rests on, checked directly: for random points of random
     # cells, the leaf holding the brute-force minimizer is in the cell's list.

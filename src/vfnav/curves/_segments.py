@@ -132,7 +132,8 @@ class SegmentIndex:
     grid_i : numpy.ndarray of int64
         The grid of leaf lists (see the module docstring): the cells per axis (``n`` values),
         the start of each cell's list (``C + 1`` positions in ``grid_i`` for ``C`` cells,
-        row-major), then the lists of leaf nodes. Empty without a grid.
+        row-major), the seed of each cell (the segment closest to its centre: ``C`` values),
+        then the lists of leaf nodes. Empty without a grid.
     grid_f : numpy.ndarray of float64, shape like ``grid_i``
         The grid's lower corner, the inverse cell size per axis, the largest ``rtol`` and
         ``atol`` it serves, the half diagonal ``h`` of a cell and the cell size per axis (the
@@ -397,12 +398,12 @@ def _with_grid(index: SegmentIndex, n_leaf: int) -> SegmentIndex:
     h = 0.5 * float(np.sqrt(np.sum(cell * cell))) * (1.0 + _GRID_SLACK) + (
         64.0 * np.finfo(np.float64).eps * math.sqrt(n) * scale)
     atol = _GRID_ATOL_REL * float(np.max(ext))
-    starts, nodes, bounds = _build_grid(index.seg_data, index.closed, index.node_box,
-                                        index.node_right, index.node_segments,
-                                        index.node_capsule, index.depth, index.dim_tag, lo, cell,
-                                        res, h, _GRID_RTOL, atol)
-    head = n + len(starts)
-    grid_i = np.concatenate([res, starts + head, nodes])
+    starts, seeds, nodes, bounds = _build_grid(index.seg_data, index.closed, index.node_box,
+                                               index.node_right, index.node_segments,
+                                               index.node_capsule, index.depth, index.dim_tag,
+                                               lo, cell, res, h, _GRID_RTOL, atol)
+    head = n + len(starts) + len(seeds)
+    grid_i = np.concatenate([res, starts + head, seeds, nodes])
     grid_f = np.zeros(len(grid_i))
     grid_f[:3 * n + 3] = np.concatenate([lo, 1.0 / cell, [_GRID_RTOL, atol, h], cell])
     grid_f[head:] = bounds
@@ -414,8 +415,9 @@ def _with_grid(index: SegmentIndex, n_leaf: int) -> SegmentIndex:
 @njit(cache=True)
 def _build_grid(seg_data, closed, node_box, node_right, node_segments, node_capsule, depth,
                 dim_tag, lo, cell, res, h, rtol, atol):
-    """Each cell's list of leaves, nearest first: the offsets (``C + 1``), the leaf nodes and
-    the lower bounds of their distances from the cell's centre.
+    """Each cell's list of leaves, nearest first: the offsets (``C + 1``), the seed segments
+    (the closest to each cell's centre), the leaf nodes and the lower bounds of their distances
+    from the cell's centre.
 
     A leaf enters the list of the cell of centre ``c`` when a lower bound of its distance
     from ``c`` (the larger of the distances to its box and to its capsule) is within
@@ -467,15 +469,7 @@ def _build_grid(seg_data, closed, node_box, node_right, node_segments, node_caps
                 stack[sp + 1] = node_right[node]
                 sp += 2
                 continue
-            tn = 0.0
-            for a in range(dim):
-                tn += (centres[c, a] - node_capsule[node, a]) * node_capsule[node, dim + a]
-            l2 = node_capsule[node, 2 * dim]
-            u = min(max(tn / l2 if l2 > 0.0 else 0.0, 0.0), 1.0)
-            c2 = 0.0
-            for a in range(dim):
-                r = centres[c, a] - (node_capsule[node, a] + u * node_capsule[node, dim + a])
-                c2 += r * r
+            c2 = _chord_d2(centres, c, node_capsule, node, dim)
             lb = max(math.sqrt(b2), math.sqrt(c2) - node_capsule[node, 2 * dim + 1])
             if lb > reach:
                 continue
@@ -495,7 +489,7 @@ def _build_grid(seg_data, closed, node_box, node_right, node_segments, node_caps
             bounds[total + k] = found_lb[order[k]]
         total += n_found
     starts[n_cells] = total
-    return starts, nodes[:total].copy(), bounds[:total].copy()
+    return starts, out_seg, nodes[:total].copy(), bounds[:total].copy()
 
 
 # --------------------------------------------------------------------------------- kernels
@@ -524,6 +518,125 @@ def _segment_d2(x, seg_data, i, dim):
         r = x[a] - (seg_data[i + 1, a] if uc >= 1.0 else f)
         d2 += r * r
     return d2, u, uc
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _clamps_to_end(x, seg_data, i, dim):
+    """Whether the projection of ``x`` on segment ``i`` clamps to its end vertex (``u >= 1``)."""
+    tn = 0.0
+    for a in range(dim):
+        tn += (x[a] - seg_data[i, a]) * seg_data[i, dim + a]
+    l2 = seg_data[i, 2 * dim]
+    return l2 > 0.0 and tn / l2 >= 1.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _chord_d2(points, q, node_capsule, node, dim):
+    """Squared distance from ``points[q]`` to the chord of a leaf's capsule (its radius is
+    ``node_capsule[node, 2 n + 1]``)."""
+    tn = 0.0
+    for a in range(dim):
+        tn += (points[q, a] - node_capsule[node, a]) * node_capsule[node, dim + a]
+    l2 = node_capsule[node, 2 * dim]
+    u = min(max(tn / l2 if l2 > 0.0 else 0.0, 0.0), 1.0)
+    c2 = 0.0
+    for a in range(dim):
+        r = points[q, a] - (node_capsule[node, a] + u * node_capsule[node, dim + a])
+        c2 += r * r
+    return c2
+
+
+@njit(cache=True, inline="always")
+def _grid_serves(grid_f, grid_i, rtol, atol, dim):
+    """Whether there is a grid and it serves the tolerances ``rtol`` and ``atol``."""
+    return grid_i.shape[0] > 0 and rtol <= grid_f[2 * dim] and atol <= grid_f[2 * dim + 1]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _grid_cell(x, grid_f, grid_i, dim):
+    """The cell of ``x`` in the grid: the positions ``[start, stop)`` of its list of leaves in
+    ``grid_i``, its seed segment and the distance of ``x`` from its centre; ``(0, -1, -1, 0)``
+    when ``x`` is outside the grid."""
+    cell = 0
+    e2 = 0.0
+    for a in range(dim):
+        k = math.floor((x[a] - grid_f[a]) * grid_f[dim + a])
+        if not 0 <= k < grid_i[a]:
+            return 0, -1, -1, 0.0
+        cell = cell * grid_i[a] + int(k)
+        e = x[a] - (grid_f[a] + (k + 0.5) * grid_f[2 * dim + 3 + a])  # from the centre
+        e2 += e * e
+    n_cells = (grid_i[dim] - dim - 1) // 2  # the lists start after C + 1 starts and C seeds
+    return (grid_i[dim + cell], grid_i[dim + cell + 1], grid_i[dim + n_cells + 1 + cell],
+            math.sqrt(e2))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, dim_tag, rtol,
+                 atol, grid_f, grid_i, x, out_seg, out_u):
+    """The global minimizers ``(segment, u)`` of queries ``[q0, q1)`` from their cells' lists.
+
+    What :func:`closest` reports as the global minimizer, bit for bit, without the other
+    minimizers: the smallest ``(D^2, segment)`` among the local minima, with the same pruning
+    radius. It keeps one best minimum instead of a sorted buffer and starts from the cell's
+    seed, so it tests fewer and cheaper candidates: for a field, which needs the global
+    minimizer only. A query outside the grid gets segment ``-1`` (all of them when there is no
+    grid or the tolerances are beyond what it serves); the caller searches those with
+    :func:`_query_rows`. ``x`` is ``n``-float scratch.
+
+    The loop over the queries is inside on purpose: inlined into a caller's loop one query at
+    a time, the same code runs about 30 % slower.
+    """
+    dim = len(dim_tag)
+    nseg = seg_data.shape[0] - 1
+    served = _grid_serves(grid_f, grid_i, rtol, atol, dim)
+    for q in range(q0, q1):
+        out_seg[q] = -1
+        if not served:
+            continue
+        x_size = 0.0
+        for a in range(dim):
+            x[a] = points[q, a]
+            x_size = max(x_size, abs(x[a]))
+        c_pos, c_end, seed, from_centre = _grid_cell(x, grid_f, grid_i, dim)
+        if seed < 0:
+            continue
+        slack = _CAPSULE_SLACK * math.sqrt(dim) * x_size
+        d2, u, uc = _segment_d2(x, seg_data, seed, dim)
+        radius = _radius(d2, rtol, atol)
+        radius2 = radius * radius * (1.0 + _PRUNE_SLACK)
+        best_d2 = np.inf
+        best_seg = -1
+        best_u = 0.0
+        while c_pos < c_end:
+            if grid_f[c_pos] > (radius + from_centre) * (1.0 + _GRID_SLACK):
+                break  # the rest of the list is beyond the radius
+            node = grid_i[c_pos]
+            c_pos += 1
+            reach = radius + node_capsule[node, 2 * dim + 1] + slack
+            if _chord_d2(points, q, node_capsule, node, dim) > reach * reach:
+                continue
+            for i in range(node_segments[node, 0], node_segments[node, 1]):
+                d2, u, uc = _segment_d2(x, seg_data, i, dim)
+                if d2 > radius2:
+                    continue
+                if d2 > best_d2 or (d2 == best_d2 and i > best_seg):
+                    continue
+                # A local minimum along the polyline (as in _query_rows, without a window)?
+                if not 0.0 < u < 1.0:
+                    if u <= 0.0:
+                        if (closed or i > 0) and not _clamps_to_end(
+                                x, seg_data, i - 1 if i > 0 else nseg - 1, dim):
+                            continue
+                    elif closed or i < nseg - 1:
+                        continue
+                best_d2 = d2
+                best_seg = i
+                best_u = uc
+                radius = _radius(d2, rtol, atol)
+                radius2 = radius * radius * (1.0 + _PRUNE_SLACK)
+        out_seg[q] = best_seg
+        out_u[q] = best_u
 
 
 @njit(cache=True)
@@ -621,11 +734,18 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
         radius2 = np.inf
         best_seg = 0
         best_u = 0.0
-        if q > q0 and not windowed:
-            # Warm start: the previous query's segment bounds the distance (consecutive
-            # points of a trajectory are close). Only the radius starts lower, never below
-            # the final one, so every minimum within the final radius is still collected.
-            best_seg = out_seg[q - 1]
+        # The cell's list of leaves [c_pos, c_end) when the query is inside the grid.
+        c_pos, c_end, seed, from_centre = 0, -1, -1, 0.0
+        if not windowed and _grid_serves(grid_f, grid_i, rtol, atol, dim):
+            c_pos, c_end, seed, from_centre = _grid_cell(x, grid_f, grid_i, dim)
+        if seed < 0 and q > q0 and not windowed:
+            seed = out_seg[q - 1]
+        if seed >= 0:
+            # Warm start: the cell's seed, else the previous query's segment (consecutive
+            # points of a trajectory are close), bounds the distance. Only the radius starts
+            # lower, never below the final one, so every minimum within the final radius is
+            # still collected.
+            best_seg = seed
             best_d2, u, best_u = _segment_d2(x, seg_data, best_seg, dim)
             radius = _radius(best_d2, rtol, atol)
             radius2 = radius * radius * (1.0 + _PRUNE_SLACK)
@@ -633,26 +753,6 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
         stack_node[0] = 0
         stack_lb[0] = 0.0
         sp = 1
-        # The cell's list of leaves [c_pos, c_end) when the query is inside the grid.
-        c_pos = 0
-        c_end = -1
-        from_centre = 0.0
-        if (grid_i.shape[0] > 0 and not windowed and rtol <= grid_f[2 * dim]
-                and atol <= grid_f[2 * dim + 1]):
-            cell = 0
-            e2 = 0.0
-            for a in range(dim):
-                k = math.floor((x[a] - grid_f[a]) * grid_f[dim + a])
-                if not 0 <= k < grid_i[a]:
-                    cell = -1
-                    break
-                cell = cell * grid_i[a] + int(k)
-                e = x[a] - (grid_f[a] + (k + 0.5) * grid_f[2 * dim + 3 + a])  # the centre
-                e2 += e * e
-            if cell >= 0:
-                c_pos = grid_i[dim + cell]
-                c_end = grid_i[dim + cell + 1]
-                from_centre = math.sqrt(e2)
         while True:
             if c_end >= 0:
                 # The rest of the list is beyond the radius: a leaf at least ``lb`` from the
@@ -699,17 +799,8 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
             if node < 0:
                 continue
             # Skip the leaf when its capsule is beyond the radius.
-            tn = 0.0
-            for a in range(dim):
-                tn += (x[a] - node_capsule[node, a]) * node_capsule[node, dim + a]
-            l2 = node_capsule[node, 2 * dim]
-            u = min(max(tn / l2 if l2 > 0.0 else 0.0, 0.0), 1.0)
-            c2 = 0.0
-            for a in range(dim):
-                r = x[a] - (node_capsule[node, a] + u * node_capsule[node, dim + a])
-                c2 += r * r
             reach = radius + node_capsule[node, 2 * dim + 1] + slack
-            if c2 > reach * reach:
+            if _chord_d2(points, q, node_capsule, node, dim) > reach * reach:
                 continue
             # Leaf: its run of segments within the window (two parts when the window wraps).
             for part in range(2):
@@ -736,11 +827,7 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
                     elif u <= 0.0:  # start vertex: if the previous segment clamps to it too
                         if wrap or pos > 0:
                             p = i - 1 if i > 0 else nseg - 1
-                            tp = 0.0
-                            for a in range(dim):
-                                tp += (x[a] - seg_data[p, a]) * seg_data[p, dim + a]
-                            lp = seg_data[p, 2 * dim]
-                            if not (lp > 0.0 and tp / lp >= 1.0):
+                            if not _clamps_to_end(x, seg_data, p, dim):
                                 continue
                             set_first, set_count = p, 2
                         else:

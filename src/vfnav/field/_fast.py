@@ -338,15 +338,21 @@ def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out_seg, out_u, 
     seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i = (
         _tables(table, floats, ints, pairs))
     prm = table[ints[_R_PARAMS]]
+    closed = ints[_H_CLOSED] != 0
     no_window = ints[:0]
-    _segments._query_block(r0, r1, points, seg_data, ints[_H_CLOSED] != 0, node_box,
-                           node_right, node_segments, node_capsule, ints[_H_DEPTH], dim_tag,
-                           False, no_window, no_window, prm[_P_RTOL], prm[_P_ATOL], out_seg,
-                           out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i)
     n = ints[_H_DIM]
-    scratch = np.empty(2 * n)
+    scratch = np.empty(3 * n)
+    _segments.nearest_rows(r0, r1, points, seg_data, closed, node_capsule, node_segments,
+                           dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f, grid_i,
+                           scratch[2 * n:], out_seg, out_u)
+    for q in range(r0, r1):
+        if out_seg[q] < 0:  # outside the grid (or none): the tree
+            _segments._query_block(q, q + 1, points, seg_data, closed, node_box, node_right,
+                                   node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False,
+                                   no_window, no_window, prm[_P_RTOL], prm[_P_ATOL], out_seg,
+                                   out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i)
     _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, out, scratch[:n],
-            scratch[n:])
+            scratch[n:2 * n])
 
 
 #: Signatures of the kernels: the only argument types they accept (any other raises
@@ -394,11 +400,16 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
             _tables(table, floats, ints, pairs))
         prm = table[ints[_R_PARAMS]]
         nf = work_f.shape[0] - 2 * n
-        _segments._query_rows(0, 1, points, seg_data, ints[_H_CLOSED] != 0, node_box,
-                              node_right, node_segments, node_capsule, ints[_H_DEPTH], dim_tag,
-                              False, work_i[:0], work_i[:0], prm[_P_RTOL], prm[_P_ATOL], seg, u,
-                              dist, nmin, cseg, cu, work_f[:nf], work_i, work_rows, grid_f,
-                              grid_i)
+        closed = ints[_H_CLOSED] != 0
+        _segments.nearest_rows(0, 1, points, seg_data, closed, node_capsule, node_segments,
+                               dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f, grid_i,
+                               work_f[nf:nf + n], seg, u)
+        if seg[0] < 0:  # outside the grid (or none): the tree
+            _segments._query_rows(0, 1, points, seg_data, closed, node_box, node_right,
+                                  node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False,
+                                  work_i[:0], work_i[:0], prm[_P_RTOL], prm[_P_ATOL], seg, u,
+                                  dist, nmin, cseg, cu, work_f[:nf], work_i, work_rows, grid_f,
+                                  grid_i)
         _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work_f[nf:nf + n],
                 work_f[nf + n:])
         for a in range(n):
