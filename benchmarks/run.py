@@ -120,8 +120,23 @@ def _load() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else []
 
 
+def speed_probe() -> float:
+    """The machine's speed now: median ms of a fixed numpy workload (sorting 2**20 doubles).
+
+    The VM's speed changes from minute to minute for all code alike; the probe at the start
+    and the end of a run shows how fast the machine was while the cases ran, so runs can be
+    compared (a run with a 1.5x slower probe ran on a 1.5x slower machine)."""
+    x = np.random.default_rng(0).random(2 ** 20)
+    times = []
+    for _ in range(7):
+        t0 = time.perf_counter()
+        np.sort(x, kind="quicksort")
+        times.append(time.perf_counter() - t0)
+    return round(float(np.median(times)) * 1e3, 2)
+
+
 def machine_info() -> dict[str, Any]:
-    """CPU, cores, versions and the load average (1, 5, 15 min) now."""
+    """CPU, cores, versions, the load average (1, 5, 15 min) and the speed probe now."""
     import scipy
 
     try:
@@ -134,6 +149,7 @@ def machine_info() -> dict[str, Any]:
             "platform": platform.platform(), "python": platform.python_version(),
             "numpy": np.__version__, "scipy": scipy.__version__, **nb,
             "git": _git_revision(), "load_average_start": _load(),
+            "speed_probe_ms_start": speed_probe(),
             "date": time.strftime("%Y-%m-%d %H:%M:%S %z")}
 
 
@@ -555,7 +571,9 @@ def markdown(report: dict[str, Any], baseline: dict[str, Any] | None = None) -> 
     lines = [f"Machine: {m['cpu_model']}, {m['logical_cores']} logical cores, "
              f"{m['numba_threads']} numba threads; Python {m['python']}, numpy {m['numpy']}, "
              f"numba {m['numba']}; load average {m['load_average_start']} at the start, "
-             f"{m.get('load_average_end')} at the end; {m['date']}"
+             f"{m.get('load_average_end')} at the end; speed probe (sorting 2^20 doubles) "
+             f"{m.get('speed_probe_ms_start')} ms at the start, {m.get('speed_probe_ms_end')} ms "
+             f"at the end; {m['date']}"
              f"{' (quick run)' if report.get('quick') else ''}.", ""]
     head = "| case | queries | median | IQR | unit | per query |"
     sep = "|---|---|---:|---:|---|---:|"
@@ -623,7 +641,8 @@ def main(argv: list[str] | None = None) -> int:
     info = machine_info()
     print(f"vfnav benchmarks ({'quick' if quick else 'full'}) on {info['cpu_model']}, "
           f"{info['logical_cores']} logical cores, {info['numba_threads']} numba threads, "
-          f"load average {info['load_average_start']}")
+          f"load average {info['load_average_start']}, speed probe "
+          f"{info['speed_probe_ms_start']} ms")
     print(f"Python {info['python']}, numpy {info['numpy']}, numba {info['numba']}, "
           f"scipy {info['scipy']}, git {info['git']}")
     print("median and IQR over repeats; cpu = process CPU time (summed over threads)\n")
@@ -683,6 +702,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{c['single_calls']} single calls: max {c['max_error']:.2e} ({worst}) "
               f"{'ok' if c['ok'] else 'FAILED'}")
     info["load_average_end"] = _load()
+    info["speed_probe_ms_end"] = speed_probe()
     report = {"suite": "vfnav benchmarks/run.py", "quick": quick, "machine": info,
               "parameters": {"speed": SPEED, "gain": f"atan(k_f={K_F})", "quadcopter": QUAD,
                              "thesis_us_per_arrow": THESIS_US_PER_ARROW,
@@ -701,7 +721,8 @@ def main(argv: list[str] | None = None) -> int:
     os.makedirs(os.path.dirname(out), exist_ok=True)
     with open(out, "w") as fh:
         json.dump(report, fh, indent=1)
-    print(f"\nload average at the end {info['load_average_end']}; JSON written to {out}")
+    print(f"\nload average at the end {info['load_average_end']}, speed probe "
+          f"{info['speed_probe_ms_end']} ms; JSON written to {out}")
     bad = [c["check"] for c in checks if not c["ok"]]
     if bad:
         print(f"EXACTNESS FAILED: {', '.join(bad)}", file=sys.stderr)

@@ -21,7 +21,11 @@ some point of the cell: with ``c`` the cell's centre and ``h`` its half diagonal
 ``x`` of the cell has ``D(x) <= D(c) + h``, and a leaf whose capsule is farther than
 ``(D(c) + h)(1 + rtol) + atol + h`` from ``c`` is farther than the pruning radius from every
 such ``x``. A query inside the grid scans its cell's list with the same leaf tests instead of
-descending the tree: for points far from the curve the descent was most of the cost.
+descending the tree: for points far from the curve the descent was most of the cost. Each cell
+also keeps a seed, the segment closest to its centre: its distance from the query starts the
+pruning radius close to the final one, so the scan tests few leaves. A field needs only the
+global minimizer; :func:`nearest_rows` finds it over the cell's list without the buffer of
+minima that :func:`closest` keeps for the other minimizers (the same minimizer, bit for bit).
 
 Local minima and distinct minimizers
 ------------------------------------

@@ -1,10 +1,11 @@
 """The field (3.30) of a polyline from query point to velocity in one compiled kernel.
 
 :meth:`vfnav.VectorField.velocity` uses this path for a static polyline with a built-in gain
-when numba is installed: the exact global closest point (the compiled bounding-volume search of
-:mod:`vfnav.curves._segments`), the tangent of the rounded corner at a vertex (3.13), and the
-field (3.30) with the stop ramp of an open polyline, all in compiled code, for one point or a
-batch (in parallel from :data:`_PARALLEL_MIN_QUERIES` points). It computes what the numpy path
+when numba is installed: the exact global closest point (the nearest-only search over the grid
+of :mod:`vfnav.curves._segments`, its bounding-volume tree outside the grid), the tangent of
+the rounded corner at a vertex (3.13), and the field (3.30) with the stop ramp of an open
+polyline, all in compiled code, for one point or a batch (in parallel from
+:data:`_PARALLEL_MIN_QUERIES` points). It computes what the numpy path
 (:meth:`vfnav.VectorField.evaluate`) computes, in the same order of operations; the tests
 compare the two. The numpy path stays the reference and serves everything else: tie-breaks
 with a previous velocity, time-varying and parametric curves, a user's gain, the full record.
@@ -288,13 +289,14 @@ def _tables(table, floats, ints, pairs):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, vec, tan):
+def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, vec, tan,
+            dim_tag):
     """The field (3.30) of the queries ``[r0, r1)`` from their closest points into ``vel``.
 
     ``vec`` and ``tan`` are ``n``-float scratch; ``points`` and ``vel`` may have more columns
-    than they use.
+    than they use; ``dim_tag`` holds ``n`` zeros (the dimension as a compile-time constant).
     """
-    n = ints[_H_DIM]
+    n = len(dim_tag)
     nseg = ints[_H_NSEG]
     closed = ints[_H_CLOSED] != 0
     prm = table[ints[_R_PARAMS]]
@@ -331,28 +333,37 @@ def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, ve
 
 
 @njit(cache=True, error_model="numpy")
-def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out_seg, out_u, out_dist,
-           out_nmin, out_cseg, out_cu, out):
-    """Closest points (the search, not inlined: one call per block) and the field of the
-    queries ``[r0, r1)`` of a batch."""
+def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
+    """The closest points and the field of the queries ``[r0, r1)`` of a batch.
+
+    The block's closest points live in arrays of its own size (small: a batch allocates
+    nothing of its size but the velocities). A query outside the grid takes the tree search,
+    not inlined (it is rare), through one-row outputs.
+    """
     seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i = (
         _tables(table, floats, ints, pairs))
     prm = table[ints[_R_PARAMS]]
     closed = ints[_H_CLOSED] != 0
     no_window = ints[:0]
     n = ints[_H_DIM]
+    pts = points[r0:r1]
+    m = r1 - r0
+    seg = np.empty(m, dtype=np.int64)
+    u = np.empty(m)
     scratch = np.empty(3 * n)
-    _segments.nearest_rows(r0, r1, points, seg_data, closed, node_capsule, node_segments,
-                           dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f, grid_i,
-                           scratch[2 * n:], out_seg, out_u)
-    for q in range(r0, r1):
-        if out_seg[q] < 0:  # outside the grid (or none): the tree
-            _segments._query_block(q, q + 1, points, seg_data, closed, node_box, node_right,
+    _segments.nearest_rows(0, m, pts, seg_data, closed, node_capsule, node_segments, dim_tag,
+                           prm[_P_RTOL], prm[_P_ATOL], grid_f, grid_i, scratch[2 * n:], seg, u)
+    for q in range(m):
+        if seg[q] < 0:  # outside the grid (or none): the tree
+            o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(1, 1)
+            _segments._query_block(0, 1, pts[q:q + 1], seg_data, closed, node_box, node_right,
                                    node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False,
-                                   no_window, no_window, prm[_P_RTOL], prm[_P_ATOL], out_seg,
-                                   out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i)
-    _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, out, scratch[:n],
-            scratch[n:2 * n])
+                                   no_window, no_window, prm[_P_RTOL], prm[_P_ATOL], o_seg, o_u,
+                                   o_dist, o_nmin, o_cseg, o_cu, grid_f, grid_i)
+            seg[q] = o_seg[0]
+            u[q] = o_u[0]
+    _fields(0, m, pts, table, ints, seg_data, dirs, seg, u, out[r0:r1], scratch[:n],
+            scratch[n:2 * n], dim_tag)
 
 
 #: Signatures of the kernels: the only argument types they accept (any other raises
@@ -411,7 +422,7 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
                                   dist, nmin, cseg, cu, work_f[:nf], work_i, work_rows, grid_f,
                                   grid_i)
         _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work_f[nf:nf + n],
-                work_f[nf + n:])
+                work_f[nf + n:], dim_tag)
         for a in range(n):
             out[a] = vel[0, a]
         return _OK
@@ -422,9 +433,7 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         m = points.shape[0]
         if not _finite_rows(points):
             return _NOT_FINITE
-        seg, u, dist, nmin, cseg, cu = _segments.outputs(m, 1)
-        _block(0, m, points, table, floats, ints, pairs, dim_tag, seg, u, dist, nmin, cseg, cu,
-               out)
+        _block(0, m, points, table, floats, ints, pairs, dim_tag, out)
         return _OK
 
     @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
@@ -433,11 +442,10 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         m = points.shape[0]
         if not _finite_rows(points):
             return _NOT_FINITE
-        seg, u, dist, nmin, cseg, cu = _segments.outputs(m, 1)
         n_chunk = (m + _CHUNK - 1) // _CHUNK
         for c in prange(n_chunk):
             _block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, table, floats, ints, pairs,
-                   dim_tag, seg, u, dist, nmin, cseg, cu, out)
+                   dim_tag, out)
         return _OK
 
     return one, serial, parallel

@@ -242,6 +242,11 @@ class VectorField:
         # The compiled path of ``velocity`` (static polylines with a built-in gain).
         self._fast = None if self._singular_tree is not None else polyline_kernel(
             self, _END_RTOL * self._span)
+        # Its one-point call as a tuple (kernel, point shape, dimension, the four tables):
+        # one attribute lookup instead of seven on a path of about a microsecond.
+        fast = self._fast
+        self._fast_one = None if fast is None else (fast.one, fast.shape, fast.dim, fast.table,
+                                                    fast.floats, fast.ints, fast.pairs)
 
     @property
     def dim(self) -> int:
@@ -334,22 +339,22 @@ class VectorField:
         (:mod:`vfnav.field._fast`): about a microsecond per call for one point, batches in
         parallel. It gives what :meth:`evaluate` gives, to rounding.
         """
-        fast = self._fast
-        if fast is not None and previous is None and (
+        one = self._fast_one
+        if one is not None and previous is None and (
                 (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
             # The compiled path. Its kernels accept float64 C-contiguous arrays only (numba
             # raises TypeError for others: they take the numpy path, which converts them);
             # the shape is checked here, finiteness in the kernel.
             try:
-                if p.__class__ is np.ndarray and p.shape == fast.shape:
-                    out = np.empty(fast.dim)
-                    if fast.one(p, fast.table, fast.floats, fast.ints, fast.pairs, out) == 0:
+                if p.__class__ is np.ndarray and p.shape == one[1]:
+                    out = np.empty(one[2])
+                    if one[0](p, one[3], one[4], one[5], one[6], out) == 0:
                         return out
                 else:
                     q = p if p.__class__ is np.ndarray else _as_float_array(p)
-                    if q is not None and q.ndim > 1 and q.shape[-1] == fast.dim:
-                        out = fast.velocity_batch(np.ascontiguousarray(
-                            q.reshape(-1, fast.dim), dtype=np.float64))
+                    if q is not None and q.ndim > 1 and q.shape[-1] == one[2]:
+                        out = self._fast.velocity_batch(np.ascontiguousarray(
+                            q.reshape(-1, one[2]), dtype=np.float64))
                         if out is not None:
                             return out.reshape(q.shape)
             except TypeError:
