@@ -641,7 +641,10 @@ def test_grid_seeds_are_the_closest_segments_to_the_centres():
     lo, size = index.grid_f[:3], index.grid_f[9:12]
     seeds = index.grid_i[3 + n_cells + 1:3 + 2 * n_cells + 1]
     centres = lo + (np.indices(res).reshape(3, -1).T + 0.5) * size
-    np.testing.assert_array_equal(seeds, S.closest(index, np.ascontiguousarray(centres)).seg)
+    # Against brute force: the seed's distance is the smallest (ties may pick either segment).
+    d2 = brute(v, False, centres)[0]
+    np.testing.assert_allclose(d2[np.arange(len(centres)), seeds], d2.min(axis=1),
+                               rtol=RTOL_DISTANCE)
 
 
 def test_grid_lists_are_complete_and_sorted():
