@@ -127,10 +127,12 @@ def speed_probe() -> float:
     and the end of a run shows how fast the machine was while the cases ran, so runs can be
     compared (a run with a 1.5x slower probe ran on a 1.5x slower machine)."""
     x = np.random.default_rng(0).random(2 ** 20)
+    y = x.copy()
     times = []
     for _ in range(7):
+        y[:] = x  # in place: no allocation, so no page faults in the timing
         t0 = time.perf_counter()
-        np.sort(x, kind="quicksort")
+        y.sort(kind="quicksort")
         times.append(time.perf_counter() - t0)
     return round(float(np.median(times)) * 1e3, 2)
 

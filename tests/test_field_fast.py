@@ -68,7 +68,17 @@ FIELDS = [
      gains.atan(2.0), False, 0.0),
     ("open 3D", lambda: curves.Polyline.from_points(_knot(200)[:120], closed=False),
      gains.atan(1.0), False, None),
+    # More leaves than a grid serves: every block searches the tree.
+    ("long knot without a grid", lambda: curves.Polyline.from_points(_knot(40_000),
+                                                                     closed=True),
+     gains.atan(1.5), False, None),
 ]
+
+
+def test_the_long_knot_has_no_grid():
+    # What the "long knot without a grid" case above is for.
+    curve = FIELDS[-1][1]()
+    assert curve._index.grid_i.size == 0 and curve.vertices.shape[0] > 32_768
 
 
 @pytest.mark.parametrize("name,make,gain,reverse,stop", FIELDS, ids=[f[0] for f in FIELDS])

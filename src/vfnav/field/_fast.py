@@ -337,8 +337,9 @@ def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
     """The closest points and the field of the queries ``[r0, r1)`` of a batch.
 
     The block's closest points live in arrays of its own size (small: a batch allocates
-    nothing of its size but the velocities). A query outside the grid takes the tree search,
-    not inlined (it is rare), through one-row outputs.
+    nothing of its size but the velocities). With a grid, a query outside it takes the tree
+    search, not inlined (it is rare), through one-row outputs; without one, the whole block
+    does.
     """
     seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i = (
         _tables(table, floats, ints, pairs))
@@ -348,20 +349,29 @@ def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
     n = ints[_H_DIM]
     pts = points[r0:r1]
     m = r1 - r0
-    seg = np.empty(m, dtype=np.int64)
-    u = np.empty(m)
+    rtol = prm[_P_RTOL]
+    atol = prm[_P_ATOL]
     scratch = np.empty(3 * n)
-    _segments.nearest_rows(0, m, pts, seg_data, closed, node_capsule, node_segments, dim_tag,
-                           prm[_P_RTOL], prm[_P_ATOL], grid_f, grid_i, scratch[2 * n:], seg, u)
-    for q in range(m):
-        if seg[q] < 0:  # outside the grid (or none): the tree
-            o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(1, 1)
-            _segments._query_block(0, 1, pts[q:q + 1], seg_data, closed, node_box, node_right,
-                                   node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False,
-                                   no_window, no_window, prm[_P_RTOL], prm[_P_ATOL], o_seg, o_u,
-                                   o_dist, o_nmin, o_cseg, o_cu, grid_f, grid_i)
-            seg[q] = o_seg[0]
-            u[q] = o_u[0]
+    if _segments._grid_serves(grid_f, grid_i, rtol, atol, n):
+        seg = np.empty(m, dtype=np.int64)
+        u = np.empty(m)
+        _segments.nearest_rows(0, m, pts, seg_data, closed, node_capsule, node_segments,
+                               dim_tag, rtol, atol, grid_f, grid_i, scratch[2 * n:], seg, u)
+        for q in range(m):
+            if seg[q] < 0:  # outside the grid: the tree
+                o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(1, 1)
+                _segments._query_block(0, 1, pts[q:q + 1], seg_data, closed, node_box,
+                                       node_right, node_segments, node_capsule, ints[_H_DEPTH],
+                                       dim_tag, False, no_window, no_window, rtol, atol, o_seg,
+                                       o_u, o_dist, o_nmin, o_cseg, o_cu, grid_f, grid_i)
+                seg[q] = o_seg[0]
+                u[q] = o_u[0]
+    else:  # no grid (a long polyline): the tree for the whole block, warm-started in turn
+        seg, u, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(m, 1)
+        _segments._query_block(0, m, pts, seg_data, closed, node_box, node_right, node_segments,
+                               node_capsule, ints[_H_DEPTH], dim_tag, False, no_window,
+                               no_window, rtol, atol, seg, u, o_dist, o_nmin, o_cseg, o_cu,
+                               grid_f, grid_i)
     _fields(0, m, pts, table, ints, seg_data, dirs, seg, u, out[r0:r1], scratch[:n],
             scratch[n:2 * n], dim_tag)
 
