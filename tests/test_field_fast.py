@@ -1,11 +1,14 @@
-"""Tests of the compiled polyline field (``vfnav.field._fast``) behind ``VectorField.velocity``.
+"""Tests of the compiled fields (``vfnav.field._fast``) behind ``VectorField.velocity``.
 
-Oracles: the numpy path (``VectorField.evaluate``), which the compiled kernel must reproduce,
-and brute force over all segments for the closest point, from which the field (3.30) is built
-here with the rounded-corner tangent (3.13). Randomness is seeded.
+Oracles: the numpy path (``VectorField.evaluate``), which the compiled kernels must reproduce,
+brute force over all segments for a polyline's closest point, from which the field (3.30) is
+built here with the rounded-corner tangent (3.13), and the field on a circle (the tangent times
+v_r). Randomness is seeded.
 """
 
 from __future__ import annotations
+
+import zlib
 
 import numpy as np
 import pytest
@@ -161,6 +164,46 @@ def test_other_inputs_take_the_numpy_path_or_convert():
     assert field.velocity(np.zeros((0, 3))).shape == (0, 3)
 
 
+NAMED = [(name, gain, reverse) for name in ("circle", "ellipse", "knot", "ripple_circle",
+                                             "eight", "espcopter", "trefoil", "lemniscate")
+         for gain, reverse in ((gains.atan(1.0), False), (gains.rational(0.5), True))]
+
+
+@pytest.mark.parametrize("name,gain,reverse", NAMED,
+                         ids=[f"{n}-{g.name}-{'rev' if r else 'fwd'}" for n, g, r in NAMED])
+def test_compiled_velocity_of_a_named_curve_is_the_numpy_field(name, gain, reverse):
+    # The named-curve kernel: the exact closest parameter (closest_global, the algorithm of
+    # Curve.closest), then (3.30) with r'/|r'|, against evaluate(): in the box (inside the
+    # loops), near the curve and on it, as a parallel batch, a serial one and point by point.
+    curve = curves.named(name)
+    field = VectorField(curve, speed=SPEED, gain=gain, reverse=reverse)
+    assert isinstance(field._fast, _fast.NamedKernel)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    pts = curve.sample(512)[1]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    q = np.ascontiguousarray(np.concatenate([
+        lo + rng.random((300, curve.dim)) * (hi - lo),
+        pts[::4] + 0.05 * rng.normal(size=pts[::4].shape),
+        pts[::9]]))
+    want = field.evaluate(q).velocity
+    assert len(q) >= _fast._PARALLEL_MIN_QUERIES
+    np.testing.assert_allclose(field.velocity(q), want, rtol=0.0, atol=VEL_ATOL)
+    np.testing.assert_allclose(field.velocity(q[:40]), want[:40], rtol=0.0, atol=VEL_ATOL)
+    ones = np.array([field.velocity(x) for x in q[::11]])
+    np.testing.assert_allclose(ones, want[::11], rtol=0.0, atol=VEL_ATOL)
+
+
+def test_named_curve_parameters_reach_the_kernel():
+    curve = curves.named("circle", radius=2.5, center_x=1.0)
+    field = VectorField(curve, speed=SPEED)
+    assert isinstance(field._fast, _fast.NamedKernel)
+    q = np.array([[1.0, 0.1], [4.0, 0.0], [0.0, 3.0]])
+    np.testing.assert_allclose(field.velocity(q), field.evaluate(q).velocity, rtol=0.0,
+                               atol=VEL_ATOL)
+    # On the circle of radius 2.5 about (1, 0) the field is the tangent times v_r.
+    np.testing.assert_allclose(field.velocity(np.array([3.5, 0.0])), [0.0, SPEED], atol=1e-12)
+
+
 @pytest.mark.parametrize("bad,match", [
     (np.array([np.nan, 0.0, 0.0]), "finite"),
     (np.array([np.inf, 0.0, 0.0]), "finite"),
@@ -169,8 +212,12 @@ def test_other_inputs_take_the_numpy_path_or_convert():
     (np.zeros((4, 2)), "shape"),
     ("abc", "p"),
 ])
-def test_bad_input_gets_the_numpy_paths_error(bad, match):
-    field = VectorField(curves.Polyline.from_points(_knot(50), closed=True), speed=SPEED)
+@pytest.mark.parametrize("kind", ["polyline", "named"])
+def test_bad_input_gets_the_numpy_paths_error(bad, match, kind):
+    curve = (curves.Polyline.from_points(_knot(50), closed=True) if kind == "polyline"
+             else curves.named("knot"))
+    field = VectorField(curve, speed=SPEED)
+    assert field._fast is not None
     with pytest.raises((ValueError, TypeError), match=match):
         field.velocity(bad)
     with pytest.raises(ValueError, match="t"):
@@ -181,7 +228,8 @@ def test_fields_the_kernel_does_not_cover_use_numpy():
     poly = curves.Polyline.from_points(_knot(50), closed=True)
     custom = gains.custom(lambda D: np.tanh(D), name="tanh")
     assert VectorField(poly, speed=1.0, gain=custom)._fast is None
-    assert VectorField(curves.named("knot"), speed=1.0)._fast is None
+    assert VectorField(curves.named("knot"), speed=1.0, gain=custom)._fast is None
+    assert VectorField(curves.named("saddle"), speed=1.0)._fast is None  # time-varying
     four = curves.Polyline.from_points(np.c_[_knot(50), np.arange(50.0) % 3], closed=True)
     assert VectorField(four, speed=1.0)._fast is None
     assert VectorField(poly, speed=1.0, gain=gains.singular_aware(),

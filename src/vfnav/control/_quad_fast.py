@@ -28,21 +28,13 @@ from typing import Any
 import numpy as np
 
 from .._jit import HAVE_NUMBA, njit
-from ..curves._base import (
-    _CANDIDATE_RTOL,
-    _DISTANCE_ATOL,
-    _KERNEL_CANDIDATES,
-    DEFAULT_UNIQUE_RTOL,
-    _candidate_atol,
-)
 from ..curves._kernels import (
-    MAX_CURVE_CODE,
     closest_global,
     closest_near,
-    curve_derivatives,
-    wrap_closed,
+    covers,
+    search_setup,
 )
-from ..field._kernels import static_jacobian, static_parts, static_phi
+from ..field._kernels import named_field, static_jacobian, static_parts
 from ..rotations import _LOG_SWITCH_COS, SMALL_ANGLE
 
 __all__ = ["QuadKernel", "quad_kernel", "HEADING_FIXED", "HEADING_FIELD"]
@@ -72,15 +64,7 @@ def _field_at(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, t
     ``buf`` receives ``r, r', r''``; ``vec`` the distance vector, ``tan`` the unit tangent in
     the direction of increasing ``s``. Returns ``G``.
     """
-    curve_derivatives(code, wrap_closed(s, s0, span), prm, 2, buf)
-    sp2 = 0.0
-    for i in range(3):
-        vec[i] = q[i] - buf[0, i]
-        sp2 += buf[1, i] * buf[1, i]
-    sp = math.sqrt(sp2)
-    for i in range(3):
-        tan[i] = buf[1, i] / sp
-    G = static_phi(vec, tan, sign, gcode, gparam, speed, 1.0, False, vel)
+    G = named_field(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel)
     static_jacobian(vec, buf[1], buf[2], sign, gcode, gparam, speed, J)
     return G
 
@@ -331,17 +315,16 @@ class QuadKernel:
     def __init__(self, ctrl: Any, heading_mode: int, psi: float, constants: dict) -> None:
         field = ctrl.field
         curve = field.curve
-        code, values = curve._formula
-        s_grid, index, sagitta = curve._static_index
-        s0, s1 = curve.interval
+        setup = search_setup(curve)
+        values, index = setup.values, setup.index
         fpar = np.zeros(_F_CURVE + len(values))
-        fpar[_F_S0] = s0
-        fpar[_F_SPAN] = s1 - s0
-        fpar[_F_DS] = curve._grid_step(len(s_grid))
-        fpar[_F_RTOL] = _CANDIDATE_RTOL
-        fpar[_F_ATOL] = _candidate_atol(sagitta, curve._scale)
-        fpar[_F_URTOL] = DEFAULT_UNIQUE_RTOL
-        fpar[_F_DATOL] = _DISTANCE_ATOL * max(1.0, curve._scale)
+        fpar[_F_S0] = setup.s0
+        fpar[_F_SPAN] = setup.span
+        fpar[_F_DS] = setup.ds
+        fpar[_F_RTOL] = setup.rtol
+        fpar[_F_ATOL] = setup.atol
+        fpar[_F_URTOL] = setup.unique_rtol
+        fpar[_F_DATOL] = setup.distance_atol
         fpar[_F_WINDOW] = 2.0 * curve._grid_step(curve.samples)   # closest_near's default
         fpar[_F_SIGN] = field._sign
         fpar[_F_GAIN] = field.gain.kernel[1]
@@ -359,12 +342,12 @@ class QuadKernel:
         fpar[_F_VERTICAL] = constants["vertical"]
         fpar[_F_CURVE:] = values
         ipar = np.zeros(_I_SIZE, dtype=np.int64)
-        ipar[_I_CURVE] = code
+        ipar[_I_CURVE] = setup.code
         ipar[_I_GAIN] = field.gain.kernel[0]
         ipar[_I_HEADING] = heading_mode
         ipar[_I_TMAX] = ctrl.thrust_max is not None
         ipar[_I_DEPTH] = index.depth
-        ipar[_I_NCAND] = _KERNEL_CANDIDATES
+        ipar[_I_NCAND] = setup.n_candidates
         self.fpar, self.ipar = fpar, ipar
         #: Read-only constant parts of the field record of a static curve.
         self.constants = {"feedforward": np.zeros(3), "eta": np.array(field.speed),
@@ -372,7 +355,7 @@ class QuadKernel:
                           "false": np.array(False)}
         for a in self.constants.values():
             a.flags.writeable = False
-        self.arrays = (np.ascontiguousarray(s_grid, dtype=np.float64), index.seg_data,
+        self.arrays = (setup.s_grid, index.seg_data,
                        index.node_box, index.node_right, index.node_segments, index.node_capsule,
                        index.grid_f, index.grid_i)
 
@@ -438,9 +421,7 @@ def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     if type(field) is not VectorField or ctrl.guidance.local_search or ctrl._k_d is None:
         return None
     curve = field.curve
-    formula = getattr(curve, "_formula", None)
-    if (formula is None or not 0 <= formula[0] <= MAX_CURVE_CODE or curve.time_varying
-            or not curve.closed or curve.dim != 3):
+    if not covers(curve) or curve.dim != 3:
         return None
     if not isinstance(field.gain, Gain) or field.gain.kernel is None:
         return None

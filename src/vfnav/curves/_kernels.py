@@ -20,16 +20,23 @@ only when :data:`vfnav._jit.HAVE_NUMBA` is true.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .._jit import njit
 from . import _segments
 from ._base import (
+    _CANDIDATE_RTOL,
+    _DISTANCE_ATOL,
+    _KERNEL_CANDIDATES,
     _MAX_EXPANSIONS,
     _NEWTON_MAX_ITER,
     _NEWTON_STEP_TOL,
     _NEWTON_ULPS,
+    DEFAULT_UNIQUE_RTOL,
+    _candidate_atol,
 )
 from ._library import (
     FORMULA_CIRCLE,
@@ -386,3 +393,64 @@ def closest_near(q, s_guess, code, prm, s0, span, ds, window):
     buf = np.empty((3, q.shape[0]))
     s, _ = _newton(code, prm, s0, span, q, s_guess, s_guess - window, s_guess + window, ds, buf)
     return wrap_closed(s, s0, span)
+
+
+@dataclass(frozen=True)
+class SearchSetup:
+    """What :func:`closest_global` needs of a static closed named curve (:func:`search_setup`).
+
+    Attributes
+    ----------
+    code : int
+        Formula code.
+    values : numpy.ndarray
+        The curve's parameter values.
+    s0, span : float
+        Start and length of the parameter interval.
+    ds : float
+        Parameter step of the dense polyline.
+    rtol, atol : float
+        Candidate tolerances of the polyline search.
+    unique_rtol, distance_atol : float
+        Uniqueness tolerance and absolute distance slack.
+    n_candidates : int
+        Candidate branches asked of the polyline search.
+    s_grid : numpy.ndarray
+        Parameters of the dense polyline's vertices.
+    index : vfnav.curves._segments.SegmentIndex
+        The dense polyline's index.
+    """
+
+    code: int
+    values: np.ndarray
+    s0: float
+    span: float
+    ds: float
+    rtol: float
+    atol: float
+    unique_rtol: float
+    distance_atol: float
+    n_candidates: int
+    s_grid: np.ndarray
+    index: _segments.SegmentIndex
+
+
+def covers(curve: Any) -> bool:
+    """Whether :func:`closest_global` covers ``curve``: a static closed named curve with a
+    compiled formula."""
+    formula = getattr(curve, "_formula", None)
+    return (formula is not None and 0 <= formula[0] <= MAX_CURVE_CODE
+            and not curve.time_varying and curve.closed)
+
+
+def search_setup(curve: Any) -> SearchSetup:
+    """The arguments of :func:`closest_global` for a static closed named curve, as
+    :meth:`vfnav.curves.Curve.closest` sets them."""
+    code, values = curve._formula
+    s_grid, index, sagitta = curve._static_index
+    s0, s1 = curve.interval
+    return SearchSetup(int(code), np.ascontiguousarray(values, dtype=np.float64), float(s0),
+                       float(s1 - s0), float(curve._grid_step(len(s_grid))), _CANDIDATE_RTOL,
+                       float(_candidate_atol(sagitta, curve._scale)), DEFAULT_UNIQUE_RTOL,
+                       float(_DISTANCE_ATOL * max(1.0, curve._scale)), _KERNEL_CANDIDATES,
+                       np.ascontiguousarray(s_grid, dtype=np.float64), index)

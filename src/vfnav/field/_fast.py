@@ -10,6 +10,11 @@ polyline, all in compiled code, for one point or a batch (in parallel from
 compare the two. The numpy path stays the reference and serves everything else: tie-breaks
 with a previous velocity, time-varying and parametric curves, a user's gain, the full record.
 
+A static closed named curve with a compiled formula (:func:`vfnav.curves.named`) gets the
+same treatment (:class:`NamedKernel`): the exact closest parameter of
+:func:`vfnav.curves._kernels.closest_global` (the algorithm of ``Curve.closest``), then
+(3.30) with the unit tangent ``r'/|r'|``.
+
 The polyline's arrays are packed into four arrays (see :class:`PolylineKernel`) so that a
 call passes few arguments and the kernel reshapes nothing: both cost a large share of a
 microsecond query.
@@ -25,14 +30,15 @@ import numpy as np
 from .._jit import HAVE_NUMBA, njit, prange, run_parallel
 from ..curves import _segments
 from ..curves._base import DEFAULT_UNIQUE_RTOL
+from ..curves._kernels import closest_global, covers, search_setup
 from ..curves._polyline import _TANGENT_EPS, Polyline
 from ..curves._segments import _CHUNK, _PARALLEL_MIN_QUERIES
-from ._kernels import static_phi
+from ._kernels import named_field, static_phi
 
 # Batches run in parallel, over chunks of _CHUNK points, from _PARALLEL_MIN_QUERIES points
 # (the closest-point search's own thresholds).
 
-__all__ = ["PolylineKernel", "polyline_kernel"]
+__all__ = ["PolylineKernel", "NamedKernel", "fast_kernel"]
 
 
 #: Columns of the packed float table (at least 2 n + 3 for the segment rows, and the
@@ -216,6 +222,124 @@ def polyline_kernel(field: Any, end_tol: float) -> PolylineKernel | None:
     s_ramp = field._s_ramp if field._s_ramp is not None else 0.0
     return PolylineKernel(curve, gain, field.speed, field.reverse, field.stop_distance,
                           field._s_final, s_ramp, end_tol)
+
+
+# Layout of the named-curve kernel's int header and of its float parameters.
+(_N_CODE, _N_GAIN, _N_DEPTH, _N_NCAND, _N_NSEG, _N_NNODE, _N_SEG, _N_BOX, _N_CAPSULE, _N_RIGHT,
+ _N_GRID_I, _N_GRID_I_LEN, _N_PRM, _N_PRM_LEN, _N_SGRID, _N_SGRID_LEN, _N_GRID_F,
+ _N_GRID_F_LEN, _N_SIZE) = range(19)
+(_Q_S0, _Q_SPAN, _Q_DS, _Q_RTOL, _Q_ATOL, _Q_URTOL, _Q_DATOL, _Q_SIGN, _Q_GAIN, _Q_SPEED,
+ _Q_SIZE) = range(11)
+
+
+class NamedKernel:
+    """A static closed named curve's field packed for the compiled kernels.
+
+    The same four arrays as :class:`PolylineKernel`: ``table`` (the dense polyline's segment,
+    box and capsule rows), ``floats`` (the search's parameters, the field's, the curve's
+    parameter values, the vertices' parameters and the grid's float part), ``ints`` (a header
+    of sizes and offsets, the right children and the grid's int part) and ``pairs`` (the
+    leaves' segment runs).
+
+    Parameters
+    ----------
+    field : VectorField
+        The field; its curve a static closed named curve with a compiled formula, its gain a
+        built-in one.
+    """
+
+    velocity_batch = PolylineKernel.velocity_batch
+
+    def __init__(self, field: Any) -> None:
+        curve = field.curve
+        setup = search_setup(curve)
+        index = setup.index
+        n = curve.dim
+        header = np.zeros(_N_SIZE, dtype=np.int64)
+        header[_N_CODE] = setup.code
+        header[_N_GAIN] = field.gain.kernel[0]
+        header[_N_DEPTH] = index.depth
+        header[_N_NCAND] = setup.n_candidates
+        header[_N_NSEG] = index.seg_data.shape[0] - 1
+        header[_N_NNODE] = index.node_right.shape[0]
+        width = max(index.seg_data.shape[1], index.node_box.shape[1],
+                    index.node_capsule.shape[1])
+        blocks = []
+        for key, arr in ((_N_SEG, index.seg_data), (_N_BOX, index.node_box),
+                         (_N_CAPSULE, index.node_capsule)):
+            rows = np.zeros((arr.shape[0], width))
+            rows[:, :arr.shape[1]] = arr
+            blocks.append((key, rows))
+        self.table = PolylineKernel._pack(header, blocks)
+        params = np.zeros(_Q_SIZE)
+        params[:] = [setup.s0, setup.span, setup.ds, setup.rtol, setup.atol, setup.unique_rtol,
+                     setup.distance_atol, field._sign, field.gain.kernel[1], field.speed]
+        floats = [params]
+        offset = _Q_SIZE
+        for key, length, arr in ((_N_PRM, _N_PRM_LEN, setup.values),
+                                 (_N_SGRID, _N_SGRID_LEN, setup.s_grid),
+                                 (_N_GRID_F, _N_GRID_F_LEN, index.grid_f)):
+            header[key] = offset
+            header[length] = len(arr)
+            offset += len(arr)
+            floats.append(arr)
+        self.floats = np.ascontiguousarray(np.concatenate(floats))
+        ints = [header]
+        offset = _N_SIZE
+        for key, arr in ((_N_RIGHT, index.node_right), (_N_GRID_I, index.grid_i)):
+            header[key] = offset
+            offset += len(arr)
+            ints.append(arr)
+        header[_N_GRID_I_LEN] = len(index.grid_i)
+        self.ints = np.ascontiguousarray(np.concatenate(ints))
+        self.pairs = np.ascontiguousarray(index.node_segments)
+        self.dim = n
+        self.shape = (n,)
+        self.one, self._serial, self._parallel = _named_kernels(n)
+
+
+def named_kernel(field: Any) -> NamedKernel | None:
+    """The compiled kernel of a field of a named curve, or None when the field is not one it
+    covers.
+
+    Covered: numba installed, a static closed named curve (:func:`vfnav.curves.named`) in 2
+    or 3 dimensions with a compiled formula, a built-in gain of the form ``G(D)``.
+
+    Parameters
+    ----------
+    field : VectorField
+        The field.
+
+    Returns
+    -------
+    NamedKernel or None
+        The packed kernel data.
+    """
+    curve = field.curve
+    gain = getattr(field.gain, "kernel", None)
+    if not HAVE_NUMBA or gain is None or not covers(curve) or curve.dim not in _DIMS:
+        return None
+    return NamedKernel(field)
+
+
+def fast_kernel(field: Any, end_tol: float) -> PolylineKernel | NamedKernel | None:
+    """The compiled kernel of a field (:func:`polyline_kernel`, :func:`named_kernel`), or None.
+
+    Parameters
+    ----------
+    field : VectorField
+        The field.
+    end_tol : float
+        A closest point within this arc length of the final end of an open polyline is that
+        end.
+
+    Returns
+    -------
+    PolylineKernel, NamedKernel or None
+        The packed kernel data.
+    """
+    return polyline_kernel(field, end_tol) or named_kernel(field)
+
 
 
 # --------------------------------------------------------------------------------- kernels
@@ -472,3 +596,86 @@ def _kernels(dim: int) -> tuple[Any, Any, Any]:
     if dim not in _KERNELS:
         _KERNELS[dim] = _make_kernels((0,) * dim)
     return _KERNELS[dim]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out):
+    """The field of a named curve at one point ``x`` into ``out`` (:func:`named_field` with
+    the parameter of :func:`closest_global`)."""
+    nseg = ints[_N_NSEG]
+    n_node = ints[_N_NNODE]
+    seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
+    node_box = table[ints[_N_BOX]:ints[_N_BOX] + n_node]
+    node_capsule = table[ints[_N_CAPSULE]:ints[_N_CAPSULE] + n_node]
+    node_right = ints[ints[_N_RIGHT]:ints[_N_RIGHT] + n_node]
+    grid_i = ints[ints[_N_GRID_I]:ints[_N_GRID_I] + ints[_N_GRID_I_LEN]]
+    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
+    s_grid = floats[ints[_N_SGRID]:ints[_N_SGRID] + ints[_N_SGRID_LEN]]
+    grid_f = floats[ints[_N_GRID_F]:ints[_N_GRID_F] + ints[_N_GRID_F_LEN]]
+    code = ints[_N_CODE]
+    s0 = floats[_Q_S0]
+    span = floats[_Q_SPAN]
+    s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
+                               node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
+                               grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
+                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND])
+    named_field(x, s, code, prm, s0, span, floats[_Q_SIGN], ints[_N_GAIN], floats[_Q_GAIN],
+                floats[_Q_SPEED], buf, vec, tan, out)
+
+
+def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
+    """The one-point, serial and parallel kernels of named curves for ``len(dim_tag)``."""
+    n = len(dim_tag)
+
+    @njit(_SIG_ONE, cache=True, error_model="numpy")
+    def one(x, table, floats, ints, pairs, out):
+        """The field at one point ``x`` into ``out``; returns a status code."""
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return _NOT_FINITE
+        buf = np.empty((3, n))
+        vec = np.empty(n)
+        tan = np.empty(n)
+        _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out)
+        return _OK
+
+    @njit(_SIG_BATCH, cache=True, error_model="numpy")
+    def serial(points, table, floats, ints, pairs, out):
+        """The field at a batch of points, on the calling thread; returns a status code."""
+        if not _finite_rows(points):
+            return _NOT_FINITE
+        buf = np.empty((3, n))
+        vec = np.empty(n)
+        tan = np.empty(n)
+        for q in range(points.shape[0]):
+            _named_velocity(points[q], table, floats, ints, pairs, dim_tag, buf, vec, tan,
+                            out[q])
+        return _OK
+
+    @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
+    def parallel(points, table, floats, ints, pairs, out):
+        """The field at a batch of points, spread over numba's threads."""
+        if not _finite_rows(points):
+            return _NOT_FINITE
+        m = points.shape[0]
+        n_chunk = (m + _CHUNK - 1) // _CHUNK
+        for c in prange(n_chunk):
+            buf = np.empty((3, n))
+            vec = np.empty(n)
+            tan = np.empty(n)
+            for q in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
+                _named_velocity(points[q], table, floats, ints, pairs, dim_tag, buf, vec, tan,
+                                out[q])
+        return _OK
+
+    return one, serial, parallel
+
+
+_NAMED_KERNELS: dict[int, tuple[Any, Any, Any]] = {}
+
+
+def _named_kernels(dim: int) -> tuple[Any, Any, Any]:
+    """The named-curve kernels of dimension ``dim``, made on first use."""
+    if dim not in _NAMED_KERNELS:
+        _NAMED_KERNELS[dim] = _make_named_kernels((0,) * dim)
+    return _NAMED_KERNELS[dim]

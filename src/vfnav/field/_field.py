@@ -17,7 +17,7 @@ import numpy as np
 from .._validation import as_finite_scalar, as_points, as_positive, expected
 from ..curves import ClosestPoint, Curve
 from ..curves._base import _row_norm
-from ._fast import polyline_kernel
+from ._fast import fast_kernel
 from .gains import Gain, SingularAwareGain, atan
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError"]
@@ -239,8 +239,9 @@ class VectorField:
             from scipy.spatial import cKDTree
 
             self._singular_tree = cKDTree(pts)
-        # The compiled path of ``velocity`` (static polylines with a built-in gain).
-        self._fast = None if self._singular_tree is not None else polyline_kernel(
+        # The compiled path of ``velocity`` (static polylines and closed named curves with a
+        # built-in gain).
+        self._fast = None if self._singular_tree is not None else fast_kernel(
             self, _END_RTOL * self._span)
         # Its one-point call as a tuple (kernel, point shape, dimension, the four tables):
         # one attribute lookup instead of seven on a path of about a microsecond.
@@ -334,10 +335,11 @@ class VectorField:
 
         Notes
         -----
-        For a static polyline with a built-in gain (and numba installed) and no ``previous``,
-        the whole computation, closest point included, runs in one compiled kernel
-        (:mod:`vfnav.field._fast`): about a microsecond per call for one point, batches in
-        parallel. It gives what :meth:`evaluate` gives, to rounding.
+        For a static polyline or a static closed named curve (:func:`vfnav.curves.named`)
+        with a built-in gain (and numba installed) and no ``previous``, the whole computation,
+        closest point included, runs in one compiled kernel (:mod:`vfnav.field._fast`): about
+        a microsecond per call for one point of a polyline, a few for a named curve, batches
+        in parallel. It gives what :meth:`evaluate` gives, to rounding.
         """
         one = self._fast_one
         if one is not None and previous is None and (

@@ -3,8 +3,9 @@
 The numpy implementation in :mod:`vfnav.field._field` works on batches and keeps every
 intermediate for the record and the derivatives. The kernels here compute the same quantities
 for one point with scalars only, in the same order of operations, so that the compiled paths
-(the polyline field of :mod:`vfnav.field._fast`, the quadcopter step) agree with it to a few
-ulps. The gain formulas are the very functions of :mod:`vfnav.field.gains`, compiled.
+(the polyline and named-curve fields of :mod:`vfnav.field._fast`, the quadcopter step) agree
+with it to a few ulps. The gain formulas are the very functions of :mod:`vfnav.field.gains`,
+compiled.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import math
 
 from .._jit import njit
+from ..curves._kernels import curve_derivatives, wrap_closed
 from .gains import (
     GAIN_ATAN,
     GAIN_RATIONAL,
@@ -24,7 +26,7 @@ from .gains import (
 )
 
 __all__ = ["gain_value", "gain_slope", "static_coefficients", "static_phi", "static_parts",
-           "static_jacobian"]
+           "static_jacobian", "named_field"]
 
 _atan_G = njit(cache=True)(atan_G)
 _atan_dG = njit(cache=True)(atan_dG)
@@ -125,6 +127,26 @@ def static_phi(vec, tangent, sign, code, param, speed, weight, at_final, out):
     for a in range(vec.shape[0]):
         out[a] = -c_conv * out[a] + c_trav * (sign * tangent[a])
     return G
+
+
+@njit(cache=True, error_model="numpy")
+def named_field(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel):
+    """The field (3.30) of a static named curve at ``q`` with its closest parameter ``s``.
+
+    ``buf`` (3 rows) receives ``r, r', r''`` at ``s``; ``vec`` the distance vector ``D``,
+    ``tan`` the unit tangent ``r' / |r'|`` in the direction of increasing ``s``, ``vel`` the
+    velocity (:func:`static_phi`: gain ``(gcode, gparam)``, ``v_r = speed``). The operations
+    are those of the numpy path. Returns ``G``.
+    """
+    curve_derivatives(code, wrap_closed(s, s0, span), prm, 2, buf)
+    sp2 = 0.0
+    for i in range(q.shape[0]):
+        vec[i] = q[i] - buf[0, i]
+        sp2 += buf[1, i] * buf[1, i]
+    sp = math.sqrt(sp2)
+    for i in range(q.shape[0]):
+        tan[i] = buf[1, i] / sp
+    return static_phi(vec, tan, sign, gcode, gparam, speed, 1.0, False, vel)
 
 
 @njit(cache=True)
