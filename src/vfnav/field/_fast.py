@@ -162,7 +162,8 @@ class PolylineKernel:
         self.ints = np.concatenate([header] + [arr for _, arr in ints])
         self.dim = n
         self.shape = (n,)
-        self.one, self._serial, self._parallel = _kernels(n)
+        self._make = _kernels
+        self._compiled: tuple[Any, Any, Any] | None = None
 
     @staticmethod
     def _pack(header: np.ndarray, blocks: list[tuple[int, np.ndarray]]) -> np.ndarray:
@@ -172,6 +173,14 @@ class PolylineKernel:
             header[key] = offset
             offset += len(arr)
         return np.ascontiguousarray(np.concatenate([arr for _, arr in blocks]))
+
+    def kernels(self) -> tuple[Any, Any, Any]:
+        """The one-point, serial and parallel kernels, compiled (or loaded from numba's cache)
+        on the first call, not when the field is built: a field that never calls
+        :meth:`VectorField.velocity` costs no compilation."""
+        if self._compiled is None:
+            self._compiled = self._make(self.dim)
+        return self._compiled
 
     def velocity_batch(self, points: np.ndarray) -> np.ndarray | None:
         """The field at a batch of points.
@@ -188,10 +197,11 @@ class PolylineKernel:
         """
         out = np.empty(points.shape)
         args = (points, self.table, self.floats, self.ints, self.pairs, out)
+        _, serial, parallel = self.kernels()
         if points.shape[0] >= _PARALLEL_MIN_QUERIES:
-            status = run_parallel(self._parallel, *args)
+            status = run_parallel(parallel, *args)
         else:
-            status = self._serial(*args)
+            status = serial(*args)
         return out if status == _OK else None
 
 
@@ -251,10 +261,26 @@ class NamedKernel:
     velocity_batch = PolylineKernel.velocity_batch
 
     def __init__(self, field: Any) -> None:
+        self._field = field
+        self.dim = field.curve.dim
+        self.shape = (self.dim,)
+        self._compiled: tuple[Any, Any, Any] | None = None
+
+    def kernels(self) -> tuple[Any, Any, Any]:
+        """The one-point, serial and parallel kernels, on the first call packed (which builds
+        the curve's dense index) and compiled (or loaded from numba's cache): building a field
+        costs neither."""
+        if self._compiled is None:
+            self._pack_tables()
+            self._compiled = _named_kernels(self.dim)
+        return self._compiled
+
+    def _pack_tables(self) -> None:
+        """Pack the dense polyline's index and the parameters into the four arrays."""
+        field = self._field
         curve = field.curve
         setup = search_setup(curve)
         index = setup.index
-        n = curve.dim
         header = np.zeros(_N_SIZE, dtype=np.int64)
         header[_N_CODE] = setup.code
         header[_N_GAIN] = field.gain.kernel[0]
@@ -293,9 +319,6 @@ class NamedKernel:
         header[_N_GRID_I_LEN] = len(index.grid_i)
         self.ints = np.ascontiguousarray(np.concatenate(ints))
         self.pairs = np.ascontiguousarray(index.node_segments)
-        self.dim = n
-        self.shape = (n,)
-        self.one, self._serial, self._parallel = _named_kernels(n)
 
 
 def named_kernel(field: Any) -> NamedKernel | None:

@@ -243,11 +243,10 @@ class VectorField:
         # built-in gain).
         self._fast = None if self._singular_tree is not None else fast_kernel(
             self, _END_RTOL * self._span)
-        # Its one-point call as a tuple (kernel, point shape, dimension, the four tables):
-        # one attribute lookup instead of seven on a path of about a microsecond.
-        fast = self._fast
-        self._fast_one = None if fast is None else (fast.one, fast.shape, fast.dim, fast.table,
-                                                    fast.floats, fast.ints, fast.pairs)
+        # Its one-point call as a tuple (kernel, point shape, dimension, the four tables), made
+        # by the first velocity() call (which compiles the kernels): one attribute lookup
+        # instead of seven on a path of about a microsecond.
+        self._fast_one: tuple | None = None
 
     @property
     def dim(self) -> int:
@@ -342,6 +341,10 @@ class VectorField:
         in parallel. It gives what :meth:`evaluate` gives, to rounding.
         """
         one = self._fast_one
+        if one is None and self._fast is not None:
+            fast = self._fast
+            one = self._fast_one = (fast.kernels()[0], fast.shape, fast.dim, fast.table,
+                                    fast.floats, fast.ints, fast.pairs)
         if one is not None and previous is None and (
                 (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
             # The compiled path. Its kernels accept float64 C-contiguous arrays only (numba
