@@ -200,8 +200,11 @@ def test_named_curve_parameters_reach_the_kernel():
     q = np.array([[1.0, 0.1], [4.0, 0.0], [0.0, 3.0]])
     np.testing.assert_allclose(field.velocity(q), field.evaluate(q).velocity, rtol=0.0,
                                atol=VEL_ATOL)
-    # On the circle of radius 2.5 about (1, 0) the field is the tangent times v_r.
-    np.testing.assert_allclose(field.velocity(np.array([3.5, 0.0])), [0.0, SPEED], atol=1e-12)
+    # On the circle of radius 2.5 about (1, 0) the field is the tangent times v_r. Newton
+    # finds s* = 0 to about an ulp of the curve's size; cos and sin of it round to 1e-16, so
+    # 1e-12 of v_r = 3 is generous and still far below any wrong tangent or gain.
+    np.testing.assert_allclose(field.velocity(np.array([3.5, 0.0])), [0.0, SPEED], rtol=0.0,
+                               atol=1e-12)
 
 
 @pytest.mark.parametrize("bad,match", [

@@ -318,13 +318,7 @@ class QuadKernel:
         setup = search_setup(curve)
         values, index = setup.values, setup.index
         fpar = np.zeros(_F_CURVE + len(values))
-        fpar[_F_S0] = setup.s0
-        fpar[_F_SPAN] = setup.span
-        fpar[_F_DS] = setup.ds
-        fpar[_F_RTOL] = setup.rtol
-        fpar[_F_ATOL] = setup.atol
-        fpar[_F_URTOL] = setup.unique_rtol
-        fpar[_F_DATOL] = setup.distance_atol
+        fpar[_F_S0:_F_DATOL + 1] = setup.floats()
         fpar[_F_WINDOW] = 2.0 * curve._grid_step(curve.samples)   # closest_near's default
         fpar[_F_SIGN] = field._sign
         fpar[_F_GAIN] = field.gain.kernel[1]

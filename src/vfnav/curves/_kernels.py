@@ -434,6 +434,12 @@ class SearchSetup:
     s_grid: np.ndarray
     index: _segments.SegmentIndex
 
+    def floats(self) -> np.ndarray:
+        """``s0, span, ds, rtol, atol, unique_rtol, distance_atol``: the float arguments of
+        :func:`closest_global` in its order, as the compiled callers pack them."""
+        return np.array([self.s0, self.span, self.ds, self.rtol, self.atol, self.unique_rtol,
+                         self.distance_atol])
+
 
 def covers(curve: Any) -> bool:
     """Whether :func:`closest_global` covers ``curve``: a static closed named curve with a

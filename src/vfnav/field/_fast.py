@@ -63,7 +63,55 @@ _PAIRS = 3
 _OK, _NOT_FINITE = 0, 1
 
 
-class PolylineKernel:
+class _Compiled:
+    """What the two packed kernels share: the compiled kernels, made on first use, and the
+    batch call. A subclass names its kernel family in ``_KIND`` (a key of :data:`_MAKERS`) and
+    may pack its tables late in :meth:`_prepare`."""
+
+    _KIND = ""
+    dim: int
+    table: np.ndarray
+    floats: np.ndarray
+    ints: np.ndarray
+    pairs: np.ndarray
+    _compiled: tuple[Any, Any, Any] | None = None
+
+    def _prepare(self) -> None:
+        """Pack what the kernels read, before their first call (nothing to do by default)."""
+
+    def kernels(self) -> tuple[Any, Any, Any]:
+        """The one-point, serial and parallel kernels, compiled (or loaded from numba's cache)
+        on the first call, not when the field is built: a field that never calls
+        :meth:`VectorField.velocity` costs no compilation."""
+        if self._compiled is None:
+            self._prepare()
+            self._compiled = _kernels(self._KIND, self.dim)
+        return self._compiled
+
+    def velocity_batch(self, points: np.ndarray) -> np.ndarray | None:
+        """The field at a batch of points.
+
+        Parameters
+        ----------
+        points : numpy.ndarray, shape (M, n)
+            ``float64`` C-contiguous query points.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            Velocities, shape (M, n), or None when a point is not finite.
+        """
+        _, serial, parallel = self.kernels()
+        out = np.empty(points.shape)
+        args = (points, self.table, self.floats, self.ints, self.pairs, out)
+        if points.shape[0] >= _PARALLEL_MIN_QUERIES:
+            status = run_parallel(parallel, *args)
+        else:
+            status = serial(*args)
+        return out if status == _OK else None
+
+
+class PolylineKernel(_Compiled):
     """A static polyline's field packed for the compiled kernels.
 
     Four arrays hold everything, so that a call passes few arguments (numba's dispatch costs
@@ -101,6 +149,8 @@ class PolylineKernel:
     end_tol : float
         A closest point within this arc length of ``s_final`` is the final end.
     """
+
+    _KIND = "polyline"
 
     def __init__(self, curve: Polyline, gain: tuple[int, float], speed: float, reverse: bool,
                  stop_distance: float, s_final: float, s_ramp: float, end_tol: float) -> None:
@@ -162,8 +212,6 @@ class PolylineKernel:
         self.ints = np.concatenate([header] + [arr for _, arr in ints])
         self.dim = n
         self.shape = (n,)
-        self._make = _kernels
-        self._compiled: tuple[Any, Any, Any] | None = None
 
     @staticmethod
     def _pack(header: np.ndarray, blocks: list[tuple[int, np.ndarray]]) -> np.ndarray:
@@ -174,65 +222,6 @@ class PolylineKernel:
             offset += len(arr)
         return np.ascontiguousarray(np.concatenate([arr for _, arr in blocks]))
 
-    def kernels(self) -> tuple[Any, Any, Any]:
-        """The one-point, serial and parallel kernels, compiled (or loaded from numba's cache)
-        on the first call, not when the field is built: a field that never calls
-        :meth:`VectorField.velocity` costs no compilation."""
-        if self._compiled is None:
-            self._compiled = self._make(self.dim)
-        return self._compiled
-
-    def velocity_batch(self, points: np.ndarray) -> np.ndarray | None:
-        """The field at a batch of points.
-
-        Parameters
-        ----------
-        points : numpy.ndarray, shape (M, n)
-            ``float64`` C-contiguous query points.
-
-        Returns
-        -------
-        numpy.ndarray or None
-            Velocities, shape (M, n), or None when a point is not finite.
-        """
-        out = np.empty(points.shape)
-        args = (points, self.table, self.floats, self.ints, self.pairs, out)
-        _, serial, parallel = self.kernels()
-        if points.shape[0] >= _PARALLEL_MIN_QUERIES:
-            status = run_parallel(parallel, *args)
-        else:
-            status = serial(*args)
-        return out if status == _OK else None
-
-
-def polyline_kernel(field: Any, end_tol: float) -> PolylineKernel | None:
-    """The compiled kernel of a field, or None when the field is not one it covers.
-
-    Covered: numba installed, a static :class:`~vfnav.curves.Polyline` in 2 or 3 dimensions, a
-    built-in gain of the form ``G(D)`` (atan, rational, reach_quadratic).
-
-    Parameters
-    ----------
-    field : VectorField
-        The field.
-    end_tol : float
-        A closest point within this arc length of the final end of an open polyline is that
-        end (the numpy path's tolerance).
-
-    Returns
-    -------
-    PolylineKernel or None
-        The packed kernel data.
-    """
-    curve = field.curve
-    gain = getattr(field.gain, "kernel", None)
-    if (not HAVE_NUMBA or type(curve) is not Polyline or gain is None
-            or curve.dim not in _DIMS):
-        return None
-    s_ramp = field._s_ramp if field._s_ramp is not None else 0.0
-    return PolylineKernel(curve, gain, field.speed, field.reverse, field.stop_distance,
-                          field._s_final, s_ramp, end_tol)
-
 
 # Layout of the named-curve kernel's int header and of its float parameters.
 (_N_CODE, _N_GAIN, _N_DEPTH, _N_NCAND, _N_NSEG, _N_NNODE, _N_SEG, _N_BOX, _N_CAPSULE, _N_RIGHT,
@@ -242,7 +231,7 @@ def polyline_kernel(field: Any, end_tol: float) -> PolylineKernel | None:
  _Q_SIZE) = range(11)
 
 
-class NamedKernel:
+class NamedKernel(_Compiled):
     """A static closed named curve's field packed for the compiled kernels.
 
     The same four arrays as :class:`PolylineKernel`: ``table`` (the dense polyline's segment,
@@ -251,39 +240,38 @@ class NamedKernel:
     of sizes and offsets, the right children and the grid's int part) and ``pairs`` (the
     leaves' segment runs).
 
+    The tables are packed before the first call (:meth:`_prepare`), which builds the curve's
+    dense index: building a field costs nothing.
+
     Parameters
     ----------
-    field : VectorField
-        The field; its curve a static closed named curve with a compiled formula, its gain a
-        built-in one.
+    curve : Curve
+        A static closed named curve with a compiled formula.
+    gain : tuple of (int, float)
+        The built-in gain, :attr:`vfnav.gains.Gain.kernel`.
+    sign : float
+        ``+1``, or ``-1`` for a field that travels towards decreasing ``s``.
+    speed : float
+        ``v_r``.
     """
 
-    velocity_batch = PolylineKernel.velocity_batch
+    _KIND = "named"
 
-    def __init__(self, field: Any) -> None:
-        self._field = field
-        self.dim = field.curve.dim
+    def __init__(self, curve: Any, gain: tuple[int, float], sign: float, speed: float) -> None:
+        self._curve = curve
+        self._gain = gain
+        self._sign = sign
+        self._speed = speed
+        self.dim = curve.dim
         self.shape = (self.dim,)
-        self._compiled: tuple[Any, Any, Any] | None = None
 
-    def kernels(self) -> tuple[Any, Any, Any]:
-        """The one-point, serial and parallel kernels, on the first call packed (which builds
-        the curve's dense index) and compiled (or loaded from numba's cache): building a field
-        costs neither."""
-        if self._compiled is None:
-            self._pack_tables()
-            self._compiled = _named_kernels(self.dim)
-        return self._compiled
-
-    def _pack_tables(self) -> None:
+    def _prepare(self) -> None:
         """Pack the dense polyline's index and the parameters into the four arrays."""
-        field = self._field
-        curve = field.curve
-        setup = search_setup(curve)
+        setup = search_setup(self._curve)
         index = setup.index
         header = np.zeros(_N_SIZE, dtype=np.int64)
         header[_N_CODE] = setup.code
-        header[_N_GAIN] = field.gain.kernel[0]
+        header[_N_GAIN] = self._gain[0]
         header[_N_DEPTH] = index.depth
         header[_N_NCAND] = setup.n_candidates
         header[_N_NSEG] = index.seg_data.shape[0] - 1
@@ -298,8 +286,8 @@ class NamedKernel:
             blocks.append((key, rows))
         self.table = PolylineKernel._pack(header, blocks)
         params = np.zeros(_Q_SIZE)
-        params[:] = [setup.s0, setup.span, setup.ds, setup.rtol, setup.atol, setup.unique_rtol,
-                     setup.distance_atol, field._sign, field.gain.kernel[1], field.speed]
+        params[_Q_S0:_Q_DATOL + 1] = setup.floats()
+        params[_Q_SIGN:] = [self._sign, self._gain[1], self._speed]
         floats = [params]
         offset = _Q_SIZE
         for key, length, arr in ((_N_PRM, _N_PRM_LEN, setup.values),
@@ -321,32 +309,13 @@ class NamedKernel:
         self.pairs = np.ascontiguousarray(index.node_segments)
 
 
-def named_kernel(field: Any) -> NamedKernel | None:
-    """The compiled kernel of a field of a named curve, or None when the field is not one it
-    covers.
-
-    Covered: numba installed, a static closed named curve (:func:`vfnav.curves.named`) in 2
-    or 3 dimensions with a compiled formula, a built-in gain of the form ``G(D)``.
-
-    Parameters
-    ----------
-    field : VectorField
-        The field.
-
-    Returns
-    -------
-    NamedKernel or None
-        The packed kernel data.
-    """
-    curve = field.curve
-    gain = getattr(field.gain, "kernel", None)
-    if not HAVE_NUMBA or gain is None or not covers(curve) or curve.dim not in _DIMS:
-        return None
-    return NamedKernel(field)
-
-
 def fast_kernel(field: Any, end_tol: float) -> PolylineKernel | NamedKernel | None:
-    """The compiled kernel of a field (:func:`polyline_kernel`, :func:`named_kernel`), or None.
+    """The compiled kernel of a field, or None when the field is not one they cover.
+
+    Covered: numba installed, a built-in gain of the form ``G(D)`` (atan, rational,
+    reach_quadratic), a curve in 2 or 3 dimensions that is a static
+    :class:`~vfnav.curves.Polyline` (:class:`PolylineKernel`) or a static closed named curve
+    with a compiled formula (:class:`NamedKernel`).
 
     Parameters
     ----------
@@ -354,15 +323,24 @@ def fast_kernel(field: Any, end_tol: float) -> PolylineKernel | NamedKernel | No
         The field.
     end_tol : float
         A closest point within this arc length of the final end of an open polyline is that
-        end.
+        end (the numpy path's tolerance).
 
     Returns
     -------
     PolylineKernel, NamedKernel or None
         The packed kernel data.
     """
-    return polyline_kernel(field, end_tol) or named_kernel(field)
-
+    curve = field.curve
+    gain = getattr(field.gain, "kernel", None)
+    if not HAVE_NUMBA or gain is None or curve.dim not in _DIMS:
+        return None
+    if type(curve) is Polyline:
+        s_ramp = field._s_ramp if field._s_ramp is not None else 0.0
+        return PolylineKernel(curve, gain, field.speed, field.reverse, field.stop_distance,
+                              field._s_final, s_ramp, end_tol)
+    if covers(curve):
+        return NamedKernel(curve, gain, field._sign, field.speed)
+    return None
 
 
 # --------------------------------------------------------------------------------- kernels
@@ -611,14 +589,15 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
 #: Dimensions with compiled kernels; they are compiled (or loaded from numba's cache) when
 #: the first field of that dimension needs them, not at import.
 _DIMS = (2, 3)
-_KERNELS: dict[int, tuple[Any, Any, Any]] = {}
+_KERNELS: dict[tuple[str, int], tuple[Any, Any, Any]] = {}
 
 
-def _kernels(dim: int) -> tuple[Any, Any, Any]:
-    """The kernels of dimension ``dim``, made on first use."""
-    if dim not in _KERNELS:
-        _KERNELS[dim] = _make_kernels((0,) * dim)
-    return _KERNELS[dim]
+def _kernels(kind: str, dim: int) -> tuple[Any, Any, Any]:
+    """The kernels of a family (a key of :data:`_MAKERS`) for dimension ``dim``, made on
+    first use."""
+    if (kind, dim) not in _KERNELS:
+        _KERNELS[kind, dim] = _MAKERS[kind]((0,) * dim)
+    return _KERNELS[kind, dim]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -646,6 +625,17 @@ def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out):
                 floats[_Q_SPEED], buf, vec, tan, out)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _named_block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
+    """The field of a named curve at the points ``[r0, r1)`` of a batch, with one scratch."""
+    n = len(dim_tag)
+    buf = np.empty((3, n))
+    vec = np.empty(n)
+    tan = np.empty(n)
+    for q in range(r0, r1):
+        _named_velocity(points[q], table, floats, ints, pairs, dim_tag, buf, vec, tan, out[q])
+
+
 def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
     """The one-point, serial and parallel kernels of named curves for ``len(dim_tag)``."""
     n = len(dim_tag)
@@ -667,38 +657,23 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         """The field at a batch of points, on the calling thread; returns a status code."""
         if not _finite_rows(points):
             return _NOT_FINITE
-        buf = np.empty((3, n))
-        vec = np.empty(n)
-        tan = np.empty(n)
-        for q in range(points.shape[0]):
-            _named_velocity(points[q], table, floats, ints, pairs, dim_tag, buf, vec, tan,
-                            out[q])
+        _named_block(0, points.shape[0], points, table, floats, ints, pairs, dim_tag, out)
         return _OK
 
     @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
     def parallel(points, table, floats, ints, pairs, out):
-        """The field at a batch of points, spread over numba's threads."""
+        """The field at a batch of points, chunks spread over numba's threads."""
         if not _finite_rows(points):
             return _NOT_FINITE
         m = points.shape[0]
         n_chunk = (m + _CHUNK - 1) // _CHUNK
         for c in prange(n_chunk):
-            buf = np.empty((3, n))
-            vec = np.empty(n)
-            tan = np.empty(n)
-            for q in range(c * _CHUNK, min(m, (c + 1) * _CHUNK)):
-                _named_velocity(points[q], table, floats, ints, pairs, dim_tag, buf, vec, tan,
-                                out[q])
+            _named_block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, table, floats, ints,
+                         pairs, dim_tag, out)
         return _OK
 
     return one, serial, parallel
 
 
-_NAMED_KERNELS: dict[int, tuple[Any, Any, Any]] = {}
-
-
-def _named_kernels(dim: int) -> tuple[Any, Any, Any]:
-    """The named-curve kernels of dimension ``dim``, made on first use."""
-    if dim not in _NAMED_KERNELS:
-        _NAMED_KERNELS[dim] = _make_named_kernels((0,) * dim)
-    return _NAMED_KERNELS[dim]
+#: The kernel families, by :attr:`_Compiled._KIND`.
+_MAKERS = {"polyline": _make_kernels, "named": _make_named_kernels}
