@@ -601,8 +601,8 @@ def _nearest_rows(index, x, rtol=1e-9, atol=1e-12):
     seg = np.empty(len(x), dtype=np.int64)
     u = np.empty(len(x))
     S.nearest_rows(0, len(x), x, index.seg_data, index.closed, index.node_capsule,
-                   index.node_segments, index.dim_tag, rtol, atol, index.grid_f, index.grid_i,
-                   np.empty(index.dim), seg, u)
+                   index.node_segments, index.lanes, index.dim_tag, rtol, atol, index.grid_f,
+                   index.grid_i, np.empty(index.dim + 2 * S.LANES), seg, u)
     return seg, u
 
 
@@ -631,6 +631,42 @@ def test_nearest_rows_is_the_global_minimizer_of_closest(kind, n_vert, dim, clos
     # Tolerances beyond what the grid serves, or no grid: every query is left to the tree.
     assert np.all(_nearest_rows(index, x, rtol=0.3)[0] == -1)
     assert np.all(_nearest_rows(S.build_index(v, closed), x)[0] == -1)
+
+
+@pytest.mark.parametrize("leaf_size", [1, 3, 8, 13, 20])
+@pytest.mark.parametrize("dim,closed", [(2, False), (3, True)])
+def test_nearest_rows_with_other_leaf_sizes(leaf_size, dim, closed):
+    # Leaves that start inside a block of lanes or span two or three blocks (the default leaf
+    # size is one whole block): the same minimizer as closest(), bit for bit.
+    rng = np.random.default_rng(zlib.crc32(f"leaf-{leaf_size}-{dim}-{closed}".encode()))
+    v = make_curve("walk", 150, dim, rng)
+    index = S.build_index(v, closed, leaf_size, grid=True)
+    x = np.ascontiguousarray(np.concatenate([make_queries(v, closed, rng), v,
+                                             0.5 * (v[1:] + v[:-1])]))
+    seg, u = _nearest_rows(index, x)
+    ref = S.closest(index, x)
+    inside = seg >= 0  # outside the grid: left to the tree (the test above)
+    assert inside.sum() >= 2 * len(v) - 1  # the vertices and midpoints at least
+    np.testing.assert_array_equal(seg[inside], ref.seg[inside])
+    np.testing.assert_array_equal(u[inside], ref.u[inside])
+
+
+@pytest.mark.parametrize("dim,closed", [(2, True), (3, False)])
+def test_lanes_hold_the_segments(dim, closed):
+    # Block g, row r, lane k of the lanes is coordinate r of (a, d, |d|^2, b) of segment
+    # 8 g + k, zeros past the last segment; no grid, no lanes.
+    rng = np.random.default_rng(dim)
+    v = make_curve("walk", 30, dim, rng)
+    index = S.build_index(v, closed, grid=True)
+    nseg = len(v) if closed else len(v) - 1
+    blocks = index.lanes.reshape(-1, 3 * dim + 1, S.LANES)
+    assert blocks.shape[0] == -(-nseg // S.LANES)
+    lane = blocks.transpose(0, 2, 1).reshape(-1, 3 * dim + 1)
+    end = np.roll(v, -1, axis=0)[:nseg]
+    expected = np.c_[v[:nseg], end - v[:nseg], np.sum((end - v[:nseg]) ** 2, axis=1), end]
+    np.testing.assert_array_equal(lane[:nseg], expected)
+    assert np.all(lane[nseg:] == 0.0)
+    assert S.build_index(v, closed).lanes.size == 0
 
 
 def test_grid_seeds_are_the_closest_segments_to_the_centres():

@@ -80,6 +80,11 @@ _CHUNK = 128
 
 #: Default number of consecutive segments per leaf (see ``benchmarks/bench_segments.py``).
 DEFAULT_LEAF_SIZE = 8
+#: Segments per block of :attr:`SegmentIndex.lanes`. A compile-time constant, so that the
+#: offsets of a block's rows are constants: the compiler then vectorizes the loop over a
+#: block's lanes from 8 lanes on (with rows a run-time stride apart it did from 12, more than
+#: a leaf). It matches the default leaf size, so a leaf is one block.
+LANES = 8
 
 #: Grid of leaf lists: about this many cells per leaf, between the two bounds; polylines of
 #: more leaves than ``_GRID_MAX_LEAVES`` (cells much larger than leaves: long lists) or of
@@ -145,6 +150,13 @@ class SegmentIndex:
         leaf of a list in ``grid_i``, the lower bound of its distance from the cell's centre
         (the lists are sorted by it, so a scan stops at the first one beyond the pruning
         radius plus the query's distance from the centre). Empty without a grid.
+    lanes : numpy.ndarray, shape (G (3 n + 1) LANES,)
+        With the grid, the segments in lanes for :func:`nearest_rows`: block ``g`` of
+        ``(3 n + 1) LANES`` values (``LANES = 8``) holds segments ``g LANES`` to
+        ``(g + 1) LANES - 1``, as rows of ``LANES`` values: the start vertex ``a`` (``n``
+        rows), the direction ``d`` (``n``), ``|d|^2`` (one) and the end vertex ``b`` (``n``),
+        zeros past the last segment. Laid out this way, one loop computes the distances of
+        the segments of a leaf in vector registers. Empty without a grid.
     """
 
     vertices: np.ndarray
@@ -159,6 +171,7 @@ class SegmentIndex:
     dim_tag: tuple
     grid_f: np.ndarray = field(default_factory=lambda: np.zeros(0))
     grid_i: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    lanes: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_segments(self) -> int:
@@ -413,7 +426,18 @@ def _with_grid(index: SegmentIndex, n_leaf: int) -> SegmentIndex:
     grid_f[head:] = bounds
     return SegmentIndex(index.vertices, index.closed, index.leaf_size, index.node_box,
                         index.node_right, index.node_segments, index.depth, index.seg_data,
-                        index.node_capsule, index.dim_tag, grid_f, grid_i)
+                        index.node_capsule, index.dim_tag, grid_f, grid_i,
+                        _lanes(index.seg_data, n))
+
+
+def _lanes(seg_data: np.ndarray, n: int) -> np.ndarray:
+    """The segments in lanes (:attr:`SegmentIndex.lanes`)."""
+    nseg = seg_data.shape[0] - 1
+    n_block = -(-nseg // LANES)
+    rows = np.zeros((n_block * LANES, 3 * n + 1))
+    rows[:nseg, :2 * n + 1] = seg_data[:nseg, :2 * n + 1]
+    rows[:nseg, 2 * n + 1:] = seg_data[1:, :n]  # the end vertex of segment i is row i + 1
+    return np.ascontiguousarray(rows.reshape(n_block, LANES, 3 * n + 1).transpose(0, 2, 1)).ravel()
 
 
 @njit(cache=True)
@@ -576,17 +600,57 @@ def _grid_cell(x, grid_f, grid_i, dim):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, dim_tag, rtol,
-                 atol, grid_f, grid_i, x, out_seg, out_u):
+def _lanes_d2(x, block, count, dim, d2_out, u_out):
+    """:func:`_segment_d2` of the first ``count`` lanes of a block of :attr:`SegmentIndex.lanes`,
+    in 2 or 3 dimensions (those of the grid): their squared distances into ``d2_out`` and
+    their projections ``u`` into ``u_out`` (at the same positions).
+
+    The same operations in the same order as :func:`_segment_d2`, lane by lane, so the same
+    values to the last bit. Over lanes the loop compiles to vector instructions (IEEE
+    arithmetic in each lane, nothing reassociated), which the row-per-segment layout does not
+    allow, nor this loop when it reads the query from an array inside it.
+    """
+    x0 = x[0]
+    x1 = x[1]
+    x2 = x[2] if dim == 3 else 0.0
+    w = LANES
+    for k in range(count):  # from 0: a known non-negative index, as vectorizing needs
+        tn = 0.0
+        tn += (x0 - block[k]) * block[dim * w + k]
+        tn += (x1 - block[w + k]) * block[(dim + 1) * w + k]
+        if dim == 3:
+            tn += (x2 - block[2 * w + k]) * block[5 * w + k]
+        l2 = block[2 * dim * w + k]
+        u = tn / l2 if l2 > 0.0 else 0.0
+        uc = min(max(u, 0.0), 1.0)
+        end = uc >= 1.0
+        d2 = 0.0
+        r = x0 - (block[(2 * dim + 1) * w + k] if end else block[k] + uc * block[dim * w + k])
+        d2 += r * r
+        r = x1 - (block[(2 * dim + 2) * w + k] if end else
+                  block[w + k] + uc * block[(dim + 1) * w + k])
+        d2 += r * r
+        if dim == 3:
+            r = x2 - (block[9 * w + k] if end else block[2 * w + k] + uc * block[5 * w + k])
+            d2 += r * r
+        d2_out[k] = d2
+        u_out[k] = u
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, lanes,
+                 dim_tag, rtol, atol, grid_f, grid_i, work, out_seg, out_u):
     """The global minimizers ``(segment, u)`` of queries ``[q0, q1)`` from their cells' lists.
 
     What :func:`closest` reports as the global minimizer, bit for bit, without the other
     minimizers: the smallest ``(D^2, segment)`` among the local minima, with the same pruning
-    radius. It keeps one best minimum instead of a sorted buffer and starts from the cell's
-    seed, so it tests fewer and cheaper candidates: for a field, which needs the global
-    minimizer only. A query outside the grid gets segment ``-1`` (all of them when there is no
-    grid or the tolerances are beyond what it serves); the caller searches those with
-    :func:`_query_rows`. ``x`` is ``n``-float scratch.
+    radius. It keeps one best minimum instead of a sorted buffer, starts from the cell's
+    seed and computes the distances of a leaf's segments together (:func:`_lanes_d2`), so it
+    tests fewer candidates, faster: for a field, which needs the global minimizer only. A
+    query outside the grid gets segment ``-1`` (all of them when there is no grid or the
+    tolerances are beyond what it serves); the caller searches those with
+    :func:`_query_rows`. ``lanes`` is :attr:`SegmentIndex.lanes`; ``work`` is float scratch
+    of ``n + 2 LANES`` values.
 
     The loop over the queries is inside on purpose: inlined into a caller's loop one query at
     a time, the same code runs about 30 % slower.
@@ -594,6 +658,10 @@ def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, 
     dim = len(dim_tag)
     nseg = seg_data.shape[0] - 1
     served = _grid_serves(grid_f, grid_i, rtol, atol, dim)
+    x = work[:dim]
+    lane_d2 = work[dim:dim + LANES]
+    lane_u = work[dim + LANES:dim + 2 * LANES]
+    block_size = (3 * dim + 1) * LANES
     for q in range(q0, q1):
         out_seg[q] = -1
         if not served:
@@ -620,25 +688,34 @@ def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, 
             reach = radius + node_capsule[node, 2 * dim + 1] + slack
             if _chord_d2(points, q, node_capsule, node, dim) > reach * reach:
                 continue
-            for i in range(node_segments[node, 0], node_segments[node, 1]):
-                d2, u, uc = _segment_d2(x, seg_data, i, dim)
-                if d2 > radius2:
-                    continue
-                if d2 > best_d2 or (d2 == best_d2 and i > best_seg):
-                    continue
-                # A local minimum along the polyline (as in _query_rows, without a window)?
-                if not 0.0 < u < 1.0:
-                    if u <= 0.0:
-                        if (closed or i > 0) and not _clamps_to_end(
-                                x, seg_data, i - 1 if i > 0 else nseg - 1, dim):
-                            continue
-                    elif closed or i < nseg - 1:
+            # The leaf's segments, block by block (one block for the default leaf size).
+            s0 = node_segments[node, 0]
+            s1 = node_segments[node, 1]
+            for g in range(s0 // LANES, (s1 - 1) // LANES + 1):
+                k0 = max(s0 - g * LANES, 0)
+                k1 = min(s1 - g * LANES, LANES)
+                _lanes_d2(x, lanes[g * block_size:(g + 1) * block_size], k1, dim, lane_d2, lane_u)
+                for k in range(k0, k1):
+                    d2 = lane_d2[k]
+                    if d2 > radius2:
                         continue
-                best_d2 = d2
-                best_seg = i
-                best_u = uc
-                radius = _radius(d2, rtol, atol)
-                radius2 = radius * radius * (1.0 + _PRUNE_SLACK)
+                    i = g * LANES + k
+                    if d2 > best_d2 or (d2 == best_d2 and i > best_seg):
+                        continue
+                    # A local minimum along the polyline (as in _query_rows, without a window)?
+                    u = lane_u[k]
+                    if not 0.0 < u < 1.0:
+                        if u <= 0.0:
+                            if (closed or i > 0) and not _clamps_to_end(
+                                    x, seg_data, i - 1 if i > 0 else nseg - 1, dim):
+                                continue
+                        elif closed or i < nseg - 1:
+                            continue
+                    best_d2 = d2
+                    best_seg = i
+                    best_u = min(max(u, 0.0), 1.0)
+                    radius = _radius(d2, rtol, atol)
+                    radius2 = radius * radius * (1.0 + _PRUNE_SLACK)
         out_seg[q] = best_seg
         out_u[q] = best_u
 

@@ -50,7 +50,7 @@ _WIDTH = 10
  _R_SEG, _R_BOX, _R_CAPSULE, _R_DIRS, _R_PARAMS, _R_POINT, _R_VEL, _R_CU,
  _I_RIGHT, _I_GRID, _I_GRID_LEN, _I_WORK, _I_WORK_LEN, _I_OUT,
  _F_GRID, _F_GRID_LEN, _F_WORK, _F_WORK_LEN, _F_OUT,
- _S_SEGS, _S_WORK, _S_WORK_LEN, _S_OUT, _H_SIZE) = range(31)
+ _S_SEGS, _S_WORK, _S_WORK_LEN, _S_OUT, _F_LANES, _F_LANES_LEN, _H_SIZE) = range(33)
 # Layout of the parameters' row.
 (_P_GAIN, _P_SPEED, _P_SIGN, _P_RTOL, _P_ATOL, _P_STOP, _P_S_FINAL, _P_S_RAMP,
  _P_END_TOL) = range(9)
@@ -62,11 +62,54 @@ _PAIRS = 3
 #: Status codes of the kernels.
 _OK, _NOT_FINITE = 0, 1
 
+# Layout of a kernel's handle: the addresses and shapes of its four packed arrays.
+(_A_TABLE, _A_TABLE_ROWS, _A_TABLE_COLS, _A_FLOATS, _A_FLOATS_LEN, _A_INTS, _A_INTS_LEN,
+ _A_PAIRS, _A_PAIRS_ROWS, _A_PAIRS_COLS, _A_SIZE) = range(11)
+
+if HAVE_NUMBA:
+    from numba import carray, types
+    from numba.extending import intrinsic
+
+    def _pointer_to(dtype: Any) -> Any:
+        """An intrinsic that reads an int64 address as a pointer to ``dtype``."""
+        pointer = types.CPointer(dtype)
+
+        @intrinsic
+        def as_pointer(typingctx: Any, address: Any) -> Any:
+            def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+                return builder.inttoptr(args[0], context.get_value_type(pointer))
+
+            return pointer(types.int64), codegen
+
+        return as_pointer
+
+    _float_pointer = _pointer_to(types.float64)
+    _int_pointer = _pointer_to(types.int64)
+
+    @njit(cache=True, inline="always")
+    def _arrays(handle):
+        """The four packed arrays of a kernel, from the addresses in its handle."""
+        table = carray(_float_pointer(handle[_A_TABLE]),
+                       (handle[_A_TABLE_ROWS], handle[_A_TABLE_COLS]))
+        floats = carray(_float_pointer(handle[_A_FLOATS]), (handle[_A_FLOATS_LEN],))
+        ints = carray(_int_pointer(handle[_A_INTS]), (handle[_A_INTS_LEN],))
+        pairs = carray(_int_pointer(handle[_A_PAIRS]),
+                       (handle[_A_PAIRS_ROWS], handle[_A_PAIRS_COLS]))
+        return table, floats, ints, pairs
+
 
 class _Compiled:
-    """What the two packed kernels share: the compiled kernels, made on first use, and the
-    batch call. A subclass names its kernel family in ``_KIND`` (a key of :data:`_MAKERS`) and
-    may pack its tables late in :meth:`_prepare`."""
+    """What the two packed kernels share: the compiled kernels, made on first use, the
+    one-point call's handle and the batch call. A subclass names its kernel family in
+    ``_KIND`` (a key of :data:`_MAKERS`) and may pack its tables late in :meth:`_prepare`.
+
+    The one-point kernel takes the query, a handle and the output: the handle is an int64
+    array of the addresses and shapes of the four packed arrays, which the kernel views in
+    place (:func:`_arrays`). numba's dispatch costs about 0.1 us per array argument, so three
+    arrays instead of six save about a third of a one-point call. The object owns the four
+    arrays and never replaces them, so the addresses stay valid as long as it lives; the
+    caller keeps it alive with the handle.
+    """
 
     _KIND = ""
     dim: int
@@ -74,6 +117,7 @@ class _Compiled:
     floats: np.ndarray
     ints: np.ndarray
     pairs: np.ndarray
+    handle: np.ndarray
     _compiled: tuple[Any, Any, Any] | None = None
 
     def _prepare(self) -> None:
@@ -82,9 +126,18 @@ class _Compiled:
     def kernels(self) -> tuple[Any, Any, Any]:
         """The one-point, serial and parallel kernels, compiled (or loaded from numba's cache)
         on the first call, not when the field is built: a field that never calls
-        :meth:`VectorField.velocity` costs no compilation."""
+        :meth:`VectorField.velocity` costs no compilation. The one-point kernel is called as
+        ``one(x, self.handle, out)``."""
         if self._compiled is None:
             self._prepare()
+            arrays = (self.table, self.floats, self.ints, self.pairs)
+            for arr in arrays:
+                if not arr.flags.c_contiguous:
+                    raise AssertionError("the packed arrays must be C-contiguous")
+            self.handle = np.array([self.table.ctypes.data, *self.table.shape,
+                                    self.floats.ctypes.data, *self.floats.shape,
+                                    self.ints.ctypes.data, *self.ints.shape,
+                                    self.pairs.ctypes.data, *self.pairs.shape], dtype=np.int64)
             self._compiled = _kernels(self._KIND, self.dim)
         return self._compiled
 
@@ -122,7 +175,9 @@ class PolylineKernel(_Compiled):
       ``|d|^2``, length, arc length at the start: ``S + 1`` rows), the node boxes, the leaf
       capsules, the unit directions, the parameters, and three scratch rows of the one-point
       kernel (its query point, its velocity, its candidate's position);
-    - ``floats``, float64: the grid's float part, the search's scratch and two outputs;
+    - ``floats``, float64: the grid's float part, the segments in lanes
+      (:attr:`vfnav.curves._segments.SegmentIndex.lanes`), the searches' scratch and two
+      outputs;
     - ``ints``, int64: the header (sizes and offsets), the right children, the grid's int
       part, the search's scratch and two outputs;
     - ``pairs``, int64 ``(rows, 3)``: the leaves' segment runs, the search's scratch table and
@@ -171,7 +226,6 @@ class PolylineKernel(_Compiled):
         # a row of ``pairs`` (a column slice would be another array type, another compiled
         # specialization of the search).
         nf, ni, n_rows = _segments._work_sizes(index.depth, _PAIRS, n)
-
         seg = np.zeros((nseg + 1, _WIDTH))
         seg[:, :2 * n + 1] = index.seg_data
         seg[:nseg, 2 * n + 1] = curve._lengths
@@ -191,8 +245,12 @@ class PolylineKernel(_Compiled):
                                          (_R_POINT, np.zeros((1, _WIDTH))),
                                          (_R_VEL, np.zeros((1, _WIDTH))),
                                          (_R_CU, np.zeros((1, _WIDTH)))])
+        # The tree search's scratch, then the nearest-only search's (n + 2 LANES), whose
+        # first 2 n also serve as the field's distance vector and tangent.
+        n_work = nf + 2 * n + 2 * _segments.LANES
         self.floats = self._pack(header, [(_F_GRID, index.grid_f),
-                                          (_F_WORK, np.zeros(nf + 2 * n)),
+                                          (_F_LANES, index.lanes),
+                                          (_F_WORK, np.zeros(n_work)),
                                           (_F_OUT, np.zeros(2))])
         self.pairs = self._pack(header, [(_S_SEGS, np.c_[index.node_segments,
                                                            np.zeros(n_node, np.int64)]),
@@ -207,7 +265,8 @@ class PolylineKernel(_Compiled):
         header[_I_GRID_LEN] = len(index.grid_i)
         header[_I_WORK_LEN] = ni
         header[_F_GRID_LEN] = len(index.grid_f)
-        header[_F_WORK_LEN] = nf + 2 * n
+        header[_F_LANES_LEN] = len(index.lanes)
+        header[_F_WORK_LEN] = n_work
         header[_S_WORK_LEN] = n_rows
         self.ints = np.concatenate([header] + [arr for _, arr in ints])
         self.dim = n
@@ -410,7 +469,9 @@ def _tables(table, floats, ints, pairs):
     node_segments = pairs[ints[_S_SEGS]:ints[_S_SEGS] + n_node]
     grid_f = floats[ints[_F_GRID]:ints[_F_GRID] + ints[_F_GRID_LEN]]
     grid_i = ints[ints[_I_GRID]:ints[_I_GRID] + ints[_I_GRID_LEN]]
-    return seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i
+    lanes = floats[ints[_F_LANES]:ints[_F_LANES] + ints[_F_LANES_LEN]]
+    return (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
+            lanes)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -458,53 +519,73 @@ def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, ve
 
 
 @njit(cache=True, error_model="numpy")
+def _tree_rows(points, seg_data, closed, node_box, node_right, node_segments, node_capsule,
+               depth, dim_tag, rtol, atol, grid_f, grid_i, seg, u):
+    """The tree search for the queries of a block that the grid left to it (``seg < 0``):
+    all of them in one pass when none was served (no grid: each query warm-started from the
+    previous one), one by one through one-row outputs otherwise (outside the grid: rare).
+
+    A function of its own, called only when needed: inlined into :func:`_block`, the mere
+    presence of this code slowed the grid path by about 10 %.
+    """
+    m = points.shape[0]
+    no_window = node_right[:0]
+    n_left = 0
+    for q in range(m):
+        n_left += seg[q] < 0
+    if n_left == m:
+        _, _, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(m, 1)
+        _segments._query_block(0, m, points, seg_data, closed, node_box, node_right,
+                               node_segments, node_capsule, depth, dim_tag, False, no_window,
+                               no_window, rtol, atol, seg, u, o_dist, o_nmin, o_cseg, o_cu,
+                               grid_f, grid_i)
+        return
+    o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(1, 1)
+    for q in range(m):
+        if seg[q] < 0:
+            _segments._query_block(0, 1, points[q:q + 1], seg_data, closed, node_box,
+                                   node_right, node_segments, node_capsule, depth, dim_tag,
+                                   False, no_window, no_window, rtol, atol, o_seg, o_u, o_dist,
+                                   o_nmin, o_cseg, o_cu, grid_f, grid_i)
+            seg[q] = o_seg[0]
+            u[q] = o_u[0]
+
+
+@njit(cache=True, error_model="numpy")
 def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
     """The closest points and the field of the queries ``[r0, r1)`` of a batch.
 
     The block's closest points live in arrays of its own size (small: a batch allocates
-    nothing of its size but the velocities). With a grid, a query outside it takes the tree
-    search, not inlined (it is rare), through one-row outputs; without one, the whole block
-    does.
+    nothing of its size but the velocities). The grid's nearest-only search serves what it
+    can; the tree the rest (:func:`_tree_rows`).
     """
-    seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i = (
-        _tables(table, floats, ints, pairs))
+    (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
+     lanes) = _tables(table, floats, ints, pairs)
     prm = table[ints[_R_PARAMS]]
     closed = ints[_H_CLOSED] != 0
-    no_window = ints[:0]
-    n = ints[_H_DIM]
+    n = len(dim_tag)
     pts = points[r0:r1]
     m = r1 - r0
     rtol = prm[_P_RTOL]
     atol = prm[_P_ATOL]
-    scratch = np.empty(3 * n)
-    if _segments._grid_serves(grid_f, grid_i, rtol, atol, n):
-        seg = np.empty(m, dtype=np.int64)
-        u = np.empty(m)
-        _segments.nearest_rows(0, m, pts, seg_data, closed, node_capsule, node_segments,
-                               dim_tag, rtol, atol, grid_f, grid_i, scratch[2 * n:], seg, u)
-        for q in range(m):
-            if seg[q] < 0:  # outside the grid: the tree
-                o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(1, 1)
-                _segments._query_block(0, 1, pts[q:q + 1], seg_data, closed, node_box,
-                                       node_right, node_segments, node_capsule, ints[_H_DEPTH],
-                                       dim_tag, False, no_window, no_window, rtol, atol, o_seg,
-                                       o_u, o_dist, o_nmin, o_cseg, o_cu, grid_f, grid_i)
-                seg[q] = o_seg[0]
-                u[q] = o_u[0]
-    else:  # no grid (a long polyline): the tree for the whole block, warm-started in turn
-        seg, u, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(m, 1)
-        _segments._query_block(0, m, pts, seg_data, closed, node_box, node_right, node_segments,
-                               node_capsule, ints[_H_DEPTH], dim_tag, False, no_window,
-                               no_window, rtol, atol, seg, u, o_dist, o_nmin, o_cseg, o_cu,
-                               grid_f, grid_i)
+    # The nearest-only search's scratch, then the field's.
+    scratch = np.empty(2 * n + 2 * _segments.LANES)
+    seg = np.empty(m, dtype=np.int64)
+    u = np.empty(m)
+    _segments.nearest_rows(0, m, pts, seg_data, closed, node_capsule, node_segments, lanes,
+                           dim_tag, rtol, atol, grid_f, grid_i, scratch, seg, u)
+    for q in range(m):
+        if seg[q] < 0:
+            _tree_rows(pts, seg_data, closed, node_box, node_right, node_segments, node_capsule,
+                       ints[_H_DEPTH], dim_tag, rtol, atol, grid_f, grid_i, seg, u)
+            break
     _fields(0, m, pts, table, ints, seg_data, dirs, seg, u, out[r0:r1], scratch[:n],
             scratch[n:2 * n], dim_tag)
 
 
 #: Signatures of the kernels: the only argument types they accept (any other raises
 #: TypeError instead of compiling a new specialization), checked by numba's dispatch.
-_SIG_ONE = ("int64(float64[::1], float64[:, ::1], float64[::1], int64[::1], int64[:, ::1], "
-            "float64[::1])")
+_SIG_ONE = "int64(float64[::1], int64[::1], float64[::1])"
 _SIG_BATCH = ("int64(float64[:, ::1], float64[:, ::1], float64[::1], int64[::1], "
               "int64[:, ::1], float64[:, ::1])")
 
@@ -513,12 +594,13 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
     """The one-point, serial and parallel kernels for the dimension ``len(dim_tag)``."""
 
     @njit(_SIG_ONE, cache=True, error_model="numpy")
-    def one(x, table, floats, ints, pairs, out):
+    def one(x, handle, out):
         """The field at one point ``x`` into ``out``; returns a status code."""
         n = x.shape[0]
         for a in range(n):
             if not math.isfinite(x[a]):
                 return _NOT_FINITE
+        table, floats, ints, pairs = _arrays(handle)
         # Everything lives in the packed scratch: the point, the outputs, the work arrays.
         o = ints[_R_POINT]
         points = table[o:o + 1]
@@ -542,14 +624,14 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         work_i = ints[o:o + ints[_I_WORK_LEN]]
         o = ints[_S_WORK]
         work_rows = pairs[o:o + ints[_S_WORK_LEN]]
-        seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i = (
-            _tables(table, floats, ints, pairs))
+        (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
+         lanes) = _tables(table, floats, ints, pairs)
         prm = table[ints[_R_PARAMS]]
-        nf = work_f.shape[0] - 2 * n
+        nf = work_f.shape[0] - 2 * n - 2 * _segments.LANES
         closed = ints[_H_CLOSED] != 0
         _segments.nearest_rows(0, 1, points, seg_data, closed, node_capsule, node_segments,
-                               dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f, grid_i,
-                               work_f[nf:nf + n], seg, u)
+                               lanes, dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f,
+                               grid_i, work_f[nf:], seg, u)
         if seg[0] < 0:  # outside the grid (or none): the tree
             _segments._query_rows(0, 1, points, seg_data, closed, node_box, node_right,
                                   node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False,
@@ -557,7 +639,7 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
                                   dist, nmin, cseg, cu, work_f[:nf], work_i, work_rows, grid_f,
                                   grid_i)
         _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work_f[nf:nf + n],
-                work_f[nf + n:], dim_tag)
+                work_f[nf + n:nf + 2 * n], dim_tag)
         for a in range(n):
             out[a] = vel[0, a]
         return _OK
@@ -641,11 +723,12 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
     n = len(dim_tag)
 
     @njit(_SIG_ONE, cache=True, error_model="numpy")
-    def one(x, table, floats, ints, pairs, out):
+    def one(x, handle, out):
         """The field at one point ``x`` into ``out``; returns a status code."""
         for a in range(n):
             if not math.isfinite(x[a]):
                 return _NOT_FINITE
+        table, floats, ints, pairs = _arrays(handle)
         buf = np.empty((3, n))
         vec = np.empty(n)
         tan = np.empty(n)

@@ -343,8 +343,8 @@ class VectorField:
         one = self._fast_one
         if one is None and self._fast is not None:
             fast = self._fast
-            one = self._fast_one = (fast.kernels()[0], fast.shape, fast.dim, fast.table,
-                                    fast.floats, fast.ints, fast.pairs)
+            # The handle holds the addresses of the kernel's arrays: ``fast`` keeps them alive.
+            one = self._fast_one = (fast.kernels()[0], fast.shape, fast.dim, fast.handle, fast)
         if one is not None and previous is None and (
                 (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
             # The compiled path. Its kernels accept float64 C-contiguous arrays only (numba
@@ -353,7 +353,7 @@ class VectorField:
             try:
                 if p.__class__ is np.ndarray and p.shape == one[1]:
                     out = np.empty(one[2])
-                    if one[0](p, one[3], one[4], one[5], one[6], out) == 0:
+                    if one[0](p, one[3], out) == 0:
                         return out
                 else:
                     q = p if p.__class__ is np.ndarray else _as_float_array(p)
