@@ -26,6 +26,8 @@ also keeps a seed, the segment closest to its centre: its distance from the quer
 pruning radius close to the final one, so the scan tests few leaves. A field needs only the
 global minimizer; :func:`nearest_rows` finds it over the cell's list without the buffer of
 minima that :func:`closest` keeps for the other minimizers (the same minimizer, bit for bit).
+It reads the segments of a leaf from a second copy laid out in lanes
+(:attr:`SegmentIndex.lanes`), where one loop computes their distances in vector registers.
 
 Local minima and distinct minimizers
 ------------------------------------

@@ -583,6 +583,54 @@ def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
             scratch[n:2 * n], dim_tag)
 
 
+@njit(cache=True, inline="always")
+def _one_scratch(table, floats, ints, pairs):
+    """The one-point kernel's scratch, views into the packed arrays: the query point, the
+    velocity, the segment and position of the closest point, the float work, then what only
+    the tree search uses (distance, number of minimizers, candidates, int work)."""
+    o = ints[_R_POINT]
+    points = table[o:o + 1]
+    o = ints[_R_VEL]
+    vel = table[o:o + 1]
+    o = ints[_I_OUT]
+    seg = ints[o:o + 1]
+    nmin = ints[o + 1:o + 2]
+    o = ints[_F_OUT]
+    u = floats[o:o + 1]
+    dist = floats[o + 1:o + 2]
+    o = ints[_F_WORK]
+    work_f = floats[o:o + ints[_F_WORK_LEN]]
+    o = ints[_R_CU]
+    cu = table[o:o + 1]
+    o = ints[_S_OUT]
+    cseg = pairs[o:o + 1]
+    o = ints[_I_WORK]
+    work_i = ints[o:o + ints[_I_WORK_LEN]]
+    o = ints[_S_WORK]
+    work_rows = pairs[o:o + ints[_S_WORK_LEN]]
+    return points, vel, seg, u, work_f, dist, nmin, cseg, cu, work_i, work_rows
+
+
+@njit(cache=True, error_model="numpy")
+def _one_tree(handle, dim_tag):
+    """The tree search of the one-point kernel's query, from its scratch into its scratch.
+
+    Out of line, like :func:`_tree_rows`: it serves only queries outside the grid and
+    polylines without one, and inlined it slowed the grid path.
+    """
+    table, floats, ints, pairs = _arrays(handle)
+    points, vel, seg, u, work_f, dist, nmin, cseg, cu, work_i, work_rows = _one_scratch(
+        table, floats, ints, pairs)
+    (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
+     lanes) = _tables(table, floats, ints, pairs)
+    prm = table[ints[_R_PARAMS]]
+    nf = work_f.shape[0] - 2 * len(dim_tag) - 2 * _segments.LANES
+    _segments._query_rows(0, 1, points, seg_data, ints[_H_CLOSED] != 0, node_box, node_right,
+                          node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False,
+                          work_i[:0], work_i[:0], prm[_P_RTOL], prm[_P_ATOL], seg, u, dist,
+                          nmin, cseg, cu, work_f[:nf], work_i, work_rows, grid_f, grid_i)
+
+
 #: Signatures of the kernels: the only argument types they accept (any other raises
 #: TypeError instead of compiling a new specialization), checked by numba's dispatch.
 _SIG_ONE = "int64(float64[::1], int64[::1], float64[::1])"
@@ -601,29 +649,9 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
             if not math.isfinite(x[a]):
                 return _NOT_FINITE
         table, floats, ints, pairs = _arrays(handle)
-        # Everything lives in the packed scratch: the point, the outputs, the work arrays.
-        o = ints[_R_POINT]
-        points = table[o:o + 1]
+        points, vel, seg, u, work_f = _one_scratch(table, floats, ints, pairs)[:5]
         for a in range(n):
             points[0, a] = x[a]
-        o = ints[_R_VEL]
-        vel = table[o:o + 1]
-        o = ints[_R_CU]
-        cu = table[o:o + 1]
-        o = ints[_I_OUT]
-        seg = ints[o:o + 1]
-        nmin = ints[o + 1:o + 2]
-        o = ints[_F_OUT]
-        u = floats[o:o + 1]
-        dist = floats[o + 1:o + 2]
-        o = ints[_S_OUT]
-        cseg = pairs[o:o + 1]
-        o = ints[_F_WORK]
-        work_f = floats[o:o + ints[_F_WORK_LEN]]
-        o = ints[_I_WORK]
-        work_i = ints[o:o + ints[_I_WORK_LEN]]
-        o = ints[_S_WORK]
-        work_rows = pairs[o:o + ints[_S_WORK_LEN]]
         (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
          lanes) = _tables(table, floats, ints, pairs)
         prm = table[ints[_R_PARAMS]]
@@ -633,11 +661,7 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
                                lanes, dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f,
                                grid_i, work_f[nf:], seg, u)
         if seg[0] < 0:  # outside the grid (or none): the tree
-            _segments._query_rows(0, 1, points, seg_data, closed, node_box, node_right,
-                                  node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False,
-                                  work_i[:0], work_i[:0], prm[_P_RTOL], prm[_P_ATOL], seg, u,
-                                  dist, nmin, cseg, cu, work_f[:nf], work_i, work_rows, grid_f,
-                                  grid_i)
+            _one_tree(handle, dim_tag)
         _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work_f[nf:nf + n],
                 work_f[nf + n:nf + 2 * n], dim_tag)
         for a in range(n):
