@@ -162,6 +162,32 @@ def test_other_inputs_take_the_numpy_path_or_convert():
     np.testing.assert_allclose(field.velocity(batch), field.evaluate(batch).velocity, rtol=0.0,
                                atol=VEL_ATOL)
     assert field.velocity(np.zeros((0, 3))).shape == (0, 3)
+    # Integers and objects are never read as float64 bits: they take the numpy path.
+    ints = np.array([1, -1, 0])
+    want = field.evaluate(ints.astype(np.float64)).velocity
+    for p in (ints, ints.astype(object)):
+        np.testing.assert_allclose(field.velocity(p), want, rtol=0.0, atol=VEL_ATOL)
+
+
+def test_the_one_point_handle_outlives_the_callers_references():
+    # The one-point kernel reads its tables through their addresses; the field keeps the
+    # kernel object, which owns them, alive however the curve and kernel names are dropped.
+    import gc
+
+    curve = curves.Polyline.from_points(_knot(100), closed=True)
+    field = VectorField(curve, speed=SPEED)
+    x = np.array([0.5, -1.0, 0.25])
+    want = field.evaluate(x).velocity
+    first = field.velocity(x)
+    kernel = field._fast
+    assert kernel.handle[0] == kernel.table.ctypes.data
+    del curve, kernel
+    for _ in range(3):
+        gc.collect()
+        junk = [np.random.default_rng(0).random(1000) for _ in range(200)]  # reuse memory
+        np.testing.assert_array_equal(field.velocity(x), first)
+        del junk
+    np.testing.assert_allclose(first, want, rtol=0.0, atol=VEL_ATOL)
 
 
 NAMED = [(name, gain, reverse) for name in ("circle", "ellipse", "knot", "ripple_circle",

@@ -17,7 +17,8 @@ same treatment (:class:`NamedKernel`): the exact closest parameter of
 
 The polyline's arrays are packed into four arrays (see :class:`PolylineKernel`) so that a
 call passes few arguments and the kernel reshapes nothing: both cost a large share of a
-microsecond query.
+microsecond query. The one-point kernel takes only the point, a handle of the four arrays'
+addresses (:class:`_Compiled`) and the output.
 """
 
 from __future__ import annotations
