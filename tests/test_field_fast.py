@@ -190,6 +190,30 @@ def test_the_one_point_handle_outlives_the_callers_references():
     np.testing.assert_allclose(first, want, rtol=0.0, atol=VEL_ATOL)
 
 
+@pytest.mark.parametrize("kind", ["polyline", "named"])
+def test_copies_use_their_own_tables(kind):
+    # A deep copy gets its own arrays at other addresses: it must not inherit the handle of
+    # the original's, which are freed with the original. (Fields do not pickle: their gains
+    # are closures.)
+    import copy
+    import gc
+
+    curve = (curves.Polyline.from_points(_knot(100), closed=True) if kind == "polyline"
+             else curves.named("knot"))
+    field = VectorField(curve, speed=SPEED)
+    x = np.array([0.5, -1.0, 0.25])
+    first = field.velocity(x)
+    copies = [copy.deepcopy(field), copy.copy(field)]
+    del field
+    gc.collect()
+    junk = [np.random.default_rng(1).random(1000) for _ in range(200)]  # reuse the memory
+    for clone in copies:
+        assert clone._fast_one is None or clone._fast_one[4] is clone._fast
+        np.testing.assert_array_equal(clone.velocity(x), first)
+        assert clone._fast_one[3][0] == clone._fast.table.ctypes.data
+    del junk
+
+
 NAMED = [(name, gain, reverse) for name in ("circle", "ellipse", "knot", "ripple_circle",
                                              "eight", "espcopter", "trefoil", "lemniscate")
          for gain, reverse in ((gains.atan(1.0), False), (gains.rational(0.5), True))]

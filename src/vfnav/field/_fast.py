@@ -124,6 +124,14 @@ class _Compiled:
     def _prepare(self) -> None:
         """Pack what the kernels read, before their first call (nothing to do by default)."""
 
+    def __getstate__(self) -> dict[str, Any]:
+        """The state to copy or pickle, without the compiled kernels and the handle: the
+        handle holds this object's addresses (both are made again on first use)."""
+        state = self.__dict__.copy()
+        state.pop("handle", None)
+        state.pop("_compiled", None)
+        return state
+
     def kernels(self) -> tuple[Any, Any, Any]:
         """The one-point, serial and parallel kernels, compiled (or loaded from numba's cache)
         on the first call, not when the field is built: a field that never calls

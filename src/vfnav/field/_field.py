@@ -243,10 +243,17 @@ class VectorField:
         # built-in gain).
         self._fast = None if self._singular_tree is not None else fast_kernel(
             self, _END_RTOL * self._span)
-        # Its one-point call as a tuple (kernel, point shape, dimension, the four tables), made
-        # by the first velocity() call (which compiles the kernels): one attribute lookup
-        # instead of seven on a path of about a microsecond.
+        # Its one-point call as a tuple (kernel, point shape, dimension, handle, kernel data),
+        # made by the first velocity() call (which compiles the kernels): one attribute lookup
+        # instead of several on a path of about a microsecond.
         self._fast_one: tuple | None = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The state to copy or pickle, without the one-point call: its handle holds the
+        addresses of this object's arrays, not of the copy's (rebuilt on first use)."""
+        state = self.__dict__.copy()
+        state["_fast_one"] = None
+        return state
 
     @property
     def dim(self) -> int:
