@@ -535,7 +535,7 @@ def _tree_rows(points, seg_data, closed, node_box, node_right, node_segments, no
     previous one), one by one through one-row outputs otherwise (outside the grid: rare).
 
     A function of its own, called only when needed: inlined into :func:`_block`, the mere
-    presence of this code slowed the grid path by about 10 %.
+    presence of this code slowed the grid path by 5-15 %.
     """
     m = points.shape[0]
     no_window = node_right[:0]
