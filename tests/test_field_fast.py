@@ -208,7 +208,7 @@ def test_copies_use_their_own_tables(kind):
     gc.collect()
     junk = [np.random.default_rng(1).random(1000) for _ in range(200)]  # reuse the memory
     for clone in copies:
-        assert clone._fast_one is None or clone._fast_one[4] is clone._fast
+        assert clone._fast_one is None  # not inherited: made again by the first call
         np.testing.assert_array_equal(clone.velocity(x), first)
         assert clone._fast_one[3][0] == clone._fast.table.ctypes.data
     del junk

@@ -621,7 +621,7 @@ def _lanes_d2(x, block, count, dim, d2_out, u_out):
         tn += (x0 - block[k]) * block[dim * w + k]
         tn += (x1 - block[w + k]) * block[(dim + 1) * w + k]
         if dim == 3:
-            tn += (x2 - block[2 * w + k]) * block[5 * w + k]
+            tn += (x2 - block[2 * w + k]) * block[(dim + 2) * w + k]
         l2 = block[2 * dim * w + k]
         u = tn / l2 if l2 > 0.0 else 0.0
         uc = min(max(u, 0.0), 1.0)
@@ -633,7 +633,8 @@ def _lanes_d2(x, block, count, dim, d2_out, u_out):
                   block[w + k] + uc * block[(dim + 1) * w + k])
         d2 += r * r
         if dim == 3:
-            r = x2 - (block[9 * w + k] if end else block[2 * w + k] + uc * block[5 * w + k])
+            r = x2 - (block[(2 * dim + 3) * w + k] if end else
+                      block[2 * w + k] + uc * block[(dim + 2) * w + k])
             d2 += r * r
         d2_out[k] = d2
         u_out[k] = u

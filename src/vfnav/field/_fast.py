@@ -63,9 +63,9 @@ _PAIRS = 3
 #: Status codes of the kernels.
 _OK, _NOT_FINITE = 0, 1
 
-# Layout of a kernel's handle: the addresses and shapes of its four packed arrays.
+# Layout of a kernel's handle: the address and shape of each of its four packed arrays.
 (_A_TABLE, _A_TABLE_ROWS, _A_TABLE_COLS, _A_FLOATS, _A_FLOATS_LEN, _A_INTS, _A_INTS_LEN,
- _A_PAIRS, _A_PAIRS_ROWS, _A_PAIRS_COLS, _A_SIZE) = range(11)
+ _A_PAIRS, _A_PAIRS_ROWS, _A_PAIRS_COLS) = range(10)
 
 if HAVE_NUMBA:
     from numba import carray, types
