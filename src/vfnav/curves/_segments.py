@@ -22,12 +22,15 @@ some point of the cell: with ``c`` the cell's centre and ``h`` its half diagonal
 ``(D(c) + h)(1 + rtol) + atol + h`` from ``c`` is farther than the pruning radius from every
 such ``x``. A query inside the grid scans its cell's list with the same leaf tests instead of
 descending the tree: for points far from the curve the descent was most of the cost. Each cell
-also keeps a seed, the segment closest to its centre: its distance from the query starts the
-pruning radius close to the final one, so the scan tests few leaves. A field needs only the
-global minimizer; :func:`nearest_rows` finds it over the cell's list without the buffer of
-minima that :func:`closest` keeps for the other minimizers (the same minimizer, bit for bit).
-It reads the segments of a leaf from a second copy laid out in lanes
-(:attr:`SegmentIndex.lanes`), where one loop computes their distances in vector registers.
+also keeps a seed, the segment closest to its centre: in :func:`closest` its distance from the
+query starts the pruning radius close to the final one, so that few minima enter the buffer.
+A field needs only the global minimizer; :func:`nearest_rows` finds it over the cell's list
+without the buffer of minima that :func:`closest` keeps for the other minimizers (the same
+minimizer, bit for bit). It needs no seed: the first leaf of the list, the nearest to the
+cell's centre, sets its radius, and how many leaves it tests depends on the list's stopping
+rule (the query's distance from the centre), hardly on the starting radius. It reads the
+segments of a leaf from a second copy laid out in lanes (:attr:`SegmentIndex.lanes`), where
+one loop computes their distances in vector registers.
 
 Local minima and distinct minimizers
 ------------------------------------
@@ -647,9 +650,10 @@ def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, 
 
     What :func:`closest` reports as the global minimizer, bit for bit, without the other
     minimizers: the smallest ``(D^2, segment)`` among the local minima, with the same pruning
-    radius. It keeps one best minimum instead of a sorted buffer, starts from the cell's
-    seed and computes the distances of a leaf's segments together (:func:`_lanes_d2`), so it
-    tests fewer candidates, faster: for a field, which needs the global minimizer only. A
+    radius. It keeps one best minimum instead of a sorted buffer, starts with no radius (the
+    first leaf of the list sets it), screens a leaf's segments with the best distance alone
+    and computes their distances together (:func:`_lanes_d2`), so it does less per
+    candidate: for a field, which needs the global minimizer only. A
     query outside the grid gets segment ``-1`` (all of them when there is no grid or the
     tolerances are beyond what it serves); the caller searches those with
     :func:`_query_rows`. ``lanes`` is :attr:`SegmentIndex.lanes`; ``work`` is float scratch
@@ -673,13 +677,12 @@ def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, 
         for a in range(dim):
             x[a] = points[q, a]
             x_size = max(x_size, abs(x[a]))
-        c_pos, c_end, seed, from_centre = _grid_cell(x, grid_f, grid_i, dim)
-        if seed < 0:
+        c_pos, c_end, _, from_centre = _grid_cell(x, grid_f, grid_i, dim)
+        if c_end < 0:
             continue
         slack = _CAPSULE_SLACK * math.sqrt(dim) * x_size
-        d2, u, uc = _segment_d2(x, seg_data, seed, dim)
-        radius = _radius(d2, rtol, atol)
-        radius2 = radius * radius * (1.0 + _PRUNE_SLACK)
+        # No radius yet: the first leaf of the list, the nearest to the cell's centre, sets it.
+        radius = np.inf
         best_d2 = np.inf
         best_seg = -1
         best_u = 0.0
@@ -691,7 +694,10 @@ def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, 
             reach = radius + node_capsule[node, 2 * dim + 1] + slack
             if _chord_d2(points, q, node_capsule, node, dim) > reach * reach:
                 continue
-            # The leaf's segments, block by block (one block for the default leaf size).
+            # The leaf's segments, block by block (one block for the default leaf size). A
+            # segment farther than the best one cannot win, and the best is within the radius,
+            # so the best distance alone screens the lanes; the radius follows once per leaf.
+            moved = False
             s0 = node_segments[node, 0]
             s1 = node_segments[node, 1]
             for g in range(s0 // LANES, (s1 - 1) // LANES + 1):
@@ -700,8 +706,6 @@ def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, 
                 _lanes_d2(x, lanes[g * block_size:(g + 1) * block_size], k1, dim, lane_d2, lane_u)
                 for k in range(k0, k1):
                     d2 = lane_d2[k]
-                    if d2 > radius2:
-                        continue
                     i = g * LANES + k
                     if d2 > best_d2 or (d2 == best_d2 and i > best_seg):
                         continue
@@ -717,8 +721,9 @@ def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, 
                     best_d2 = d2
                     best_seg = i
                     best_u = min(max(u, 0.0), 1.0)
-                    radius = _radius(d2, rtol, atol)
-                    radius2 = radius * radius * (1.0 + _PRUNE_SLACK)
+                    moved = True
+            if moved:
+                radius = _radius(best_d2, rtol, atol)
         out_seg[q] = best_seg
         out_u[q] = best_u
 
