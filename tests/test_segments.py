@@ -697,9 +697,19 @@ def test_grid_lists_are_complete_and_sorted():
         x = lo + (k + rng.random((20, 3))) / inv
         inside = np.all(np.floor((x - lo) * inv) == k, axis=1)
         x = np.ascontiguousarray(x[inside])
-        nodes = index.grid_i[starts[cell]:starts[cell + 1]]
-        bounds = index.grid_f[starts[cell]:starts[cell + 1]]
+        entries = index.grid_i[starts[cell]:starts[cell + 1]]
+        nodes = entries & ((1 << S._GRID_NODE_BITS) - 1)
+        bounds = (entries >> S._GRID_NODE_BITS) * index.grid_f[3 * 3 + 3]
         assert np.all(np.diff(bounds) >= 0)
+        # Each decoded bound is a lower bound of its leaf's distance from the cell's centre
+        # (brute force over the leaf's segments; exact comparison: the stored bound is the
+        # rounded-down one, and the brute-force distance rounds by a few ulps of the size, so
+        # the margin is one part in 1e12 of the centre's coordinates).
+        centre = lo + (k + 0.5) / inv
+        d_leaf = np.sqrt(brute(v, True, centre[None])[0][0])
+        for nd, bd in zip(nodes, bounds):
+            a, b = index.node_segments[nd]
+            assert bd <= d_leaf[a:b].min() + 1e-12 * (1.0 + np.abs(centre).max())
         if len(x) == 0:
             continue
         best = np.argmin(brute(v, True, x)[0], axis=1)

@@ -106,6 +106,14 @@ _GRID_ATOL_REL = 1e-6
 #: Relative inflation of the half diagonal and of the list radius, covering the rounding of a
 #: query's cell index and of the distances (generous: it only adds a few entries).
 _GRID_SLACK = 1e-6
+#: A list entry of the grid is one int64: the leaf's node in the low ``_GRID_NODE_BITS`` bits
+#: (a grid has at most ``2 * _GRID_MAX_LEAVES - 1`` nodes), above them the lower bound of the
+#: leaf's distance from the cell's centre as a whole number of a power-of-two quantum, rounded
+#: down (``_GRID_BOUND_BITS`` bits at most). Node and bound in one value halve the grid's memory
+#: and put both in the same cache line; scaling by a power of two and rounding down keeps the
+#: decoded bound exact and never above the true one.
+_GRID_NODE_BITS = 16
+_GRID_BOUND_BITS = 46
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,14 +155,16 @@ class SegmentIndex:
         The grid of leaf lists (see the module docstring): the cells per axis (``n`` values),
         the start of each cell's list (``C + 1`` positions in ``grid_i`` for ``C`` cells,
         row-major), the seed of each cell (the segment closest to its centre: ``C`` values),
-        then the lists of leaf nodes. Empty without a grid.
-    grid_f : numpy.ndarray of float64, shape like ``grid_i``
+        then the lists. An entry of a list is one value: the leaf's node and the lower bound
+        of its distance from the cell's centre, rounded down to a whole number of a quantum
+        (``_GRID_NODE_BITS``; :func:`_grid_entry` decodes it). The lists are sorted by the
+        bound, so a scan stops at the first leaf beyond the pruning radius plus the query's
+        distance from the centre. Empty without a grid.
+    grid_f : numpy.ndarray of float64, shape (3 n + 4,)
         The grid's lower corner, the inverse cell size per axis, the largest ``rtol`` and
-        ``atol`` it serves, the half diagonal ``h`` of a cell and the cell size per axis (the
-        centre of cell ``k`` is ``lower + (k + 1/2) size``); then, at the position of each
-        leaf of a list in ``grid_i``, the lower bound of its distance from the cell's centre
-        (the lists are sorted by it, so a scan stops at the first one beyond the pruning
-        radius plus the query's distance from the centre). Empty without a grid.
+        ``atol`` it serves, the half diagonal ``h`` of a cell, the cell size per axis (the
+        centre of cell ``k`` is ``lower + (k + 1/2) size``) and the quantum of the bounds (a
+        power of two). Empty without a grid.
     lanes : numpy.ndarray, shape (G (3 n + 1) LANES,)
         With the grid, the segments in lanes for :func:`nearest_rows`: block ``g`` of
         ``(3 n + 1) LANES`` values (``LANES = 8``) holds segments ``g LANES`` to
@@ -424,15 +434,26 @@ def _with_grid(index: SegmentIndex, n_leaf: int) -> SegmentIndex:
                                                index.node_right, index.node_segments,
                                                index.node_capsule, index.depth, index.dim_tag,
                                                lo, cell, res, h, _GRID_RTOL, atol)
+    if index.node_right.shape[0] > 1 << _GRID_NODE_BITS:
+        raise AssertionError("too many nodes for the grid's list entries")
     head = n + len(starts) + len(seeds)
-    grid_i = np.concatenate([res, starts + head, seeds, nodes])
-    grid_f = np.zeros(len(grid_i))
-    grid_f[:3 * n + 3] = np.concatenate([lo, 1.0 / cell, [_GRID_RTOL, atol, h], cell])
-    grid_f[head:] = bounds
+    quantum = _bound_quantum(float(bounds.max()) if len(bounds) else 0.0)
+    grid_i = np.concatenate([res, starts + head, seeds,
+                             nodes | (np.floor(bounds / quantum).astype(np.int64)
+                                      << _GRID_NODE_BITS)])
+    grid_f = np.concatenate([lo, 1.0 / cell, [_GRID_RTOL, atol, h], cell, [quantum]])
     return SegmentIndex(index.vertices, index.closed, index.leaf_size, index.node_box,
                         index.node_right, index.node_segments, index.depth, index.seg_data,
                         index.node_capsule, index.dim_tag, grid_f, grid_i,
                         _lanes(index.seg_data, n))
+
+
+def _bound_quantum(largest: float) -> float:
+    """The power of two that the grid's bounds are whole multiples of: the largest bound is
+    below ``2 ** _GRID_BOUND_BITS`` of them (a relative resolution of about ``1e-14``)."""
+    if not largest > 0.0:
+        return 1.0
+    return math.ldexp(1.0, math.frexp(largest)[1] - _GRID_BOUND_BITS)
 
 
 def _lanes(seg_data: np.ndarray, n: int) -> np.ndarray:
@@ -585,6 +606,14 @@ def _grid_serves(grid_f, grid_i, rtol, atol, dim):
     return grid_i.shape[0] > 0 and rtol <= grid_f[2 * dim] and atol <= grid_f[2 * dim + 1]
 
 
+@njit(cache=True, inline="always")
+def _grid_entry(grid_f, grid_i, pos, dim):
+    """The list entry at ``grid_i[pos]``: the lower bound of its leaf's distance from the
+    cell's centre, and the leaf's node (see ``_GRID_NODE_BITS``)."""
+    v = grid_i[pos]
+    return (v >> _GRID_NODE_BITS) * grid_f[3 * dim + 3], v & ((1 << _GRID_NODE_BITS) - 1)
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _grid_cell_of(x, grid_f, grid_i, dim):
     """The cell of ``x`` in the grid (row-major index) and the distance of ``x`` from its
@@ -706,9 +735,9 @@ def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, 
         best_seg = -1
         best_u = 0.0
         while c_pos < c_end:
-            if grid_f[c_pos] > (radius + from_centre) * (1.0 + _GRID_SLACK):
+            bound, node = _grid_entry(grid_f, grid_i, c_pos, dim)
+            if bound > (radius + from_centre) * (1.0 + _GRID_SLACK):
                 break  # the rest of the list is beyond the radius
-            node = grid_i[c_pos]
             c_pos += 1
             reach = radius + node_capsule[node, 2 * dim + 1] + slack
             if _chord_d2(points, q, node_capsule, node, dim) > reach * reach:
@@ -865,10 +894,11 @@ def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_seg
             if c_end >= 0:
                 # The rest of the list is beyond the radius: a leaf at least ``lb`` from the
                 # centre is at least ``lb - |x - centre|`` from the query.
-                if c_pos == c_end or grid_f[c_pos] > (radius + from_centre) * (
-                        1.0 + _GRID_SLACK):
+                if c_pos == c_end:
                     break
-                node = grid_i[c_pos]
+                bound, node = _grid_entry(grid_f, grid_i, c_pos, dim)
+                if bound > (radius + from_centre) * (1.0 + _GRID_SLACK):
+                    break
                 c_pos += 1
             elif sp == 0:
                 break
