@@ -700,7 +700,7 @@ def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, 
 
     The loops over the queries are inside on purpose: inlined into a caller's loop one query
     at a time, the same code runs about 30 % slower. The cells of all the queries come first,
-    in a loop of their own, 3-7 % faster than the cell of each query just before its scan.
+    in a loop of their own, 3-8 % faster than the cell of each query just before its scan.
     """
     dim = len(dim_tag)
     nseg = seg_data.shape[0] - 1
