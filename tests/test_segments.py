@@ -697,14 +697,16 @@ def test_grid_lists_are_complete_and_sorted():
         x = lo + (k + rng.random((20, 3))) / inv
         inside = np.all(np.floor((x - lo) * inv) == k, axis=1)
         x = np.ascontiguousarray(x[inside])
-        entries = index.grid_i[starts[cell]:starts[cell + 1]]
-        nodes = entries & ((1 << S._GRID_NODE_BITS) - 1)
-        bounds = (entries >> S._GRID_NODE_BITS) * index.grid_f[3 * 3 + 3]
+        # The entries as the searches decode them.
+        entries = [S._grid_entry.py_func(index.grid_f, index.grid_i, pos, 3)
+                   for pos in range(starts[cell], starts[cell + 1])]
+        bounds = np.array([bd for bd, _ in entries])
+        nodes = [nd for _, nd in entries]
         assert np.all(np.diff(bounds) >= 0)
-        # Each decoded bound is a lower bound of its leaf's distance from the cell's centre
-        # (brute force over the leaf's segments; exact comparison: the stored bound is the
-        # rounded-down one, and the brute-force distance rounds by a few ulps of the size, so
-        # the margin is one part in 1e12 of the centre's coordinates).
+        # Each decoded bound is a lower bound of its leaf's distance from the cell's centre,
+        # the brute-force minimum over the leaf's segments. Margin: the brute-force distance
+        # rounds by a few ulps of the coordinates (~1e-16 relative); 1e-12 of them is far above
+        # that and far below any bound worth keeping.
         centre = lo + (k + 0.5) / inv
         d_leaf = np.sqrt(brute(v, True, centre[None])[0][0])
         for nd, bd in zip(nodes, bounds):

@@ -595,8 +595,9 @@ def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
 @njit(cache=True, inline="always")
 def _one_scratch(table, floats, ints, pairs):
     """The one-point kernel's scratch, views into the packed arrays: the query point, the
-    velocity, the segment and position of the closest point, the float work, then what only
-    the tree search uses (distance, number of minimizers, candidates, int work)."""
+    velocity, the segment and position of the closest point, the nearest-only search's float
+    work (``n + 2 LANES``; its first ``2 n`` also the field's), then what only the tree search
+    uses (distance, number of minimizers, candidates, float and int work)."""
     o = ints[_R_POINT]
     points = table[o:o + 1]
     o = ints[_R_VEL]
@@ -608,7 +609,9 @@ def _one_scratch(table, floats, ints, pairs):
     u = floats[o:o + 1]
     dist = floats[o + 1:o + 2]
     o = ints[_F_WORK]
-    work_f = floats[o:o + ints[_F_WORK_LEN]]
+    n_tree = ints[_F_WORK_LEN] - 2 * ints[_H_DIM] - 2 * _segments.LANES
+    work_tree = floats[o:o + n_tree]
+    work_near = floats[o + n_tree:o + ints[_F_WORK_LEN]]
     o = ints[_R_CU]
     cu = table[o:o + 1]
     o = ints[_S_OUT]
@@ -617,7 +620,7 @@ def _one_scratch(table, floats, ints, pairs):
     work_i = ints[o:o + ints[_I_WORK_LEN]]
     o = ints[_S_WORK]
     work_rows = pairs[o:o + ints[_S_WORK_LEN]]
-    return points, vel, seg, u, work_f, dist, nmin, cseg, cu, work_i, work_rows
+    return points, vel, seg, u, work_near, dist, nmin, cseg, cu, work_tree, work_i, work_rows
 
 
 @njit(cache=True, error_model="numpy")
@@ -628,16 +631,15 @@ def _one_tree(handle, dim_tag):
     polylines without one, and inlined it slowed the grid path.
     """
     table, floats, ints, pairs = _arrays(handle)
-    points, vel, seg, u, work_f, dist, nmin, cseg, cu, work_i, work_rows = _one_scratch(
+    points, vel, seg, u, _, dist, nmin, cseg, cu, work_tree, work_i, work_rows = _one_scratch(
         table, floats, ints, pairs)
     (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
      lanes) = _tables(table, floats, ints, pairs)
     prm = table[ints[_R_PARAMS]]
-    nf = work_f.shape[0] - 2 * len(dim_tag) - 2 * _segments.LANES
     _segments._query_rows(0, 1, points, seg_data, ints[_H_CLOSED] != 0, node_box, node_right,
                           node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False,
                           work_i[:0], work_i[:0], prm[_P_RTOL], prm[_P_ATOL], seg, u, dist,
-                          nmin, cseg, cu, work_f[:nf], work_i, work_rows, grid_f, grid_i)
+                          nmin, cseg, cu, work_tree, work_i, work_rows, grid_f, grid_i)
 
 
 #: Signatures of the kernels: the only argument types they accept (any other raises
@@ -658,21 +660,20 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
             if not math.isfinite(x[a]):
                 return _NOT_FINITE
         table, floats, ints, pairs = _arrays(handle)
-        points, vel, seg, u, work_f = _one_scratch(table, floats, ints, pairs)[:5]
+        points, vel, seg, u, work = _one_scratch(table, floats, ints, pairs)[:5]
         for a in range(n):
             points[0, a] = x[a]
         (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
          lanes) = _tables(table, floats, ints, pairs)
         prm = table[ints[_R_PARAMS]]
-        nf = work_f.shape[0] - 2 * n - 2 * _segments.LANES
         closed = ints[_H_CLOSED] != 0
         _segments.nearest_rows(0, 1, points, seg_data, closed, node_capsule, node_segments,
                                lanes, dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f,
-                               grid_i, work_f[nf:], seg, u)
+                               grid_i, work, seg, u)
         if seg[0] < 0:  # outside the grid (or none): the tree
             _one_tree(handle, dim_tag)
-        _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work_f[nf:nf + n],
-                work_f[nf + n:nf + 2 * n], dim_tag)
+        _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work[:n],
+                work[n:2 * n], dim_tag)
         for a in range(n):
             out[a] = vel[0, a]
         return _OK
