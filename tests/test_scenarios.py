@@ -307,12 +307,12 @@ def test_diverged_run_exits_1_and_says_why(tmp_path: Path) -> None:
 
 def test_error_while_writing_leaves_no_complete_folder(tmp_path: Path,
                                                        monkeypatch: pytest.MonkeyPatch) -> None:
-    from vfnav import plotting
+    from vfnav.scenarios import figures
 
     def boom(*args: object, **kwargs: object) -> None:
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(plotting, "save_scenario_figures", boom)
+    monkeypatch.setattr(figures, "save_scenario_figures", boom)
     scn = scenarios.parse(_with())
     out = tmp_path / "run"
     with pytest.raises(RuntimeError):

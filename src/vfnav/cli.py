@@ -193,23 +193,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_field(args: argparse.Namespace) -> int:
-    from . import plotting, scenarios
+    from . import scenarios
+    from .scenarios.figures import field_figure
 
     try:
         scn = scenarios.load(args.scenario)
         data = scenarios.field_data(scn, run=args.run)
     except scenarios.ScenarioError as exc:
         return _error(str(exc))
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d" if data["dim"] == 3 else None)
-    plotting.field_figure(data, ax)
+    fig = field_figure(data)
     out = Path(args.out) if args.out else Path(f"{scn.name}-field.png")
     if out.parent and not out.parent.exists():
         return _error(f"--out: no such folder {out.parent}")
     fig.savefig(out, dpi=args.dpi)
-    plt.close(fig)
     print(f"field of {scn.name}: {out}")
     return EXIT_OK
 

@@ -263,7 +263,7 @@ def write_report(outcome: Any, folder: str | Path, *, figures: Sequence[Path] = 
     Path
         The report file.
     """
-    from ..plotting import FIGURE_KINDS
+    from ..scenarios.schema import FIGURE_KINDS
 
     folder = Path(folder)
     m = outcome.metrics

@@ -554,12 +554,10 @@ def _check_problems(scn: S.Scenario, runs: list[RunConfig]) -> list[tuple[str, s
     if scn.sensing is not None and any(len(r.obstacles) and r.robot.type not in (
             "unicycle", "skid_steer") for r in runs):
         probs.append(("sensing", "the range scanner is for ground robots (a pose x, y, yaw)"))
-    from ..plotting import FIGURE_KINDS
-
     for i, fig in enumerate(scn.outputs.figures):
-        if fig not in FIGURE_KINDS:
+        if fig not in S.FIGURE_KINDS:
             probs.append((f"outputs.figures[{i}]", f"unknown figure {fig!r}; expected one of "
-                                                   f"{', '.join(FIGURE_KINDS)}"))
+                                                   f"{', '.join(S.FIGURE_KINDS)}"))
     if scn.outputs.animate_runs is not None:
         for i, lab in enumerate(scn.outputs.animate_runs):
             if lab not in labels:

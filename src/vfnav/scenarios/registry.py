@@ -24,58 +24,20 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .. import bounds as _bounds
 from .. import control, curves, sim
 from .. import obstacles as _obstacles
-from ..field import VectorField, gains
+from ..field import AugmentedField, NavigationField, VectorField, gains
 from . import schema as S
 
 __all__ = [
     "CURVES", "GAINS", "ROBOTS", "CONTROLLERS", "DISTURBANCES", "OBSTACLES", "BOUNDS",
     "ROBOT_INPUTS", "CONTROLLERS_FOR", "BuiltCurve", "build_curve", "build_gain",
     "build_field", "build_model", "build_disturbance", "build_obstacle", "build_policy",
-    "initial_states", "available", "missing_features",
+    "initial_states",
 ]
-
-
-# ----------------------------------------------------------------------- optional parts
-def _optional(module: str, name: str) -> Any:
-    """An object of a library module being written elsewhere, or None while it is missing."""
-    import importlib
-
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError):
-        return None
-
-
-def available() -> dict[str, bool]:
-    """Which optional library parts exist now (the scenarios fall back where one is missing).
-
-    Returns
-    -------
-    dict of str to bool
-        ``NavigationField``, ``AugmentedField``, ``AugmentedSingleIntegrator``, ``Torus``.
-    """
-    return {
-        "NavigationField": _optional("vfnav.field.navigation", "NavigationField") is not None,
-        "AugmentedField": _optional("vfnav.field.augmented", "AugmentedField") is not None,
-        "AugmentedSingleIntegrator": _optional("vfnav.control.augmented",
-                                               "AugmentedSingleIntegrator") is not None,
-        "Torus": getattr(curves, "Torus", None) is not None,
-    }
-
-
-def missing_features() -> list[str]:
-    """Names of the optional parts that are missing.
-
-    Returns
-    -------
-    list of str
-        Empty when everything is there.
-    """
-    return [k for k, v in available().items() if not v]
 
 
 # ----------------------------------------------------------------------------- curves
@@ -123,16 +85,7 @@ def _joint_circle_curve(spec: S.JointCircleCurve) -> BuiltCurve:
     jc = joint_space_circle(arm, center=spec.center, radius=spec.radius, normal=spec.normal,
                             n_samples=spec.n_samples, laps=spec.laps, roll=spec.roll)
     base = curves.Polyline.from_points(jc.q, closed=True)
-    torus = getattr(curves, "Torus", None)
-    if torus is not None:
-        try:
-            return BuiltCurve(torus(base, jc.periods), joint_curve=jc, arm=arm)
-        except TypeError:
-            return BuiltCurve(torus(base, periods=jc.periods), joint_curve=jc, arm=arm)
-    note = ("vfnav.curves.Torus is missing: the joint curve is a plain polyline of the "
-            "unwrapped IK samples (its winding is 0 for every joint, so the Euclidean "
-            "distance equals the torus distance (B.4) near the curve)")
-    return BuiltCurve(base, notes=(note,), joint_curve=jc, arm=arm)
+    return BuiltCurve(curves.Torus(base, jc.periods), joint_curve=jc, arm=arm)
 
 
 CURVES: dict[str, Callable[[Any], BuiltCurve]] = {
@@ -227,12 +180,9 @@ def build_field(spec: S.FieldSpec, curve: Any, obstacle_set: Any = None,
                        singular_set=singular_set)
     if spec.avoidance is None or obstacle_set is None:
         return base, base
-    nav = _optional("vfnav.field.navigation", "NavigationField")
-    if nav is None:
-        return base, base
     a = spec.avoidance
     axis = None if a.fallback_axis is None else np.array(a.fallback_axis)
-    return nav(base, obstacle_set, lam=a.lam, D_in=a.D_in, D_in0=a.D_in0,
+    return NavigationField(base, obstacle_set, lam=a.lam, D_in=a.D_in, D_in0=a.D_in0,
                auxiliary=a.auxiliary, fallback_axis=axis), base
 
 
@@ -618,23 +568,11 @@ def _tracker(c: S.TrajectoryTrackerController, robot: Any, fld: Any, fs: S.Field
 
 def _augmented(c: S.AugmentedController, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any,
                x0: Any) -> Policy:
-    aug_field = _optional("vfnav.field.augmented", "AugmentedField")
-    aug_ctl = _optional("vfnav.control.augmented", "AugmentedSingleIntegrator")
     memory0 = None if c.s_v0 == "closest" else float(c.s_v0)
-    if aug_field is not None and aug_ctl is not None:
-        af = aug_field(curve, fs.speed, gain=build_gain(fs.gain, curve), k_s=c.k_s,
-                       reverse=fs.reverse)
-        ctl = aug_ctl(af, velocity=c.velocity)
-        return Policy(ctl.policy(), memory0=memory0)
-    # Fallback: the sequence-of-points version of the same idea (5.1): a warm-started local
-    # closest-point search from s_v(0).
-    p0 = np.asarray(x0, dtype=np.float64)
-    s_v0 = float(curve.closest(p0).s) if memory0 is None else memory0
-    pol = control.SingleIntegrator(fld, local_search=True, window=fs.window).policy()
-    return Policy(pol, memory0=s_v0, notes=[
-        "vfnav.field.augmented / vfnav.control.augmented are missing: the augmented field "
-        "(3.53) with (3.56) is replaced by the local closest-point search (5.1) started at "
-        "s_v(0); D_v is the local distance"])
+    af = AugmentedField(curve, fs.speed, gain=build_gain(fs.gain, curve), k_s=c.k_s,
+                        reverse=fs.reverse)
+    ctl = control.AugmentedSingleIntegrator(af, velocity=c.velocity)
+    return Policy(ctl.policy(), memory0=memory0)
 
 
 CONTROLLERS: dict[str, Callable[..., Policy]] = {
@@ -676,11 +614,6 @@ def build_policy(controller: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: 
 
 
 # --------------------------------------------------------------------- initial states
-def _rot_z(psi: float) -> np.ndarray:
-    c, s = math.cos(psi), math.sin(psi)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def initial_states(spec: S.InitialSpec, robot: Any, model: Any) -> list[np.ndarray]:
     """The initial state vectors of a run (one per start position).
 
@@ -704,7 +637,7 @@ def initial_states(spec: S.InitialSpec, robot: Any, model: Any) -> list[np.ndarr
         p = np.array(p, dtype=np.float64)
         if robot.type == "quadcopter":
             v = np.zeros(3) if spec.velocity is None else np.array(spec.velocity)
-            out.append(model.make_state(p, v, _rot_z(spec.heading)))
+            out.append(model.make_state(p, v, Rotation.from_euler("z", spec.heading).as_matrix()))
         elif robot.type == "double_integrator":
             v = np.zeros(robot.dim) if spec.velocity is None else np.array(spec.velocity)
             out.append(np.concatenate([p, v]))

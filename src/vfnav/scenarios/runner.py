@@ -197,10 +197,6 @@ def _build_run(rc: RunConfig, scn: S.Scenario, cache: dict[str, Any]) -> _Built:
     obs_set = _obstacles.ObstacleSet(present) if present and scn.sensing is None else None
     fld, base = R.build_field(fs, curve, obs_set,
                               singular if fs.gain.type == "singular_aware" else None)
-    if fs.avoidance is not None and obstacle_specs and R._optional(
-            "vfnav.field.navigation", "NavigationField") is None:
-        notes.append("vfnav.field.navigation.NavigationField is missing: obstacles are not "
-                     "avoided (the field ignores them); clearance is still measured")
     gain = base.gain
     v_m = VectorField(curve, speed=fs.speed, strict=False).max_local_speed(
         0.0, scn.time.duration) if curve.time_varying else 0.0
@@ -655,7 +651,6 @@ def _metrics(scn: S.Scenario, built: list[_Built], traces: list[Trace], wall: fl
     out["runs"] = per_run
     out["checks"] = checks
     out["notes"] = notes
-    out["missing_features"] = R.missing_features()
     out["timeseries"] = {"file": "timeseries.npz", "traces": [tr.label for tr in traces]}
     return _jsonable(out)
 
@@ -802,7 +797,9 @@ def write_run_folder(outcome: Outcome, out: str | Path, *, animation: bool | Non
     """
     import yaml
 
-    from .. import plotting, report
+    from .. import report
+    from .animation import save_animation
+    from .figures import save_scenario_figures
 
     out = Path(out)
     _check_out_dir(out)
@@ -814,11 +811,11 @@ def write_run_folder(outcome: Outcome, out: str | Path, *, animation: bool | Non
         (tmp / "scenario.yaml").write_text(
             yaml.safe_dump(scn.model_dump(mode="json", exclude_none=True), sort_keys=False),
             "utf-8")
-        figures = plotting.save_scenario_figures(outcome, tmp, dpi=scn.outputs.dpi)
+        figures = save_scenario_figures(outcome, tmp, dpi=scn.outputs.dpi)
         anim = scn.outputs.animation if animation is None else animation
         gif = None
         if anim:
-            gif = plotting.save_animation(outcome, tmp / "animation.gif",
+            gif = save_animation(outcome, tmp / "animation.gif",
                                           frames=scn.outputs.frames)
         report.write_report(outcome, tmp, figures=figures, animation=gif)
         # metrics.json last: its presence marks a complete folder

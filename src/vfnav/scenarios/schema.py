@@ -474,6 +474,28 @@ class CheckSpec(_Model):
     note: str = ""
 
 
+#: Figure kinds a scenario may ask for, and what each shows (thesis figures in brackets).
+FIGURE_KINDS: dict[str, str] = {
+    "path": "curve, obstacles, gates and the trajectories (2D or 3D)",
+    "snapshots": "the trajectory at several instants, the curve as it was then [5.1, 5.8, 5.19]",
+    "quad_errors": "D, ||Phi - v|| and beta; thrust tau and body rates omega [5.2]",
+    "distance": "D over time with its ultimate bound [5.6, 5.13, 5.24, 5.30]",
+    "distance_comparison": "D over time of every run on the same axes (follower solid, "
+                           "baseline dashed), linear and log",
+    "obstacle_distance": "D and D_o with D_in0 and lambda [5.4]",
+    "velocity": "field Phi (red) against executed velocity v (blue), per component "
+                "[5.7, 5.10, 5.15]",
+    "feedforward": "D with its bound; ||Phi_T|| under v_m [5.9]",
+    "attitude": "roll, pitch, yaw: reference from R_r (red) and executed (blue) [5.16]",
+    "controls": "omega and tau: commanded (red) and applied (blue) [5.17]",
+    "augmented": "D (global) and D_v (the field's own distance) over time [5.20, 5.22]",
+    "comparison": "path follower against trajectory tracker, per case [2.2]",
+    "tool_path": "path of the arm's tool and its target circle [5.29]",
+    "field_grid": "field arrows, singular set (green) and trajectories per curve; distances "
+                  "[3.2, 5.18]",
+}
+
+
 class OutputSpec(_Model):
     """What the run folder gets besides metrics and time series."""
 

@@ -6,21 +6,21 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
 
-from .figures import (
+from ..plotting.primitives import (
     BASE_COLOR,
-    TRAIL_S,
     TRAJ_COLOR,
-    _equal3d,
-    _labels,
+    equal_3d,
     plot_curve,
     plot_gates,
     plot_obstacles,
-    plt,
+    xyz_labels,
 )
+from .figures import TRAIL_S, new_figure
 
-__all__ = ["save_gif"]
+__all__ = ["save_animation"]
 
 #: Frames per second of the GIF.
 FPS = 12
@@ -44,19 +44,19 @@ def _runs_to_animate(outcome: Any) -> list[str]:
     return [outcome.runs[0].label]
 
 
-def save_gif(outcome: Any, path: Path, frames: int = 100, dpi: int = 60) -> Path:
+def save_animation(outcome: Any, path: str | Path, frames: int = 100, dpi: int = 60) -> Path:
     """Write the animation of the first run (or ``outputs.animate_runs``).
 
     Parameters
     ----------
     outcome : Outcome
         The run outcome.
-    path : Path
+    path : str or Path
         Destination ``.gif``.
     frames : int
         Number of frames.
     dpi : int
-        Resolution.
+        Resolution, dots per inch.
 
     Returns
     -------
@@ -65,12 +65,13 @@ def save_gif(outcome: Any, path: Path, frames: int = 100, dpi: int = 60) -> Path
     """
     from PIL import Image
 
+    path = Path(path)
     g = outcome.geometry
     labels = _runs_to_animate(outcome)
     traces = [tr for tr in outcome.traces if tr.run in labels][:8]
     three = g.dim == 3
     tool_mode = g.dim > 3
-    fig = plt.figure(figsize=(5.5, 4.6), dpi=dpi)
+    fig = new_figure(figsize=(5.5, 4.6), dpi=dpi)
     ax = fig.add_subplot(projection="3d" if three or tool_mode else None)
     lab0 = labels[0]
     if tool_mode:
@@ -90,7 +91,7 @@ def save_gif(outcome: Any, path: Path, frames: int = 100, dpi: int = 60) -> Path
     obs_artists = plot_obstacles(obstacles, ax) if static_obstacles else []
     if g.gates:
         plot_gates(g.gates, ax)
-    palette = [TRAJ_COLOR, BASE_COLOR] + [plt.get_cmap("tab10")(k) for k in range(2, 10)]
+    palette = [TRAJ_COLOR, BASE_COLOR] + [matplotlib.colormaps["tab10"](k) for k in range(2, 10)]
     run_order = list(dict.fromkeys(tr.run for tr in traces))
     titles = {rc.label: rc.title or rc.label for rc in outcome.runs}
     lines, dots = [], []
@@ -112,14 +113,14 @@ def save_gif(outcome: Any, path: Path, frames: int = 100, dpi: int = 60) -> Path
     allp = np.vstack([curve0] + [p for p in paths if p is not None]
                      + ([np.array([gt["center"] for gt in g.gates])] if g.gates else []))
     if ax.name == "3d":
-        _equal3d(ax, allp)
+        equal_3d(ax, allp)
     else:
         ok = allp[np.all(np.isfinite(allp), axis=-1)]
         lo, hi = ok.min(axis=0), ok.max(axis=0)
         pad = 0.08 * float(np.max(hi - lo))
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    _labels(ax, 3 if ax.name == "3d" else 2)
+    xyz_labels(ax, 3 if ax.name == "3d" else 2)
     _few_ticks(ax)
     if ax.name == "3d":
         fig.subplots_adjust(left=0.0, right=0.95, bottom=0.03, top=0.95)
@@ -177,7 +178,6 @@ def save_gif(outcome: Any, path: Path, frames: int = 100, dpi: int = 60) -> Path
             art.remove()
         buf = np.asarray(fig.canvas.buffer_rgba())
         images.append(Image.fromarray(buf[..., :3].copy()))
-    plt.close(fig)
     pal = images[-1].quantize(colors=128, method=Image.Quantize.MEDIANCUT)
     frames_p = [im.quantize(palette=pal, dither=Image.Dither.NONE) for im in images]
     frames_p[0].save(path, save_all=True, append_images=frames_p[1:], duration=int(1000 / FPS),

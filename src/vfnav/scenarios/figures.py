@@ -1,34 +1,41 @@
-"""The figures of the thesis' experiments, drawn from a run outcome (results only).
+"""The figures of the thesis' experiments, drawn from a scenario outcome, and their kinds.
 
-Colours follow the thesis: curve black, trajectory red, tube blue, singular set green, D blue,
+Figures are built on :class:`matplotlib.figure.Figure` with an Agg canvas, never through
+pyplot, so drawing them neither needs a display nor touches the user's pyplot state. Colours
+follow the thesis: curve black, trajectory red, tube blue, singular set green, D blue,
 ||Phi - v|| green, beta red, bounds red, references red against executed blue.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from scipy.spatial.transform import Rotation
 
-if not os.environ.get("DISPLAY") and not os.environ.get("MPLBACKEND"):
-    matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
+from ..plotting.primitives import (
+    BASE_COLOR,
+    TRAJ_COLOR,
+    equal_3d,
+    plot_curve,
+    plot_gates,
+    plot_obstacles,
+    plot_quiver,
+    plot_singular_set,
+    plot_trajectory,
+    plot_tube,
+    xyz_labels,
+)
+from .schema import FIGURE_KINDS
 
-__all__ = ["BUILDERS", "save_all", "plot_curve", "plot_trajectory", "plot_obstacles",
-           "plot_singular_set", "plot_quiver", "plot_tube", "plot_gates", "plot_series",
-           "field_plot"]
+__all__ = ["FIGURE_KINDS", "BUILDERS", "scenario_figure", "save_scenario_figures",
+           "field_figure", "new_figure"]
 
-CURVE_COLOR = "black"
-TRAJ_COLOR = "tab:red"
-BASE_COLOR = "tab:blue"
-TUBE_COLOR = "tab:blue"
-SING_COLOR = "tab:green"
-OBST_COLOR = "tab:orange"
 REF_COLOR = "tab:red"
 EXEC_COLOR = "tab:blue"
 #: Traces drawn in one panel at most (the rest are left out of the figure, not of the data).
@@ -36,313 +43,28 @@ MAX_TRACES = 12
 #: Past trajectory shown in the snapshots of a moving curve, s.
 TRAIL_S = 25.0
 
-
-# ------------------------------------------------------------------------- basics
-def _ax(ax: Any, three_d: bool = False) -> Any:
-    if ax is not None:
-        return ax
-    fig = plt.figure(figsize=(6, 5))
-    return fig.add_subplot(projection="3d" if three_d else None)
-
-
-def _is3d(ax: Any) -> bool:
-    return getattr(ax, "name", "") == "3d"
-
-
-def plot_curve(points: np.ndarray, ax: Any = None, **kw: Any) -> list[Any]:
-    """Draw a curve (black).
+def new_figure(**kw: Any) -> Figure:
+    """A figure with its own Agg canvas (no pyplot, no display).
 
     Parameters
     ----------
-    points : numpy.ndarray, shape (M, 2) or (M, 3)
-        Samples of the curve.
-    ax : Axes, optional
-        Axes (3D axes for 3D points).
     **kw
-        Passed to ``plot``.
+        Passed to :class:`matplotlib.figure.Figure` (``figsize``, ``dpi``).
 
     Returns
     -------
-    list
-        The line.
+    matplotlib.figure.Figure
+        The empty figure.
     """
-    ax = _ax(ax, points.shape[1] == 3)
-    style = {"color": CURVE_COLOR, "lw": 1.2, "label": "curve"} | kw
-    if _is3d(ax):
-        return ax.plot(points[:, 0], points[:, 1], points[:, 2], **style)
-    return ax.plot(points[:, 0], points[:, 1], **style)
+    fig = Figure(**kw)
+    FigureCanvasAgg(fig)
+    return fig
 
 
-def plot_trajectory(points: np.ndarray, ax: Any = None, *, markers: bool = True,
-                    **kw: Any) -> list[Any]:
-    """Draw a trajectory (red) with its start (circle) and end (cross).
-
-    Parameters
-    ----------
-    points : numpy.ndarray, shape (K, 2) or (K, 3)
-        Positions.
-    ax : Axes, optional
-        Axes.
-    markers : bool
-        Mark start and end.
-    **kw
-        Passed to ``plot``.
-
-    Returns
-    -------
-    list
-        The artists.
-    """
-    points = points[np.all(np.isfinite(points), axis=-1)]
-    ax = _ax(ax, points.shape[1] == 3)
-    style = {"color": TRAJ_COLOR, "lw": 1.0} | kw
-    color = style["color"]
-    cols = [points[:, i] for i in range(min(points.shape[1], 3 if _is3d(ax) else 2))]
-    out = list(ax.plot(*cols, **style))
-    if markers and len(points):
-        out += ax.plot(*[[c[0]] for c in cols], "o", color=color, ms=4)
-        out += ax.plot(*[[c[-1]] for c in cols], "x", color=color, ms=5)
-    return out
-
-
-def plot_obstacles(obstacles: Sequence[dict[str, Any]], ax: Any = None, *,
-                   t: float | None = None) -> list[Any]:
-    """Draw obstacles: spheres (discs in 2D), boxes, polygons.
-
-    Parameters
-    ----------
-    obstacles : sequence of dict
-        Plain descriptions (``kind``, ``center``, ``radius``, ``half_extents``, ``vertices``,
-        ``appear_at``).
-    ax : Axes, optional
-        Axes.
-    t : float, optional
-        Draw only the obstacles present at this time.
-
-    Returns
-    -------
-    list
-        The artists.
-    """
-    ax = _ax(ax, bool(obstacles) and len(obstacles[0].get("center", [0, 0])) == 3)
-    out: list[Any] = []
-    for i, ob in enumerate(obstacles):
-        if t is not None and ob.get("appear_at", 0.0) > t:
-            continue
-        label = "obstacle" if i == 0 else None
-        if _is3d(ax):
-            c = np.asarray(ob.get("center", np.mean(ob.get("vertices", [[0, 0, 0]]), axis=0)))
-            if ob["kind"] == "sphere":
-                u, v = np.mgrid[0:2 * np.pi:18j, 0:np.pi:10j]
-                r = ob["radius"]
-                out.append(ax.plot_surface(c[0] + r * np.cos(u) * np.sin(v),
-                                           c[1] + r * np.sin(u) * np.sin(v),
-                                           c[2] + r * np.cos(v), color=OBST_COLOR, alpha=0.55,
-                                           linewidth=0))
-            elif ob["kind"] == "box":
-                h = np.asarray(ob["half_extents"])
-                for sx in (-1, 1):
-                    for sy in (-1, 1):
-                        out += ax.plot(*[[c[k] + s * h[k] for s in (-1, 1)] if k == 2 else
-                                         [c[k] + (sx if k == 0 else sy) * h[k]] * 2
-                                         for k in range(3)], color=OBST_COLOR)
-            continue
-        if ob["kind"] == "sphere":
-            out.append(ax.add_patch(Circle(ob["center"][:2], ob["radius"], color=OBST_COLOR,
-                                           alpha=0.8, label=label)))
-        elif ob["kind"] == "box":
-            c, h = np.asarray(ob["center"]), np.asarray(ob["half_extents"])
-            out.append(ax.add_patch(Rectangle(c[:2] - h[:2], 2 * h[0], 2 * h[1],
-                                              color=OBST_COLOR, alpha=0.8, label=label)))
-        else:
-            out.append(ax.add_patch(Polygon(np.asarray(ob["vertices"]), color=OBST_COLOR,
-                                            alpha=0.8, label=label)))
-    return out
-
-
-def plot_singular_set(points: np.ndarray, ax: Any = None) -> list[Any]:
-    """Draw the set of points with several closest points (green dots).
-
-    Parameters
-    ----------
-    points : numpy.ndarray, shape (k, 2)
-        Samples of the set.
-    ax : Axes, optional
-        Axes.
-
-    Returns
-    -------
-    list
-        The artists.
-    """
-    ax = _ax(ax)
-    if points is None or len(points) == 0:
-        return []
-    return [ax.scatter(points[:, 0], points[:, 1], s=2.5, color=SING_COLOR, lw=0,
-                       label="points outside U (several closest points)")]
-
-
-def plot_quiver(X: np.ndarray, Y: np.ndarray, U: np.ndarray, V: np.ndarray, ax: Any = None,
-                **kw: Any) -> list[Any]:
-    """Draw unit field arrows on a grid (blue).
-
-    Parameters
-    ----------
-    X, Y : numpy.ndarray, shape (a, b)
-        Grid.
-    U, V : numpy.ndarray, shape (a, b)
-        Field components (normalized here).
-    ax : Axes, optional
-        Axes.
-    **kw
-        Passed to ``quiver``.
-
-    Returns
-    -------
-    list
-        The quiver.
-    """
-    ax = _ax(ax)
-    n = np.hypot(U, V)
-    n = np.where(n > 0, n, 1.0)
-    style = {"color": "tab:blue", "alpha": 0.55, "angles": "xy", "pivot": "mid",
-             "width": 0.003} | kw
-    return [ax.quiver(X, Y, U / n, V / n, **style)]
-
-
-def _frames_along(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit normals along a 3D polyline (rotation-minimizing, by projection)."""
-    T = np.gradient(points, axis=0)
-    T /= np.maximum(np.linalg.norm(T, axis=-1, keepdims=True), 1e-12)
-    ref = np.array([0.0, 0.0, 1.0]) if abs(T[0, 2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    N = np.empty_like(points)
-    n = ref - (ref @ T[0]) * T[0]
-    for i in range(len(points)):
-        n = n - (n @ T[i]) * T[i]
-        nn = np.linalg.norm(n)
-        if nn < 1e-9:
-            n = np.cross(T[i], [1.0, 0.0, 0.0])
-            nn = np.linalg.norm(n)
-        n = n / nn
-        N[i] = n
-    return N, np.cross(T, N)
-
-
-def plot_tube(points: np.ndarray, radius: float, ax: Any = None, **kw: Any) -> list[Any]:
-    """Draw the tube ``D <= radius`` around a curve (blue, translucent; two lines in 2D).
-
-    Parameters
-    ----------
-    points : numpy.ndarray, shape (M, 2) or (M, 3)
-        Samples of the curve.
-    radius : float
-        Tube radius.
-    ax : Axes, optional
-        Axes.
-    **kw
-        Passed to the drawing call.
-
-    Returns
-    -------
-    list
-        The artists.
-    """
-    if radius is None or not np.isfinite(radius) or radius <= 0:
-        return []
-    ax = _ax(ax, points.shape[1] == 3)
-    if not _is3d(ax):
-        T = np.gradient(points, axis=0)
-        T /= np.maximum(np.linalg.norm(T, axis=-1, keepdims=True), 1e-12)
-        Nrm = np.stack([-T[:, 1], T[:, 0]], axis=-1)
-        out = []
-        for sgn in (1, -1):
-            q = points + sgn * radius * Nrm
-            out += ax.plot(q[:, 0], q[:, 1], color=TUBE_COLOR, lw=0.8, alpha=0.6)
-        return out
-    step = max(1, len(points) // 160)
-    P = points[::step]
-    N, B = _frames_along(P)
-    a = np.linspace(0, 2 * np.pi, 14)
-    S = (P[:, None, :] + radius * (np.cos(a)[None, :, None] * N[:, None, :]
-                                   + np.sin(a)[None, :, None] * B[:, None, :]))
-    style = {"color": TUBE_COLOR, "alpha": 0.13, "linewidth": 0} | kw
-    return [ax.plot_surface(S[..., 0], S[..., 1], S[..., 2], **style)]
-
-
-def plot_gates(gates: Sequence[dict[str, Any]], ax: Any = None) -> list[Any]:
-    """Draw racing gates as black rectangles facing along their yaw.
-
-    Parameters
-    ----------
-    gates : sequence of dict
-        ``center``, ``yaw``, ``width``, ``height``.
-    ax : Axes, optional
-        Axes (3D).
-
-    Returns
-    -------
-    list
-        The artists.
-    """
-    ax = _ax(ax, True)
-    out = []
-    for i, g in enumerate(gates):
-        c = np.asarray(g["center"])
-        yaw = g.get("yaw", 0.0)
-        side = np.array([-np.sin(yaw), np.cos(yaw), 0.0]) * g.get("width", 1.5) / 2
-        up = np.array([0.0, 0.0, 1.0]) * g.get("height", 1.5) / 2
-        corners = np.array([c - side - up, c + side - up, c + side + up, c - side + up,
-                            c - side - up])
-        out += ax.plot(corners[:, 0], corners[:, 1], corners[:, 2], color="k", lw=2)
-        out.append(ax.text(c[0], c[1], c[2] + 1.2 * up[2] + 0.3, str(i + 1), fontsize=7))
-    return out
-
-
-def plot_series(t: np.ndarray, y: np.ndarray, ax: Any = None, **kw: Any) -> list[Any]:
-    """Draw a time series.
-
-    Parameters
-    ----------
-    t : numpy.ndarray, shape (K,)
-        Times, s.
-    y : numpy.ndarray, shape (K,) or (K, c)
-        Values.
-    ax : Axes, optional
-        Axes.
-    **kw
-        Passed to ``plot``.
-
-    Returns
-    -------
-    list
-        The lines.
-    """
-    ax = _ax(ax)
-    return ax.plot(t, y, **kw)
-
-
-def _equal3d(ax: Any, pts: np.ndarray) -> None:
-    pts = pts[np.all(np.isfinite(pts), axis=-1)]
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    span = np.maximum(hi - lo, 1e-6)
-    pad = 0.05 * span
-    ax.set_xlim(lo[0] - pad[0], hi[0] + pad[0])
-    ax.set_ylim(lo[1] - pad[1], hi[1] + pad[1])
-    ax.set_zlim(lo[2] - pad[2], hi[2] + pad[2])
-    # equal scales, except that a flat axis is drawn at least a quarter as tall as the widest
-    ax.set_box_aspect(tuple(np.maximum(span + 2 * pad, 0.25 * np.max(span))))
-    from matplotlib.ticker import MaxNLocator
-
-    ax.zaxis.set_major_locator(MaxNLocator(4))
-
-
-def _labels(ax: Any, dim: int) -> None:
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    if dim == 3 and _is3d(ax):
-        ax.set_zlabel("z (m)")
-    if not _is3d(ax):
-        ax.set_aspect("equal", adjustable="datalim")
+def _subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float],
+              **kw: Any) -> tuple[Figure, Any]:
+    fig = new_figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
 # -------------------------------------------------------------------- data helpers
@@ -406,7 +128,7 @@ def fig_path(outcome: Any) -> Any:
     """Curve, obstacles, gates, tube and the trajectories in one axes."""
     g = outcome.geometry
     three = g.dim == 3
-    fig = plt.figure(figsize=(7, 6) if three else (7, 5.5))
+    fig = new_figure(figsize=(7, 6) if three else (7, 5.5))
     ax = fig.add_subplot(projection="3d" if three else None)
     first = outcome.runs[0].label
     pts = [_curve_points(outcome, first)]
@@ -422,7 +144,7 @@ def fig_path(outcome: Any) -> Any:
         plot_singular_set(g.singular[first], ax)
     trs = _traces(outcome)
     runs = list(dict.fromkeys(tr.run for tr in trs))
-    palette = plt.get_cmap("tab10")
+    palette = matplotlib.colormaps["tab10"]
     for tr in trs:
         if len(runs) == 1:
             color = TRAJ_COLOR
@@ -435,8 +157,8 @@ def fig_path(outcome: Any) -> Any:
                         ls="--" if tr.role == "baseline" else "-")
         pts.append(tr.position[:, :3])
     if three:
-        _equal3d(ax, np.vstack(pts))
-    _labels(ax, g.dim)
+        equal_3d(ax, np.vstack(pts))
+    xyz_labels(ax, g.dim)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(outcome.scenario.title, fontsize=10)
     return fig
@@ -450,10 +172,10 @@ def fig_snapshots(outcome: Any) -> Any:
     three = g.dim == 3
     if three and len(follower_runs) == 1 and len(times) == 4:
         nrow, ncol = 2, 2          # four instants in a square, as Figures 5.1 and 5.8
-        fig = plt.figure(figsize=(10, 9))
+        fig = new_figure(figsize=(10, 9))
     else:
         nrow, ncol = len(follower_runs), len(times)
-        fig = plt.figure(figsize=(3.6 * ncol, 3.6 * nrow + 0.4))
+        fig = new_figure(figsize=(3.6 * ncol, 3.6 * nrow + 0.4))
     all_pts = []
     axes = []
     for r, lab in enumerate(follower_runs):
@@ -492,13 +214,13 @@ def fig_snapshots(outcome: Any) -> Any:
             ax.set_title(f"t = {tsnap:.1f} s" + (f"  ({_run_title(outcome, lab)})"
                                                   if len(follower_runs) > 1 and c == 0
                                                   else ""), fontsize=9)
-            _labels(ax, g.dim)
+            xyz_labels(ax, g.dim)
             if r == 0 and c == 0:
                 ax.legend(fontsize=7, loc="upper left")
     if three:
         pts = np.vstack(all_pts)
         for ax in axes:
-            _equal3d(ax, pts)
+            equal_3d(ax, pts)
             ax.tick_params(labelsize=7)
     else:
         pts = np.vstack(all_pts)
@@ -515,7 +237,7 @@ def fig_snapshots(outcome: Any) -> Any:
 def fig_quad_errors(outcome: Any) -> Any:
     """D (blue), ||Phi - v|| (green), beta (red); thrust; body rates (Figure 5.2)."""
     tr = _followers(outcome)[0]
-    fig, axs = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    fig, axs = _subplots(3, 1, figsize=(8, 7.5), sharex=True)
     t = tr.t
     axs[0].plot(t, tr.D, color="tab:blue", label="D (m)")
     if "speed_error" in tr.signals:
@@ -542,7 +264,7 @@ def fig_quad_errors(outcome: Any) -> Any:
 
 def _distance_axes(ax: Any, outcome: Any, traces: Sequence[Any], *, legend: bool = True
                    ) -> None:
-    palette = plt.get_cmap("tab10")
+    palette = matplotlib.colormaps["tab10"]
     single = len(traces) == 1
     for i, tr in enumerate(traces):
         color = "tab:blue" if single else palette(i % 10)
@@ -565,7 +287,7 @@ def fig_distance(outcome: Any) -> Any:
     tail_max = max((float(np.nanmax(d)) for d in tail if len(d)), default=0.0)
     top = max(float(np.nanmax(tr.D)) for tr in trs)
     zoom = tail_max < 0.1 * top
-    fig, axs = plt.subplots(2 if zoom else 1, 1, figsize=(8, 6 if zoom else 3.8),
+    fig, axs = _subplots(2 if zoom else 1, 1, figsize=(8, 6 if zoom else 3.8),
                             squeeze=False)
     _distance_axes(axs[0, 0], outcome, trs)
     axs[0, 0].set_ylabel(f"D ({unit})")
@@ -591,7 +313,7 @@ def fig_obstacle_distance(outcome: Any) -> Any:
     """D (blue) and D_o (red) with the lines D_in0 (yellow) and lambda (green)."""
     trs = [tr for tr in _followers(outcome) if tr.D_o is not None] or _followers(outcome)
     tr = trs[0]
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = _subplots(figsize=(8, 4))
     ax.plot(tr.t, tr.D, color="tab:blue", label="D (distance to the curve)")
     if tr.D_o is not None:
         ax.plot(tr.t, tr.D_o, color="tab:red", label="D_o (distance to the obstacles)")
@@ -615,7 +337,7 @@ def fig_velocity(outcome: Any) -> Any:
     phi = np.asarray(tr.signals.get("Phi"))
     v = _velocity(tr)
     n = phi.shape[1]
-    fig, axs = plt.subplots(n, 1, figsize=(8, 2.2 * n + 0.5), sharex=True)
+    fig, axs = _subplots(n, 1, figsize=(8, 2.2 * n + 0.5), sharex=True)
     for i in range(n):
         axs[i].plot(tr.t, phi[:, i], color=REF_COLOR, lw=1.0, label="Phi (reference)")
         axs[i].plot(tr.t, v[:, i], color=EXEC_COLOR, lw=1.0, label="v (executed)")
@@ -631,7 +353,7 @@ def fig_velocity(outcome: Any) -> Any:
 def fig_feedforward(outcome: Any) -> Any:
     """D with its bound (top); ||Phi_T|| under v_m (bottom), Figure 5.9."""
     tr = _followers(outcome)[0]
-    fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, axs = _subplots(2, 1, figsize=(8, 6), sharex=True)
     _distance_axes(axs[0], outcome, [tr])
     axs[0].set_ylabel("D (m)")
     if "Phi_T_norm" in tr.signals:
@@ -649,20 +371,17 @@ def fig_feedforward(outcome: Any) -> Any:
     return fig
 
 
-def _euler(R: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (ZYX) of rotation matrices (..., 3, 3), for the plot only."""
-    roll = np.arctan2(R[..., 2, 1], R[..., 2, 2])
-    pitch = -np.arcsin(np.clip(R[..., 2, 0], -1.0, 1.0))
-    yaw = np.arctan2(R[..., 1, 0], R[..., 0, 0])
-    return np.stack([roll, pitch, yaw], axis=-1)
+def _roll_pitch_yaw(R: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (intrinsic z-y'-x'' angles) of rotation matrices (K, 3, 3), rad."""
+    return Rotation.from_matrix(R).as_euler("ZYX")[:, ::-1]
 
 
 def fig_attitude(outcome: Any) -> Any:
     """Roll, pitch and yaw: reference from R_r (red) and executed (blue), Figure 5.16."""
     tr = _followers(outcome)[0]
-    ref = _euler(np.asarray(tr.signals["R_r"]).reshape(-1, 3, 3))
-    exe = _euler(tr.x[:, 6:15].reshape(-1, 3, 3))
-    fig, axs = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
+    ref = _roll_pitch_yaw(np.asarray(tr.signals["R_r"]).reshape(-1, 3, 3))
+    exe = _roll_pitch_yaw(tr.x[:, 6:15].reshape(-1, 3, 3))
+    fig, axs = _subplots(3, 1, figsize=(8, 6.5), sharex=True)
     for i, name in enumerate(("roll", "pitch", "yaw")):
         r, e = ref[:, i], exe[:, i]
         if name == "yaw":
@@ -681,7 +400,7 @@ def fig_attitude(outcome: Any) -> Any:
 def fig_controls(outcome: Any) -> Any:
     """Body rates and thrust: commanded (red) and applied (blue), Figure 5.17."""
     tr = _followers(outcome)[0]
-    fig, axs = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    fig, axs = _subplots(4, 1, figsize=(8, 8), sharex=True)
     names = ["omega_x (rad/s)", "omega_y (rad/s)", "omega_z (rad/s)", "tau (N)"]
     cols = [1, 2, 3, 0]
     for ax, n, c in zip(axs, names, cols, strict=True):
@@ -701,7 +420,7 @@ def fig_controls(outcome: Any) -> Any:
 def fig_augmented(outcome: Any) -> Any:
     """D (global, blue) and D_v (the field's own distance, red) for each run."""
     runs = [rc.label for rc in outcome.runs if rc.role == "follower"]
-    fig, axs = plt.subplots(len(runs), 1, figsize=(8, 3 * len(runs)), squeeze=False)
+    fig, axs = _subplots(len(runs), 1, figsize=(8, 3 * len(runs)), squeeze=False)
     for ax, lab in zip(axs[:, 0], runs, strict=True):
         for tr in [tr for tr in outcome.traces if tr.run == lab][:1]:
             ax.plot(tr.t, tr.D, color="tab:blue", label="D (closest point, global)")
@@ -726,7 +445,7 @@ def fig_comparison(outcome: Any) -> Any:
     for rc in outcome.runs:
         groups.setdefault(rc.group or rc.label, []).append(rc)
     ncol = len(groups)
-    fig, axs = plt.subplots(2, ncol, figsize=(4.4 * ncol, 7.5), squeeze=False,
+    fig, axs = _subplots(2, ncol, figsize=(4.4 * ncol, 7.5), squeeze=False,
                             gridspec_kw={"height_ratios": [3, 1.4]})
     for j, (gname, rcs) in enumerate(groups.items()):
         ax = axs[0, j]
@@ -748,7 +467,7 @@ def fig_comparison(outcome: Any) -> Any:
                 for a, b in slip:
                     axs[1, j].axvspan(a, b, color="gray", alpha=0.15)
         ax.set_title(gname, fontsize=10)
-        _labels(ax, 2)
+        xyz_labels(ax, 2)
         ax.legend(fontsize=7, loc="upper right")
         axs[1, j].set_xlabel("time (s)")
         axs[1, j].set_ylabel("D (m)")
@@ -761,7 +480,7 @@ def fig_comparison(outcome: Any) -> Any:
 
 def fig_tool_path(outcome: Any) -> Any:
     """The tool's path (blue) and its target circle (black, dashed)."""
-    fig = plt.figure(figsize=(6.5, 6))
+    fig = new_figure(figsize=(6.5, 6))
     ax = fig.add_subplot(projection="3d")
     pts = []
     for tr in _followers(outcome)[:1]:
@@ -784,8 +503,8 @@ def fig_tool_path(outcome: Any) -> Any:
         pts.append(ring)
     ax.plot([0], [0], [0], "ks", label="arm base")
     pts.append(np.zeros((1, 3)))
-    _equal3d(ax, np.vstack(pts))
-    _labels(ax, 3)
+    equal_3d(ax, np.vstack(pts))
+    xyz_labels(ax, 3)
     ax.legend(fontsize=8)
     ax.set_title(f"{outcome.scenario.title}: tool path", fontsize=10)
     return fig
@@ -796,7 +515,7 @@ def fig_field_grid(outcome: Any) -> Any:
     runs = [rc.label for rc in outcome.runs]
     g = outcome.geometry
     ncol = len(runs)
-    fig, axs = plt.subplots(2, ncol, figsize=(max(3.8 * ncol, 10.0), 6.6), squeeze=False,
+    fig, axs = _subplots(2, ncol, figsize=(max(3.8 * ncol, 10.0), 6.6), squeeze=False,
                             gridspec_kw={"height_ratios": [3, 1.3]})
     for j, lab in enumerate(runs):
         ax = axs[0, j]
@@ -832,10 +551,10 @@ def fig_distance_comparison(outcome: Any) -> Any:
     """D over time of every run on the same axes: path followers solid, baselines dashed;
     the lower panel on a log scale with the start of the transient window."""
     trs = _traces(outcome)
-    fig, axs = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    fig, axs = _subplots(2, 1, figsize=(8, 6.5), sharex=True)
     colors = {"follower": TRAJ_COLOR, "baseline": BASE_COLOR}
     runs = list(dict.fromkeys(tr.run for tr in trs))
-    palette = plt.get_cmap("tab10")
+    palette = matplotlib.colormaps["tab10"]
     for tr in trs:
         color = colors.get(tr.role, "gray") if len(runs) <= 2 else palette(
             runs.index(tr.run) % 10)
@@ -882,50 +601,72 @@ BUILDERS: dict[str, Callable[[Any], Any]] = {
 }
 
 
-def save_all(outcome: Any, folder: Path, dpi: int) -> list[Path]:
-    """Write every figure the scenario asks for as ``<kind>.png``.
+def scenario_figure(kind: str, outcome: Any) -> Figure:
+    """Draw one figure kind of a run outcome.
 
     Parameters
     ----------
-    outcome : Outcome
-        The run outcome.
-    folder : Path
-        Destination.
+    kind : str
+        A key of :data:`vfnav.scenarios.schema.FIGURE_KINDS`.
+    outcome : vfnav.scenarios.Outcome
+        The outcome of a run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not shown, not saved).
+    """
+    if kind not in FIGURE_KINDS:
+        raise TypeError(f"Unknown figure kind {kind!r}; expected one of {list(FIGURE_KINDS)}")
+    return BUILDERS[kind](outcome)
+
+
+def save_scenario_figures(outcome: Any, folder: str | Path, dpi: int = 100) -> list[Path]:
+    """Write every figure of ``outcome.scenario.outputs.figures`` as ``<kind>.png``.
+
+    Parameters
+    ----------
+    outcome : vfnav.scenarios.Outcome
+        The outcome of a run.
+    folder : str or Path
+        Destination folder.
     dpi : int
-        Resolution.
+        Resolution, dots per inch.
 
     Returns
     -------
     list of Path
-        Files written.
+        The files written, in order.
     """
     out = []
     for kind in outcome.scenario.outputs.figures:
-        fig = BUILDERS[kind](outcome)
-        path = folder / f"{kind}.png"
-        fig.savefig(path, dpi=dpi)
-        plt.close(fig)
+        path = Path(folder) / f"{kind}.png"
+        scenario_figure(kind, outcome).savefig(path, dpi=dpi)
         out.append(path)
     return out
 
 
-def field_plot(data: dict[str, Any], ax: Any = None) -> list[Any]:
-    """The field of a curve (``vfnav field``): arrows + singular set in 2D, arrows in 3D.
+def field_figure(data: dict[str, Any]) -> Figure:
+    """The field of a scenario's curve (``vfnav field``) in a new figure.
 
     Parameters
     ----------
     data : dict
         From :func:`vfnav.scenarios.field_data`.
-    ax : Axes, optional
-        Axes.
 
     Returns
     -------
-    list
-        The artists.
+    matplotlib.figure.Figure
+        The figure: arrows and singular set in 2D, sampled arrows in 3D.
     """
+    fig = new_figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d" if data["dim"] == 3 else None)
+    _field_plot(data, ax)
+    return fig
+
+
+def _field_plot(data: dict[str, Any], ax: Any) -> list[Any]:
     three = data["dim"] == 3
-    ax = _ax(ax, three)
     out: list[Any] = []
     if not three:
         X, Y, U, V = data["X"], data["Y"], data["U"], data["V"]
@@ -950,9 +691,9 @@ def field_plot(data: dict[str, Any], ax: Any = None) -> list[Any]:
                              length=length, normalize=True, color="tab:blue", alpha=0.6,
                              linewidth=0.7))
         out += plot_curve(data["curve"], ax, lw=2)
-        _equal3d(ax, np.vstack([P, data["curve"]]))
+        equal_3d(ax, np.vstack([P, data["curve"]]))
     if three:
-        _labels(ax, 3)
+        xyz_labels(ax, 3)
     else:
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
