@@ -8,6 +8,7 @@ checks it, and the registry maps ``type:`` names to constructors.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -43,6 +44,35 @@ def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: b
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
                                  _construct_mapping)
+# YAML 1.2 floats: an exponent without a dot (``5e-1``, ``1e300``) is a number, as in YAML 1.2
+# and JSON, not the string that YAML 1.1 makes of it.
+_UniqueKeyLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+#: Deepest nesting of mappings and lists a scenario file may have (the schema needs 5).
+MAX_DEPTH = 32
+
+
+def _check_plain(data: Any, source: str | None) -> None:
+    """Refuse data that no scenario has: nesting deeper than :data:`MAX_DEPTH`, integers
+    beyond the range of a float (walked without recursion, so any depth is safe)."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        node, path, depth = stack.pop()
+        if isinstance(node, dict | list):
+            if depth >= MAX_DEPTH:
+                raise ScenarioError([(path, f"is nested more than {MAX_DEPTH} levels deep")],
+                                    source)
+            items = node.items() if isinstance(node, dict) else enumerate(node)
+            for k, v in items:
+                sub = f"{path}[{k}]" if isinstance(node, list) else (
+                    f"{path}.{k}" if path else str(k))
+                stack.append((v, sub, depth + 1))
+        elif isinstance(node, int) and not isinstance(node, bool) and abs(node) > 1e308:
+            raise ScenarioError([(path, f"is a number too large for a float "
+                                        f"({len(str(abs(node)))} digits)")], source)
 
 
 # -------------------------------------------------------------------------- catalogue
@@ -135,6 +165,9 @@ def loads(text: str, source: str | None = None) -> S.Scenario:
     """
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a safe loader subclass
+    except RecursionError:
+        raise ScenarioError([("", f"not a scenario: nested more than {MAX_DEPTH} levels "
+                                  "deep")], source) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
@@ -177,6 +210,7 @@ def parse(data: Any, source: str | None = None) -> S.Scenario:
     """
     import pydantic
 
+    _check_plain(data, source)
     if not isinstance(data, dict):
         kind = "empty" if data is None else type(data).__name__
         raise ScenarioError([("", f"must be a mapping of sections (name, curve, robot, ...), "
