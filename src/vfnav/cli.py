@@ -1,21 +1,27 @@
 """The ``vfnav`` command line: argument parsing only; the work is done by the library.
 
-Exit codes: 0 success, 2 bad input (the message on stderr, no traceback), 1 a run that
-diverged or failed its checks (``metrics.json`` says why).
+Exit codes: 0 success, 1 a run that diverged or failed its checks (``metrics.json`` says
+why), 2 bad input (one line on stderr naming the argument or key, no traceback), 3 an internal
+error (one line on stderr; the traceback is written to a file that the line names).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
+import time
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
+__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
+           "EXIT_INTERNAL"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
 
 _MAIN_EPILOG = """\
 examples:
@@ -27,7 +33,8 @@ examples:
   vfnav field skidsteer-lemniscate   plot the vector field of a scenario's curve
   vfnav run rotorpy-knot             fly RotorPy's hummingbird (pip install "vfnav[rotorpy]")
 
-exit codes: 0 success, 1 a run diverged or failed its checks, 2 bad input
+exit codes: 0 success, 1 a run diverged or failed its checks, 2 bad input,
+            3 internal error (the message names the file with the details)
 """
 
 _RUN_EPILOG = """\
@@ -101,12 +108,30 @@ def build_parser() -> argparse.ArgumentParser:
                                    "streamlines with the singular set in green (2D), sampled "
                                    "arrows (3D).")
     f.add_argument("scenario", metavar="NAME|FILE")
-    f.add_argument("--out", metavar="PNG", default=None,
-                   help="image file (default: <scenario name>-field.png)")
+    f.add_argument("--out", metavar="PNG|DIR", default=None,
+                   help="image file, or an existing folder to write <scenario name>-field.png "
+                        "into (default: <scenario name>-field.png here)")
     f.add_argument("--run", metavar="LABEL", default=None,
                    help="which run's curve and field (scenarios with several runs)")
-    f.add_argument("--dpi", type=int, default=110, help="resolution of the image")
+    f.add_argument("--dpi", type=_dpi, default=110,
+                   help=f"resolution of the image, dots per inch ({DPI_RANGE[0]} to "
+                        f"{DPI_RANGE[1]})")
     return p
+
+
+#: Resolutions ``vfnav field --dpi`` accepts (above it, a 7x6 inch image passes 100 Mpixel).
+DPI_RANGE = (20, 1200)
+
+
+def _dpi(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if not DPI_RANGE[0] <= v <= DPI_RANGE[1]:
+        raise argparse.ArgumentTypeError(f"must be from {DPI_RANGE[0]} to {DPI_RANGE[1]}, "
+                                         f"got {v}")
+    return v
 
 
 def _positive_float(text: str) -> float:
@@ -122,6 +147,18 @@ def _positive_float(text: str) -> float:
 def _error(msg: str) -> int:
     print(f"vfnav: error: {msg}", file=sys.stderr)
     return EXIT_BAD_INPUT
+
+
+def _internal_error(exc: BaseException) -> int:
+    """Write the traceback to a file in the temporary folder and say where, in one line."""
+    fd, path = tempfile.mkstemp(prefix=f"vfnav-crash-{time.strftime('%Y%m%d-%H%M%S')}-",
+                                suffix=".txt")
+    with open(fd, "w", encoding="utf-8") as f:
+        f.write(f"vfnav {' '.join(sys.argv[1:])}\n\n")
+        traceback.print_exception(exc, file=f)
+    print(f"vfnav: internal error ({type(exc).__name__}: {exc}); this is a bug in vfnav, "
+          f"details in {path}", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 def _cmd_list() -> int:
@@ -193,19 +230,39 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_field(args: argparse.Namespace) -> int:
+    import os
+
     from . import scenarios
-    from .scenarios.figures import field_figure
 
     try:
         scn = scenarios.load(args.scenario)
-        data = scenarios.field_data(scn, run=args.run)
     except scenarios.ScenarioError as exc:
         return _error(str(exc))
-    fig = field_figure(data)
     out = Path(args.out) if args.out else Path(f"{scn.name}-field.png")
-    if out.parent and not out.parent.exists():
+    if out.is_dir():
+        out = out / f"{scn.name}-field.png"
+    if out.suffix.lower() != ".png":
+        return _error(f"--out: expected a .png file or an existing folder, got {args.out!r}")
+    if not out.parent.is_dir():
         return _error(f"--out: no such folder {out.parent}")
-    fig.savefig(out, dpi=args.dpi)
+    try:  # a file in the destination folder, before any work (replaced by the image)
+        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".png", dir=out.parent)
+        os.close(fd)
+    except OSError as exc:
+        return _error(f"--out: cannot write in {out.parent} ({exc.strerror or exc})")
+    try:
+        from .scenarios.figures import field_figure
+
+        data = scenarios.field_data(scn, run=args.run)
+        field_figure(data).savefig(tmp, dpi=args.dpi, format="png")
+        os.replace(tmp, out)
+    except scenarios.ScenarioError as exc:
+        return _error(str(exc))
+    except OSError as exc:
+        return _error(f"--out: cannot write {out} ({exc.strerror or exc})")
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
     print(f"field of {scn.name}: {out}")
     return EXIT_OK
 
@@ -221,7 +278,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit code: 0 success, 1 a run diverged or failed its checks, 2 bad input.
+        The exit code: 0 success, 1 a run diverged or failed its checks, 2 bad input,
+        3 an internal error.
     """
     parser = build_parser()
     try:
@@ -242,6 +300,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vfnav: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # anything unexpected is a bug: one line, details in a file
+        return _internal_error(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover
