@@ -6,8 +6,8 @@ curves in n dimensions and their exact closest points, the normalized vector fie
 and time-varying curves, its extensions, controllers for real robot types, and simulators.
 """
 
-from . import bounds, curves
-from .field import FieldRecord, SpeedAssumptionError, VectorField, gains
+from . import bounds, curves, gains
+from .field import FieldRecord, SpeedAssumptionError, VectorField
 
 __version__ = "0.1.0"
 
