@@ -6,18 +6,14 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
-os.environ.setdefault("MPLCONFIGDIR", tempfile.mkdtemp(prefix="vfnav-mpl-"))
-os.environ.setdefault("MPLBACKEND", "Agg")
+import numpy as np
+import pytest
+import yaml
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-import yaml  # noqa: E402
-
-from vfnav import scenarios  # noqa: E402
-from vfnav.cli import main  # noqa: E402
+from vfnav import scenarios
+from vfnav.cli import main
 
 
 def _image_is_drawn(path: Path, min_fraction: float = 0.01) -> bool:

@@ -9,18 +9,13 @@ exact message templates of :mod:`vfnav.scenarios.errors`.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
-os.environ.setdefault("MPLCONFIGDIR", tempfile.mkdtemp(prefix="vfnav-mpl-"))
-os.environ.setdefault("MPLBACKEND", "Agg")
+import pytest
+import yaml
 
-import pytest  # noqa: E402
-import yaml  # noqa: E402
-
-from vfnav import scenarios  # noqa: E402
-from vfnav.cli import main  # noqa: E402
+from vfnav import scenarios
+from vfnav.cli import main
 
 #: Shortened durations (s) for the end-to-end runs: long enough for each scenario to converge
 #: and show its claim; the checks that need the full run carry ``min_duration`` and are skipped
