@@ -323,17 +323,17 @@ def test_out_folder_that_is_not_a_run_folder_is_refused(tmp_path: Path,
     (out / "notes.txt").write_text("keep me")
     f = _write(tmp_path, _with())
     assert main(["run", str(f), "--out", str(out), "--quiet"]) == 2
-    assert "not a vfnav run folder" in capsys.readouterr().err
+    assert "vfnav did not write it (notes.txt)" in capsys.readouterr().err
     assert (out / "notes.txt").read_text() == "keep me"
 
 
-def test_rerun_replaces_a_run_folder(tmp_path: Path) -> None:
+def test_rerun_replaces_a_run_folder_but_not_the_users_files(tmp_path: Path) -> None:
     f = _write(tmp_path, _with())
     out = tmp_path / "run"
     assert main(["run", str(f), "--out", str(out), "--quiet"]) == 0
-    (out / "stale.txt").write_text("old")
+    (out / "notes.txt").write_text("mine")
     assert main(["run", str(f), "--out", str(out), "--quiet", "--duration", "0.5"]) == 0
-    assert not (out / "stale.txt").exists()
+    assert (out / "notes.txt").read_text() == "mine"
     assert json.loads((out / "metrics.json").read_text())["duration"] == 0.5
 
 

@@ -45,8 +45,10 @@ examples:
 
 The run folder gets metrics.json (with the checks of the thesis section), timeseries.npz,
 the figures as PNG, animation.gif and report.html (open it in a browser; it works offline).
-It is written to a temporary folder and renamed at the end, so a run that fails with an
-error leaves no folder that looks complete.
+Before simulating, vfnav checks that the folder can be written. The run is written to a
+hidden staging folder and moved into place at the end, so a run that fails with an error
+leaves no folder that looks complete; if writing fails at the end, the simulated data are
+kept in a temporary folder that the message names.
 exit codes: 0 all checks passed, 1 a run diverged or a check failed, 2 bad input
 """
 
@@ -84,8 +86,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="built-in scenario name (see `vfnav list`) or a YAML file; default: "
                         "the quickstart scenario quad-knot")
     r.add_argument("--out", metavar="DIR", default=None,
-                   help="run folder (default: runs/<scenario name>); an existing run folder "
-                        "is replaced")
+                   help="run folder (default: runs/<scenario name>, runs/ created if "
+                        "missing); its parent folder must exist. A folder that vfnav wrote "
+                        "gets that run's files replaced (other files are kept); another "
+                        "non-empty folder is refused")
+    r.add_argument("--force", action="store_true",
+                   help="write into a non-empty folder that vfnav did not write: files of "
+                        "the same names are replaced (and listed), nothing else is deleted")
     r.add_argument("--duration", metavar="SECONDS", type=_positive_float, default=None,
                    help="override the scenario's duration, s")
     r.add_argument("--no-animation", action="store_true", help="skip the GIF (faster)")
@@ -219,11 +226,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return _error(str(exc))
     out = Path(args.out) if args.out else Path("runs") / scn.name
     try:
-        outcome = scenarios.run_scenario(scn, out, duration=args.duration,
+        folder = scenarios.RunFolder(out, force=args.force, create_parents=args.out is None)
+        outcome = scenarios.run_scenario(scn, folder, duration=args.duration,
                                          progress=not args.quiet,
                                          animation=False if args.no_animation else None)
     except (scenarios.ScenarioError, scenarios.RunFolderError) as exc:
         return _error(str(exc))
+    if folder.replaced:
+        print(f"vfnav: --force: replaced {', '.join(folder.replaced)} in {out}",
+              file=sys.stderr)
     if not args.quiet:
         _summary(outcome, out)
     return EXIT_OK if outcome.passed else EXIT_FAILED

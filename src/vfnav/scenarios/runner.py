@@ -31,10 +31,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -51,18 +48,14 @@ from . import schema as S
 from .errors import ScenarioError
 from .loader import RunConfig, expand_runs
 from .metrics import Trace, aggregate, evaluate_checks, trace_metrics
+from .run_folder import RunFolder
 
-__all__ = ["Outcome", "simulate_scenario", "run_scenario", "write_run_folder", "field_data",
-           "RunFolderError"]
+__all__ = ["Outcome", "simulate_scenario", "run_scenario", "write_run_folder", "field_data"]
 
 #: Samples of a curve drawn in figures.
 CURVE_SAMPLES = 800
 #: Arrows per side of the 2D quiver grid.
 QUIVER_SIDE = 21
-
-
-class RunFolderError(OSError):
-    """The output folder cannot be used (exists and is not a vfnav run folder)."""
 
 
 @dataclass
@@ -766,97 +759,95 @@ def _save_timeseries(path: Path, traces: list[Trace]) -> None:
     np.savez_compressed(path, **arrays)
 
 
-def _check_out_dir(out: Path) -> None:
-    if out.exists():
-        if not out.is_dir():
-            raise RunFolderError(f"--out {out} exists and is not a folder")
-        entries = list(out.iterdir())
-        if entries and not (out / "metrics.json").is_file():
-            raise RunFolderError(f"--out {out} exists, is not empty and is not a vfnav run "
-                                 "folder (no metrics.json): choose another folder")
+def _write_data(outcome: Outcome, folder: Path) -> None:
+    """The files that must never be lost: time series, scenario, metrics (metrics last)."""
+    import yaml
+
+    _save_timeseries(folder / "timeseries.npz", outcome.traces)
+    (folder / "scenario.yaml").write_text(
+        yaml.safe_dump(outcome.scenario.model_dump(mode="json", exclude_none=True),
+                       sort_keys=False), "utf-8")
+    (folder / "metrics.json").write_text(json.dumps(outcome.metrics, indent=2), "utf-8")
 
 
-def write_run_folder(outcome: Outcome, out: str | Path, *, animation: bool | None = None
-                     ) -> Path:
-    """Write the run folder of an outcome, atomically (temporary folder, then rename).
+def _write_all(outcome: Outcome, folder: Path, animation: bool | None) -> None:
+    from .. import report
+    from .animation import save_animation
+    from .figures import save_scenario_figures
+
+    scn = outcome.scenario
+    figures = save_scenario_figures(outcome, folder, dpi=scn.outputs.dpi)
+    anim = scn.outputs.animation if animation is None else animation
+    gif = None
+    if anim:
+        gif = save_animation(outcome, folder / "animation.gif", frames=scn.outputs.frames)
+    report.write_report(outcome, folder, figures=figures, animation=gif)
+    _write_data(outcome, folder)
+
+
+def write_run_folder(outcome: Outcome, out: str | Path | RunFolder, *,
+                     animation: bool | None = None, force: bool = False) -> Path:
+    """Write the run folder of an outcome (rules in :mod:`vfnav.scenarios.run_folder`).
 
     Parameters
     ----------
     outcome : Outcome
         From :func:`simulate_scenario`.
-    out : str or Path
-        The folder. An existing run folder (with ``metrics.json``) is replaced; another
-        non-empty folder is refused.
+    out : str, Path or RunFolder
+        The folder, or a destination already checked with :class:`RunFolder`.
     animation : bool, optional
         Override ``outputs.animation``.
+    force : bool
+        Write into a non-empty folder that vfnav did not write (see :class:`RunFolder`).
 
     Returns
     -------
     Path
         The folder.
     """
-    import yaml
-
-    from .. import report
-    from .animation import save_animation
-    from .figures import save_scenario_figures
-
-    out = Path(out)
-    _check_out_dir(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    try:
-        scn = outcome.scenario
-        _save_timeseries(tmp / "timeseries.npz", outcome.traces)
-        (tmp / "scenario.yaml").write_text(
-            yaml.safe_dump(scn.model_dump(mode="json", exclude_none=True), sort_keys=False),
-            "utf-8")
-        figures = save_scenario_figures(outcome, tmp, dpi=scn.outputs.dpi)
-        anim = scn.outputs.animation if animation is None else animation
-        gif = None
-        if anim:
-            gif = save_animation(outcome, tmp / "animation.gif",
-                                          frames=scn.outputs.frames)
-        report.write_report(outcome, tmp, figures=figures, animation=gif)
-        # metrics.json last: its presence marks a complete folder
-        (tmp / "metrics.json").write_text(json.dumps(outcome.metrics, indent=2), "utf-8")
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            out.rename(old)
-            tmp.rename(out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+    folder = out if isinstance(out, RunFolder) else RunFolder(out, force=force)
+    return folder.commit(lambda d: _write_all(outcome, d, animation),
+                         scenario=outcome.scenario.name,
+                         rescue=lambda d: _write_data(outcome, d))
 
 
-def run_scenario(scn: S.Scenario, out: str | Path, *, duration: float | None = None,
-                 progress: bool = False, animation: bool | None = None) -> Outcome:
-    """Simulate a scenario and write its run folder.
+def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
+                 duration: float | None = None,
+                 progress: bool = False, animation: bool | None = None, force: bool = False,
+                 create_parents: bool = False) -> Outcome:
+    """Check the run folder, simulate a scenario and write its run folder.
 
     Parameters
     ----------
     scn : Scenario
         A checked scenario.
-    out : str or Path
-        Run folder.
+    out : str, Path or RunFolder
+        Run folder (rules in :mod:`vfnav.scenarios.run_folder`), checked before simulating,
+        or a destination already checked.
     duration : float, optional
         Override ``time.duration``, s.
     progress : bool
         Show a progress bar on stderr.
     animation : bool, optional
         Override ``outputs.animation``.
+    force : bool
+        Write into a non-empty folder that vfnav did not write (when ``out`` is a path).
+    create_parents : bool
+        Create the folder's missing parents too (when ``out`` is a path).
 
     Returns
     -------
     Outcome
         The outcome (``outcome.passed`` says whether every check passed).
     """
-    outcome = simulate_scenario(scn, duration=duration, progress=progress)
-    write_run_folder(outcome, out, animation=animation)
+    folder = out if isinstance(out, RunFolder) else RunFolder(
+        out, force=force, create_parents=create_parents)
+    try:
+        outcome = simulate_scenario(scn, duration=duration, progress=progress)
+    except BaseException:
+        folder.discard()
+        raise
+    write_run_folder(outcome, folder, animation=animation)
     return outcome
 
 
