@@ -94,3 +94,32 @@ def test_internal_error_exits_3_and_names_the_details_file(tmp_path: Path) -> No
         assert "Traceback" in details.read_text() and "ZeroDivisionError" in details.read_text()
     finally:
         details.unlink()
+
+
+_POINTS = """name: pts
+title: points
+thesis: "none"
+curve:
+  type: {kind}
+  {kind}: [[0, 0], [1, 0], [1, "a"], [0, 1]]
+  closed: true
+{extra}robot: {{type: single_integrator, dim: 2}}
+field: {{speed: 1.0}}
+controller: {{type: velocity}}
+initial: {{position: [2, 2]}}
+time: {{duration: 1.0}}
+"""
+
+
+@pytest.mark.parametrize("kind, extra, key", [
+    ("points", "", "curve.points[2][1]: must be a number, got 'a'"),
+    ("waypoints", "", "curve.waypoints[2][1]: must be a number, got 'a'"),
+    ("waypoints", "  degree: 9\n", "curve.degree: must be one of 4 or 5, got 9"),
+])
+def test_errors_name_the_key_as_the_user_wrote_it(tmp_path: Path, kind: str, extra: str,
+                                                  key: str) -> None:
+    f = tmp_path / "pts.yaml"
+    f.write_text(_POINTS.format(kind=kind, extra=extra))
+    r = _vfnav("run", str(f), cwd=tmp_path)
+    _one_line_error(r, EXIT_BAD_INPUT, key)
+    assert f"curve.{kind}.{kind}" not in r.stderr and "curve.waypoints.degree" not in r.stderr

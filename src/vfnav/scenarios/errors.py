@@ -71,22 +71,31 @@ def format_path(loc: Iterable[Any]) -> str:
 
 
 def _strip_tags(loc: tuple[Any, ...], data: Any) -> list[Any]:
-    """Drop the union tags pydantic inserts in paths (``curve.named.name`` -> ``curve.name``)."""
+    """Drop the union tags pydantic inserts in paths (``curve.named.name`` -> ``curve.name``).
+
+    Pydantic puts the tag right after the key of a discriminated union, so the first part
+    met at a mapping that equals its ``type`` is the tag, even where a key has the same name
+    (``curve.points.points[2]`` -> ``curve.points[2]`` for ``type: points``).
+    """
     out: list[Any] = []
     node = data
+    fresh = True                      # no part consumed yet at this mapping
     for part in loc:
         if isinstance(node, dict):
+            if fresh and node.get("type") == part:
+                fresh = False
+                continue  # a discriminated-union tag, not a key of the file
             if part in node:
                 out.append(part)
                 node = node[part]
-            elif node.get("type") == part:
-                continue  # a discriminated-union tag, not a key of the file
+                fresh = True
             else:
                 out.append(part)
                 node = None
         elif isinstance(node, list) and isinstance(part, int):
             out.append(part)
             node = node[part] if 0 <= part < len(node) else None
+            fresh = True
         else:
             if isinstance(part, str) and part in {"function-after", "function-before"}:
                 continue
