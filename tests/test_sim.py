@@ -322,6 +322,24 @@ def test_divergence_stops_the_run():
     assert np.isnan(res.signals["D"][-1])  # no policy call at the stopping state
 
 
+def test_model_divergence_hook_stops_the_run():
+    # A model's own limits (ModelBase.diverged): a single integrator at 2 m/s that counts as
+    # diverged beyond |x| > 1.001 m (not 1 m: 2 t on the 1 ms grid reaches 1 m at t = 0.5 s up
+    # to rounding). |x| = 2 t passes it first at t = 0.501 s, far inside the generic
+    # divergence_radius.
+    class Limited(SingleIntegrator):
+        def diverged(self, x):
+            n = float(np.linalg.norm(x))
+            return f"|x| = {n:.4f} m > 1.001 m" if n > 1.001 else None
+
+    assert SingleIntegrator(1).diverged(np.array([1e9])) is None   # default: no limits
+    res = simulate(Limited(1), lambda t, x, m: np.array([2.0]), [0.0], 5.0, dt=0.001)
+    assert res.reason is sim.StopReason.DIVERGED
+    assert res.message == "|x| = 1.0020 m > 1.001 m at t = 0.501 s"
+    assert res.t[-1] == pytest.approx(0.501) and np.isnan(res.u[-1]).all()
+    assert abs(res.x[-2, 0]) <= 1.001 < abs(res.x[-1, 0])
+
+
 def test_failures_zero_the_applied_input():
     res = simulate(SingleIntegrator(1), constant([1.0]), [0.0], 1.0, dt=0.01,
                    failures=[(0.2, 0.5)])

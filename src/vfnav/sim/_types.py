@@ -27,7 +27,10 @@ class Model(Protocol):
     """A robot model with dynamics ``x' = f(t, x, u)``, ``u`` the applied input.
 
     Anything with these members can be simulated; :class:`ModelBase` gives ``step`` (RK4 with
-    the input held) and ``check_state`` for free.
+    the input held) and ``check_state`` for free. Optional members that
+    :func:`~vfnav.sim.simulate` uses when present: ``limit_input(u)`` (actuator limits of the
+    robot), ``check_state(x, name)`` and ``diverged(x) -> str | None`` (limits beyond which the
+    run stops as diverged); see :class:`ModelBase`.
 
     Attributes
     ----------
@@ -219,6 +222,27 @@ class ModelBase:
         """
         return u
 
+    def diverged(self, x: np.ndarray) -> str | None:
+        """Limits of the robot itself beyond which a run counts as diverged.
+
+        :func:`vfnav.sim.simulate` calls this after every integration step (on a finite
+        state) and stops with :attr:`StopReason.DIVERGED` when it returns a message; the
+        generic position check (``divergence_radius``) applies as well. The default has no
+        limits; a model with physical limits (a vehicle that spins up or speeds away, such
+        as :class:`vfnav.adapters.rotorpy.RotorPyQuadcopter`) overrides it.
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (state_dim,)
+            State after a step.
+
+        Returns
+        -------
+        str or None
+            Why the state is beyond the model's limits (which limit, by how much), or None.
+        """
+        return None
+
     def check_state(self, x: Any, name: str = "x0") -> np.ndarray:
         """Validate one state vector at the public boundary.
 
@@ -275,7 +299,8 @@ class StopReason(enum.Enum):
 
     #: The requested duration was reached.
     FINISHED = "finished"
-    #: The position norm exceeded ``divergence_radius``.
+    #: The position norm exceeded ``divergence_radius``, or the model's own
+    #: :meth:`~ModelBase.diverged` reported a limit exceeded.
     DIVERGED = "diverged"
     #: The state, or the command of the policy, was NaN or infinite.
     NON_FINITE = "non_finite"

@@ -151,8 +151,10 @@ def simulate(
 
     where ``fail`` zeroes the input inside a failure interval and ``limit`` is the model's own
     :meth:`~vfnav.sim.ModelBase.limit_input`. The run stops early when the state or a command is
-    not finite (``NON_FINITE``), when ``|model.position(x)|`` exceeds ``divergence_radius``
-    (``DIVERGED``) or when the policy asks to (``STOPPED_BY_POLICY``). Logging is at the control
+    not finite (``NON_FINITE``), when ``|model.position(x)|`` exceeds ``divergence_radius`` or
+    the model's own ``diverged(x)`` hook (if it has one, see
+    :meth:`~vfnav.sim.ModelBase.diverged`) returns a message (``DIVERGED``), or when the policy
+    asks to (``STOPPED_BY_POLICY``). Logging is at the control
     rate; see :class:`SimResult` for the rows. Everything is deterministic.
 
     Parameters
@@ -234,6 +236,7 @@ def simulate(
     if progress is not None and not callable(progress):
         raise expected("progress", "be callable (fraction)", repr(progress))
     limit = getattr(model, "limit_input", None)
+    diverged = getattr(model, "diverged", None)
 
     n_steps = max(1, math.ceil(duration / dt * (1.0 - STEP_RATIO_TOLERANCE)))
     k_max = -(-n_steps // ratio) + 1
@@ -323,6 +326,12 @@ def simulate(
                 f"|position| = {dist:.3g} m exceeded divergence_radius = {radius:g} m "
                 f"at t = {i * dt:g} s"
             )
+            nan_row(i * dt, x_new)
+            break
+        why = diverged(x_new) if diverged is not None else None
+        if why:
+            reason = StopReason.DIVERGED
+            message = f"{why} at t = {i * dt:g} s"
             nan_row(i * dt, x_new)
             break
         x = x_new
