@@ -1,10 +1,11 @@
-"""vfnav's quadcopter controller flying RotorPy 3.0.0 (extra ``rotorpy``).
+"""RotorPy 3.0.0's vehicles as a ``vfnav.sim`` model, flown by ``sim.simulate`` (extra ``rotorpy``).
 
 RotorPy is the independent oracle here: its vehicles have motor lag, rotor drag, translational
-lift and a rate loop of their own, none of which vfnav's controller models exactly. The metric
-of every flight is the global distance to the curve (``curve.closest``) of the logged positions.
-The flight tests skip, saying why, when RotorPy is not installed; the adapter's own logic (state
-access, flat outputs, wind specifications) is tested without it.
+lift and a rate loop of their own, none of which vfnav's controller models exactly. Every flight
+is ``sim.simulate`` on :class:`RotorPyQuadcopter` (the one loop), and its metric is the global
+distance to the curve (``curve.closest``) of the logged positions. The flight tests skip, saying
+why, when RotorPy is not installed; the adapter's own logic (state access, flat outputs, wind
+specifications) is tested without it.
 
 Runtime: each simulated second costs RotorPy ~0.15 s and the vector-field controller ~1 s of
 CPU at 100 Hz, so flights are kept short (8-12 s) and shared through module fixtures.
@@ -21,7 +22,7 @@ import pytest
 
 os.environ.setdefault("MPLCONFIGDIR", tempfile.mkdtemp(prefix="vfnav-mpl-"))
 
-from vfnav import VectorField, curves, gains  # noqa: E402
+from vfnav import VectorField, curves, gains, sim  # noqa: E402
 from vfnav.adapters import rotorpy as vr  # noqa: E402
 from vfnav.control import Quadcopter  # noqa: E402
 from vfnav.rotations import from_quat  # noqa: E402
@@ -68,6 +69,42 @@ WIND_MAX_TOL = 0.25
 CF_GAINS = dict(k_f=3.0, k_v=4.0, k_beta=6.0)
 CF_RMS_TOL = 0.01
 CF_MAX_TOL = 0.02
+# RotorPy against vfnav's own sim.Quadcopter (4.1) under the same controller, from a start
+# clear of the knot's singular set (on the knot's axis, at (0, 0, 1), the two models take
+# different branches of the closest point after the first step): measured over 4 s, positions
+# within 5.6 cm and D within 2.5 cm. They differ by what (4.1) leaves out: RotorPy's motor lag,
+# its first-order rate loop (k_w = 50: 20 ms) instead of ideal body rates, drag at non-hover
+# rotor speeds and translational lift. 10 cm / 5 cm; a frame, sign or quaternion-order error
+# sends the two apart by decimetres within the first second.
+AGREE_START = (0.0, 0.2, 1.2)
+AGREE_POS_TOL = 0.1
+AGREE_D_TOL = 0.05
+DT = vr.DEFAULT_DT
+
+
+def _hummingbird(curve, speed, model, k_f, k_v, k_beta, **kw):
+    """vfnav's controller for a RotorPy vehicle (its mass, thrust limit and drag model)."""
+    field = VectorField(curve, speed, gains.atan(k_f))
+    return Quadcopter(field, model.mass, k_v=k_v, k_beta=k_beta, drag=vr.drag_model(model.params),
+                      thrust_max=model.thrust_max, **kw)
+
+
+def _fly(model, controller, start, duration):
+    """One flight through the one loop, at RotorPy's 100 Hz step (controller every step)."""
+    return sim.simulate(model, controller.policy(), model.make_state(start), duration, dt=DT)
+
+
+def _after(res, curve, t_from):
+    """Global distance to the curve over t >= t_from: (rms, max, mean speed)."""
+    w = res.t >= t_from - 1e-9
+    D = curve.closest(res.position()[w]).distance
+    speed = np.linalg.norm(res.x[w, 3:6], axis=1)
+    return float(np.sqrt(np.mean(D**2))), float(D.max()), float(speed.mean())
+
+
+def _all_finite(res: sim.SimResult) -> bool:
+    arrays = [res.t, res.x, res.u, res.u_command, *res.signals.values()]
+    return all(bool(np.all(np.isfinite(a))) for a in arrays)
 
 
 @pytest.fixture(scope="module")
@@ -86,15 +123,13 @@ def eight():
 
 
 @pytest.fixture(scope="module")
-def knot_run(rotorpy, knot):
-    return vr.run_scenario(knot, speed=1.5, **HB_GAINS, vehicle="hummingbird", duration=10.0,
-                           start=KNOT_START, transient=4.0)
+def hummingbird(rotorpy):
+    return vr.RotorPyQuadcopter("hummingbird")
 
 
-def _all_finite(res: vr.FlightResult) -> bool:
-    arrays = [res.t, res.position, res.velocity, res.quaternion, res.body_rates, res.D,
-              res.thrust, res.cmd_body_rates, res.rotor_speeds, *res.signals.values()]
-    return all(bool(np.all(np.isfinite(a))) for a in arrays)
+@pytest.fixture(scope="module")
+def knot_run(hummingbird, knot):
+    return _fly(hummingbird, _hummingbird(knot, 1.5, hummingbird, **HB_GAINS), KNOT_START, 10.0)
 
 
 # ------------------------------------------------------------------ adapter logic (no RotorPy)
@@ -175,6 +210,23 @@ def test_make_wind_specifications():
         vr.make_wind([1.0, 2.0])
 
 
+def test_rotorpy_state_round_trip():
+    # The state vector's R goes to RotorPy as a scalar-last quaternion and back; a rotation
+    # about a tilted axis checks the order (a scalar-first reading would give another R).
+    ax = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    a = 0.7
+    K = np.array([[0, -ax[2], ax[1]], [ax[2], 0, -ax[0]], [-ax[1], ax[0], 0]])
+    R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+    x = np.concatenate([[1, 2, 3], [4, 5, 6], R.ravel(), [7, 8, 9], [10, 11, 12, 13]])
+    st = vr.as_rotorpy_state(x)
+    np.testing.assert_array_equal(st["x"], [1, 2, 3])
+    np.testing.assert_array_equal(st["w"], [7, 8, 9])
+    np.testing.assert_array_equal(st["rotor_speeds"], [10, 11, 12, 13])
+    # Quaternion of the axis-angle rotation: [sin(a/2) ax, cos(a/2)]; float64 rounding.
+    np.testing.assert_allclose(st["q"], np.r_[np.sin(a / 2) * ax, np.cos(a / 2)], atol=1e-14)
+    assert "wind" not in st
+
+
 # ------------------------------------------------------------------------------ RotorPy flights
 def test_vehicle_params_are_a_copy(rotorpy):
     from rotorpy.vehicles.hummingbird_params import quad_params
@@ -190,45 +242,102 @@ def test_vehicle_params_are_a_copy(rotorpy):
         vr.vehicle_params("blimp")
 
 
+def test_model_protocol_and_input_kinds(rotorpy):
+    m = vr.RotorPyQuadcopter("crazyflie", k_w=40.0)
+    assert isinstance(m, sim.Model)
+    assert (m.state_dim, m.input_dim, m.input) == (22, 4, "ctbr")
+    assert m.params["k_w"] == 40.0 and m.vehicle_name == "crazyflie"
+    ms = vr.RotorPyQuadcopter("hummingbird", input="motor_speeds")
+    assert (ms.state_dim, ms.input_dim) == (22, 4)
+    x0 = ms.make_state([0.0, 0.0, 1.0])
+    # make_state: [p, v, R, w, Omega] with the rotors at the speed that carries the weight.
+    np.testing.assert_array_equal(x0[6:15], np.eye(3).ravel())
+    assert 4 * ms.params["k_eta"] * x0[18] ** 2 == pytest.approx(ms.mass * 9.81)
+    with pytest.raises(TypeError, match="input"):
+        vr.RotorPyQuadcopter("hummingbird", input="cmd_vel")
+
+
+def test_hover_agrees_with_the_thesis_model(hummingbird):
+    # Thrust m g and zero rates from a level hover at hover rotor speeds: RotorPy's vehicle and
+    # vfnav's (4.1) both stay put. RotorPy's RK45 over 200 steps leaves rounding only
+    # (measured 1e-15 m/s); 1e-9 m separates that from any force left unbalanced (a 1e-6 N
+    # imbalance already moves the 0.5 kg vehicle by 4e-6 m in 2 s).
+    x0 = hummingbird.make_state([0.0, 0.0, 1.0])
+    u = np.array([hummingbird.mass * 9.81, 0.0, 0.0, 0.0])
+    res = sim.simulate(hummingbird, lambda t, x, mem: u, x0, 2.0, dt=DT)
+    ref = sim.simulate(sim.Quadcopter(hummingbird.mass), lambda t, x, mem: u, x0[:15], 2.0,
+                       dt=DT)
+    assert res.finished and len(res.t) == len(ref.t)
+    np.testing.assert_allclose(res.x[:, :15], ref.x, atol=1e-9)
+    # The instantaneous derivative at hover is zero too (rounding of m g - 4 k_eta Omega^2
+    # terms of size ~5 N: 1e-9).
+    assert np.abs(hummingbird.derivative(0.0, x0, u)).max() < 1e-9
+
+
+def test_following_agrees_with_the_thesis_model(hummingbird, knot):
+    ctl = _hummingbird(knot, 1.5, hummingbird, **HB_GAINS)
+    x0 = hummingbird.make_state(AGREE_START)
+    res = sim.simulate(hummingbird, ctl.policy(), x0, 4.0, dt=DT)
+    ref = sim.simulate(sim.Quadcopter(hummingbird.mass, drag=vr.drag_model(hummingbird.params)),
+                       ctl.policy(), x0[:15], 4.0, dt=DT)
+    dp = np.linalg.norm(res.x[:, :3] - ref.x[:, :3], axis=1)
+    dD = np.abs(res.signals["D"] - ref.signals["D"])
+    print(f"RotorPy vs sim.Quadcopter on the knot, 4 s: position {dp.max() * 1e3:.1f} mm, "
+          f"D {dD.max() * 1e3:.1f} mm (D(0) = {res.signals['D'][0]:.2f} m)")
+    assert res.finished and ref.finished
+    assert res.signals["D"][0] > 0.4               # it started well off the curve
+    assert dp.max() < AGREE_POS_TOL and dD.max() < AGREE_D_TOL
+
+
 def test_hummingbird_follows_the_knot(knot_run, knot):
-    res, m = knot_run.flight, knot_run.metrics
-    print(f"hummingbird knot 1.5 m/s: RMS {m.rms * 1e3:.1f} mm, max {m.max * 1e3:.1f} mm, "
-          f"mean speed {m.mean_speed:.3f} m/s, wall time {res.wall_time:.1f} s")
-    assert res.status is vr.FlightStatus.FINISHED and res.finite and _all_finite(res)
+    res = knot_run
+    rms, mx, speed = _after(res, knot, 4.0)
+    print(f"hummingbird knot 1.5 m/s: RMS {rms * 1e3:.1f} mm, max {mx * 1e3:.1f} mm, "
+          f"mean speed {speed:.3f} m/s")
+    assert res.reason is sim.StopReason.FINISHED and _all_finite(res)
     assert res.t[-1] == pytest.approx(10.0)
-    assert res.D[0] > 0.5          # it started well off the curve
-    assert m.rms < KNOT_RMS_TOL and m.max < KNOT_MAX_TOL
-    assert m.mean_speed == pytest.approx(1.5, rel=SPEED_RTOL)
+    assert res.signals["D"][0] > 0.5          # it started well off the curve
+    assert rms < KNOT_RMS_TOL and mx < KNOT_MAX_TOL
+    assert speed == pytest.approx(1.5, rel=SPEED_RTOL)
     # The field's own D (global closest point) is the metric's D: same curve, same query.
-    np.testing.assert_allclose(res.signals["D_field"], res.D, atol=1e-9)
+    np.testing.assert_allclose(res.signals["D"], knot.closest(res.position()).distance,
+                               atol=1e-9)
 
 
-def test_se3_baseline_measured_the_same_way(knot_run):
-    base, bm, m = knot_run.baseline, knot_run.baseline_metrics, knot_run.metrics
-    print(f"SE3Control knot 1.5 m/s: RMS {bm.rms * 1e3:.1f} mm, max {bm.max * 1e3:.1f} mm "
-          f"(vector field: RMS {m.rms * 1e3:.1f} mm)")
-    assert base.controller == "se3" and base.status is vr.FlightStatus.FINISHED
-    assert _all_finite(base)
+def test_se3_baseline_measured_the_same_way(rotorpy, knot_run, knot):
+    model = vr.RotorPyQuadcopter("hummingbird", input="motor_speeds")
+    traj = vr.CurveTrajectory(knot, 1.5, start=KNOT_START)
+    base = sim.simulate(model, vr.SE3Baseline("hummingbird", traj).policy(),
+                        model.make_state(KNOT_START), 10.0, dt=DT)
+    rms, mx, speed = _after(base, knot, 4.0)
+    vf_rms = _after(knot_run, knot, 4.0)[0]
+    print(f"SE3Control knot 1.5 m/s: RMS {rms * 1e3:.1f} mm, max {mx * 1e3:.1f} mm "
+          f"(vector field: RMS {vf_rms * 1e3:.1f} mm)")
+    assert base.reason is sim.StopReason.FINISHED and _all_finite(base)
     np.testing.assert_array_equal(base.t, knot_run.t)          # same clock, same metric
-    assert bm.t_from == m.t_from and bm.samples == m.samples
-    assert bm.rms < SE3_TRACK_TOL
+    assert rms < SE3_TRACK_TOL
     # It tracked its reference (it moves along the curve at the same speed).
-    assert bm.mean_speed == pytest.approx(1.5, rel=0.1)       # lag shortcuts the path: 10 %
+    assert speed == pytest.approx(1.5, rel=0.1)       # lag shortcuts the path: 10 %
+    # The logged reference is the trajectory's, and the tracking error is measured to it.
+    np.testing.assert_allclose(base.signals["reference"][50], traj.update(base.t[50])["x"])
+    np.testing.assert_allclose(
+        base.signals["tracking_error"],
+        np.linalg.norm(base.x[:, :3] - base.signals["reference"], axis=1), atol=1e-12)
 
 
-def test_hummingbird_follows_the_eight_with_local_search(rotorpy, eight):
-    sc = vr.run_scenario(eight, speed=1.0, **HB_GAINS, duration=7.0, start=EIGHT_START,
-                         local_search=True, baseline=False, transient=3.0)
-    m = sc.metrics
-    print(f"hummingbird eight 1.0 m/s: RMS {m.rms * 1e3:.1f} mm, max {m.max * 1e3:.1f} mm")
-    assert sc.baseline is None and sc.flight.finite and _all_finite(sc.flight)
-    assert m.rms < EIGHT_RMS_TOL and m.max < EIGHT_MAX_TOL
+def test_hummingbird_follows_the_eight_with_local_search(hummingbird, eight):
+    ctl = _hummingbird(eight, 1.0, hummingbird, **HB_GAINS, local_search=True)
+    res = _fly(hummingbird, ctl, EIGHT_START, 7.0)
+    rms, mx, _ = _after(res, eight, 3.0)
+    print(f"hummingbird eight 1.0 m/s: RMS {rms * 1e3:.1f} mm, max {mx * 1e3:.1f} mm")
+    assert res.finished and _all_finite(res)
+    assert rms < EIGHT_RMS_TOL and mx < EIGHT_MAX_TOL
     # It went through the crossing at [-0.3, 0.1, 0.6] after the transient, and the closest
     # parameter kept advancing on its branch (no jump to the other one): per 10 ms step s moves
     # by v dt / |r'| <= 0.012 rad, a branch switch would jump by about pi.
-    after = sc.t >= 3.0
-    assert np.min(np.linalg.norm(sc.position[after] - [-0.3, 0.1, 0.6], axis=1)) < 0.02
-    ds = np.diff(np.unwrap(sc.signals["s"][after], period=2 * np.pi))
+    after = res.t >= 3.0
+    assert np.min(np.linalg.norm(res.position()[after] - [-0.3, 0.1, 0.6], axis=1)) < 0.02
+    ds = np.diff(np.unwrap(res.signals["s"][after], period=2 * np.pi))
     assert np.all(ds > 0.0) and np.all(ds < 0.05)
 
 
@@ -236,55 +345,64 @@ def test_hummingbird_follows_the_eight_with_local_search(rotorpy, eight):
     (2.0, 1.0, 0.0),
     {"type": "sinusoid", "amplitudes": [2.0, 2.0, 0.5], "frequencies": [0.2, 0.3, 0.5]},
 ], ids=["constant", "sinusoid"])
-def test_wind_stays_bounded_and_unseen(rotorpy, knot, wind):
-    seen_keys: set[str] = set()
+def test_wind_stays_bounded_and_unseen(rotorpy, knot, knot_run, wind):
+    model = vr.RotorPyQuadcopter("hummingbird", wind=wind)
+    seen: list[int] = []
+    inner = _hummingbird(knot, 1.5, model, **HB_GAINS).policy()
 
-    class Spy(vr.VectorFieldController):
-        def update(self, t, state, flat_output=None):
-            seen_keys.update(state)
-            return super().update(t, state, flat_output)
+    def spy(t, x, memory):
+        seen.append(len(x))
+        return inner(t, x, memory)
 
-    field = VectorField(knot, 1.5, gains.atan(HB_GAINS["k_f"]))
-    params = vr.vehicle_params("hummingbird")
-    quad = Quadcopter(field, params["mass"], k_v=HB_GAINS["k_v"], k_beta=HB_GAINS["k_beta"],
-                      drag=vr.drag_model(params), thrust_max=vr.max_thrust(params))
-    res = vr.fly(knot, Spy(quad, params), vehicle="hummingbird", duration=6.0,
-                 start=KNOT_START, wind=wind)
-    m = res.metrics(3.0)
-    print(f"hummingbird knot in wind {wind}: RMS {m.rms * 1e3:.1f} mm, max {m.max * 1e3:.1f} mm")
-    assert "wind" not in seen_keys
-    assert np.any(np.linalg.norm(res.wind, axis=1) > 1.0)    # the wind did blow
-    assert res.status is vr.FlightStatus.FINISHED and _all_finite(res)
-    assert m.max < WIND_MAX_TOL
+    res = sim.simulate(model, spy, model.make_state(KNOT_START), 6.0, dt=DT)
+    rms, mx, _ = _after(res, knot, 3.0)
+    print(f"hummingbird knot in wind {wind}: RMS {rms * 1e3:.1f} mm, max {mx * 1e3:.1f} mm")
+    # The policy sees the state vector, which holds no wind: the same 22 numbers as without.
+    assert set(seen) == {model.state_dim} and model.state_dim == vr.RotorPyQuadcopter(
+        "hummingbird").state_dim
+    # The wind did blow (over 1 m/s at some time of the flight) and moved the vehicle.
+    assert max(np.linalg.norm(model.wind.update(t, np.zeros(3))) for t in res.t) > 1.0
+    calm = knot_run.x[: len(res.t), :3]
+    assert np.max(np.linalg.norm(res.x[:, :3] - calm, axis=1)) > 0.01
+    assert res.reason is sim.StopReason.FINISHED and _all_finite(res)
+    assert mx < WIND_MAX_TOL
 
 
 def test_crazyflie_harder_plant(rotorpy, eight):
-    sc = vr.run_scenario(eight, speed=0.5, **CF_GAINS, vehicle="crazyflie",
-                         duration=10.0, start=(0.9, 0.1, 0.8), local_search=True,
-                         baseline=False, transient=5.0)
-    m = sc.metrics
-    print(f"crazyflie eight 0.5 m/s: RMS {m.rms * 1e3:.1f} mm, max {m.max * 1e3:.1f} mm")
-    assert sc.flight.k_w == vr.DEFAULT_K_W["crazyflie"]
-    assert sc.flight.finite and _all_finite(sc.flight)
-    assert m.rms < CF_RMS_TOL and m.max < CF_MAX_TOL
+    model = vr.RotorPyQuadcopter("crazyflie")
+    assert model.params["k_w"] == vr.DEFAULT_K_W["crazyflie"]
+    ctl = _hummingbird(eight, 0.5, model, **CF_GAINS, local_search=True)
+    res = _fly(model, ctl, (0.9, 0.1, 0.8), 10.0)
+    rms, mx, _ = _after(res, eight, 5.0)
+    print(f"crazyflie eight 0.5 m/s: RMS {rms * 1e3:.1f} mm, max {mx * 1e3:.1f} mm")
+    assert res.finished and _all_finite(res)
+    assert rms < CF_RMS_TOL and mx < CF_MAX_TOL
 
 
 def test_divergence_and_non_finite_are_reported(rotorpy, knot):
-    class Off:
-        control_abstraction = "cmd_ctbr"
+    def thrust(tau, rates=(0.0, 0.0, 0.0)):
+        return lambda t, x, mem: np.r_[tau, rates]
 
-        def __init__(self, thrust):
-            self.thrust = thrust
-
-        def update(self, t, state, flat_output):
-            return {"cmd_thrust": self.thrust, "cmd_w": np.zeros(3)}
-
-    # No thrust: the vehicle falls freely, 20 m beyond the knot's bounding sphere in ~2.5 s.
-    fell = vr.fly(knot, Off(0.0), duration=5.0, start=KNOT_START)
-    assert fell.status is vr.FlightStatus.DIVERGED and fell.t[-1] < 5.0
-    assert np.all(np.isfinite(fell.position))
-    bad = vr.fly(knot, Off(float("nan")), duration=1.0, start=KNOT_START)
-    assert bad.status is vr.FlightStatus.NON_FINITE and not bad.finite
+    # No thrust: the vehicle falls freely and passes max_speed = 5 m/s after ~0.5 s; the
+    # model's diverged() hook stops the one loop there.
+    model = vr.RotorPyQuadcopter("hummingbird", max_speed=5.0)
+    fell = sim.simulate(model, thrust(0.0), model.make_state(KNOT_START), 5.0, dt=DT)
+    assert fell.reason is sim.StopReason.DIVERGED and fell.t[-1] < 1.0
+    assert "max_speed" in fell.message
+    assert np.linalg.norm(fell.x[-1, 3:6]) > 5.0 >= np.linalg.norm(fell.x[-2, 3:6])
+    assert np.all(np.isfinite(fell.x))
+    # Hover thrust and a 20 rad/s roll-rate command: the rate loop spins the vehicle up past
+    # max_body_rate = 10 rad/s.
+    spin = vr.RotorPyQuadcopter("hummingbird", max_body_rate=10.0)
+    spun = sim.simulate(spin, thrust(spin.mass * 9.81, (20.0, 0.0, 0.0)),
+                        spin.make_state(KNOT_START), 2.0, dt=DT)
+    assert spun.reason is sim.StopReason.DIVERGED and "max_body_rate" in spun.message
+    # The generic position check of simulate still applies (20 m, as RotorPy's FLY_AWAY).
+    away = sim.simulate(vr.RotorPyQuadcopter("hummingbird"), thrust(0.0),
+                        model.make_state(KNOT_START), 5.0, dt=DT, divergence_radius=20.0)
+    assert away.reason is sim.StopReason.DIVERGED and "divergence_radius" in away.message
+    bad = sim.simulate(model, thrust(float("nan")), model.make_state(KNOT_START), 1.0, dt=DT)
+    assert bad.reason is sim.StopReason.NON_FINITE
 
 
 def test_rotorpy_environment_runs_the_adapter(rotorpy, knot):

@@ -1,10 +1,14 @@
 """RotorPy scenarios through ``vfnav run`` (extra ``rotorpy``): run folder, checks, report.
 
-Each catalogue entry is run with a shortened ``--duration`` through the CLI entry (the
-transient window is capped at half the run). Measured with RotorPy 3.0.0 at these durations
-(distance to the curve after the transient, RMS / max): rotorpy-knot 6 s 3.3 / 6.6 mm (SE3
-baseline 39 / 50 mm); rotorpy-knot-wind 6 s about 6 / 10 cm (SE3 about 13 / 20 cm);
-rotorpy-crazyflie 8 s 2.3 / 5.8 mm (SE3 9 / 21 mm). The limits are the scenarios' own checks.
+A RotorPy vehicle is an ordinary robot: the registry builds its ``vfnav.sim`` model, the
+runner simulates both runs (``vector-field``: vfnav's controller in ``cmd_ctbr``; ``se3``:
+RotorPy's SE3Control on rotor speeds) with ``sim.simulate`` and measures them with the same
+metrics as every scenario. Each catalogue entry is run with a shortened ``--duration`` through
+the CLI entry (the transient window is capped at half the run). Measured with RotorPy 3.0.0 at
+these durations (distance to the curve after the transient, RMS / max): rotorpy-knot 6 s
+3.3 / 6.6 mm (SE3 baseline 39 / 50 mm); rotorpy-knot-wind 6 s about 6 / 10 cm (SE3 about
+13 / 20 cm); rotorpy-crazyflie 8 s 2.3 / 5.8 mm (SE3 9 / 21 mm). The limits are the
+scenarios' own checks.
 """
 
 from __future__ import annotations
@@ -80,6 +84,23 @@ def test_rotorpy_scenario_runs_through_the_cli(name: str, duration: float, gif: 
     assert sorted(ts["traces"].tolist()) == ["se3", "vector-field"]
     for tr in ("vector-field", "se3"):
         assert np.all(np.isfinite(ts[f"{tr}/D"])) and np.all(np.isfinite(ts[f"{tr}/position"]))
+        # the RotorPy model's state: [p, v, R, body rates, 4 rotor speeds]
+        assert ts[f"{tr}/x"].shape[1] == 22
+        np.testing.assert_array_equal(ts[f"{tr}/position"], ts[f"{tr}/x"][:, :3])
+    # inputs: thrust and body rates (cmd_ctbr) for vfnav's controller, rotor speeds for SE3
+    assert ts["vector-field/u"].shape[1] == 4 and ts["se3/u"].shape[1] == 4
+    # rad/s: rotor speeds (SE3Control asks for negative ones at times; the model applies
+    # them clipped to the rotors' range, as RotorPy does), hover speed about 450 rad/s
+    u_se3 = ts["se3/u"]
+    from vfnav.adapters.rotorpy import vehicle_params
+
+    vp = vehicle_params(scn.robot.vehicle)
+    np.testing.assert_array_equal(u_se3, np.clip(ts["se3/u_command"], vp["rotor_speed_min"],
+                                                 vp["rotor_speed_max"]))
+    assert np.median(u_se3) > 100.0
+    assert "reference" in {k.split("/")[-1] for k in ts.files if k.startswith("se3/extras/")}
+    assert m["rotorpy"]["inputs"] == {"vector-field": "ctbr", "se3": "motor_speeds"}
+    assert m["rotorpy"]["dt"] == pytest.approx(0.01)
     # figures, report with both trajectories in its 3D view
     for fig in ("path", "distance_comparison", "velocity", "controls"):
         assert (out / f"{fig}.png").is_file()
@@ -111,7 +132,8 @@ def _bad(tmp_path: Path, edit: dict) -> Path:
     ({"robot.vehicle": "blimp"}, "robot.vehicle"),
     ({"robot.wind": {"type": "constant", "vector": [1.0, 0.0]}}, "robot.wind.vector"),
     ({"robot.wind": {"type": "gust", "vector": [1.0, 0.0, 0.0]}}, "robot.wind"),
-    ({"field.gain": {"type": "rational", "k_f": 1.0}}, "field.gain.type"),
+    ({"robot.input": "motor_speeds"}, "robot.input"),
+    ({"controller.thrust_max": 5.0}, "controller.thrust_max"),
     ({"disturbances": [{"type": "constant", "input": "force", "vector": [1, 0, 0]}]},
      "disturbances"),
 ])

@@ -1,25 +1,24 @@
-"""vfnav's quadcopter controller flying RotorPy's vehicles (optional extra ``rotorpy==3.0.0``).
+"""RotorPy's vehicles as a :mod:`vfnav.sim` model (optional extra ``rotorpy==3.0.0``).
 
 RotorPy (https://github.com/spencerfolk/rotorpy) is an independent quadcopter simulator with
-motor dynamics, rotor drag, translational lift and wind. This module connects it to vfnav:
+motor dynamics, rotor drag, translational lift and wind. This module wraps it into vfnav's
+protocols, so that a RotorPy vehicle is flown by the one loop :func:`vfnav.sim.simulate`:
 
-- :class:`VectorFieldController` turns a :class:`vfnav.control.Quadcopter` (thrust and body
-  rates, thesis Section 4.2.2) into a RotorPy controller in its ``cmd_ctbr`` abstraction:
-  ``update(t, state, flat_output)`` returns ``cmd_thrust`` (N) and ``cmd_w`` (rad/s, body
-  frame), plus valid ``cmd_q``, ``cmd_motor_speeds`` and ``cmd_moment`` so that RotorPy's
-  ``Environment.run`` can log the flight. It reads only ``state['x']``, ``state['v']`` and
-  ``state['q']``; never ``state['wind']`` (the true wind) nor anything else.
-- :class:`CurveTrajectory` is the same curve travelled at constant speed (arc-length
-  parametrized), as RotorPy flat outputs, for RotorPy's own ``SE3Control`` (the baseline, in
-  its default motor-speed mode).
-- :func:`fly` runs one flight: it drives ``vehicle.step(state, control, dt)`` itself, sets the
-  wind from a RotorPy wind profile before every step (as ``rotorpy.simulate`` does), hands the
-  controller a copy of the state without the wind, stops on non-finite values or divergence
-  (RotorPy itself reports a diverged flight as TIMEOUT), and measures the distance to the curve
-  with ``curve.closest`` afterwards. The result is a :class:`FlightResult`.
-- :func:`run_scenario` is the one call a scenario or the command line needs: it builds the
-  field, the controller and the vehicle, flies it, flies the SE3 baseline on the same vehicle,
-  wind and start, and returns a :class:`ScenarioResult` with both flights and their metrics.
+- :class:`RotorPyQuadcopter` is a :class:`vfnav.sim.Model`. Its state starts with the layout
+  of :class:`vfnav.sim.Quadcopter` (``[p, v, R row-major]``), so the policy of
+  :class:`vfnav.control.Quadcopter` drives it unchanged, followed by RotorPy's body rates and
+  rotor speeds. Its input is chosen at construction: ``"ctbr"`` (collective thrust and body
+  rates through RotorPy's ``cmd_ctbr`` abstraction, the output of vfnav's controller, thesis
+  Section 4.2.2) or ``"motor_speeds"`` (RotorPy's ``cmd_motor_speeds``, what its own
+  ``SE3Control`` commands). Each :meth:`~RotorPyQuadcopter.step` sets the wind of the
+  vehicle's wind profile and calls ``Multirotor.step(state, control, dt)``;
+  :meth:`~RotorPyQuadcopter.diverged` is the hook by which ``simulate`` stops a vehicle that
+  spins or speeds away (RotorPy itself ends such a flight with TIMEOUT).
+- :class:`SE3Baseline` is RotorPy's ``SE3Control`` (default gains, motor-speed mode) tracking
+  :class:`CurveTrajectory`, the curve travelled at constant speed, as a ``simulate`` policy:
+  the trajectory-tracking baseline of the RotorPy scenarios.
+- :class:`VectorFieldController` is vfnav's controller in RotorPy's own controller interface
+  (``update(t, state, flat_output)``), for users of ``rotorpy.environments.Environment``.
 
 RotorPy facts this module relies on (``shared/design/integrations.md``): world z up, thrust
 along body +z, quaternions scalar-last ``[x, y, z, w]`` with
@@ -28,29 +27,29 @@ along body +z, quaternions scalar-last ``[x, y, z, w]`` with
 the shipped ``k_w`` values do not suit rate commands (hummingbird ``k_w = 1`` is far too slow,
 crazyflie ``k_w = 200`` rings): :func:`vehicle_params` copies the parameter dict (a module
 global in RotorPy) and sets ``k_w`` to :data:`DEFAULT_K_W`. The default initial rotor speeds
-of ``Multirotor`` are the crazyflie's hover speed, above the hummingbird's maximum, so every
-flight starts from an explicit :func:`hover_state`.
+of ``Multirotor`` are the crazyflie's hover speed, above the hummingbird's maximum, so the
+model always builds its ``Multirotor`` from an explicit :func:`hover_state` and steps it from
+the state vector it is given.
 
 Drag. RotorPy's vehicles feel rotor drag (``-Omega_i K v_air`` at each hub) and parasitic drag;
-vfnav's controller compensates a drag force ``f_d(v)`` in its reference acceleration. By
-default :func:`run_scenario` gives it :func:`drag_model`, the still-air drag predicted from
-the vehicle's own parameters at hover rotor speeds and level attitude: a model of the
-vehicle, not a measurement of the wind. Without it the hummingbird flies about 2-3 cm off the
-knot at 1.5 m/s instead of a few millimetres.
+vfnav's controller compensates a drag force ``f_d(v)`` in its reference acceleration.
+:func:`drag_model` is the still-air drag predicted from the vehicle's own parameters at hover
+rotor speeds and level attitude: a model of the vehicle, not a measurement of the wind. Without
+it the hummingbird flies about 2-3 cm off the knot at 1.5 m/s instead of a few millimetres.
 
-Example (the scenario entries ``rotorpy-knot``, ``rotorpy-knot-wind`` and
-``rotorpy-crazyflie`` call this)::
+Example (the scenarios ``rotorpy-knot``, ``rotorpy-knot-wind`` and ``rotorpy-crazyflie`` do
+this through the registry)::
 
-    from vfnav import curves
+    from vfnav import VectorField, control, curves, gains, sim
     from vfnav.adapters import rotorpy as vr
 
     knot = curves.named("knot", scale=0.5, offset_z=1.5)
-    res = vr.run_scenario(knot, speed=1.5, k_f=3.0, k_v=6.0, k_beta=15.0,
-                          vehicle="hummingbird", wind=None, duration=10.0,
-                          start=(0.0, 0.0, 1.0))
-    res.t, res.position, res.D, res.signals      # the vector-field flight, (K,), (K, 3), (K,)
-    res.metrics.rms, res.metrics.max             # distance to the curve after the transient, m
-    res.baseline.D, res.baseline_metrics.rms     # RotorPy's SE3Control on the same curve
+    model = vr.RotorPyQuadcopter("hummingbird", wind=None)
+    ctl = control.Quadcopter(VectorField(knot, 1.5, gains.atan(3.0)), model.mass, k_v=6.0,
+                             k_beta=15.0, drag=vr.drag_model(model.params),
+                             thrust_max=model.thrust_max)
+    res = sim.simulate(model, ctl.policy(), model.make_state([0.0, 0.0, 1.0]), 10.0,
+                       dt=vr.DEFAULT_DT)
 
 Settings tested with RotorPy 3.0.0 (``tests/test_rotorpy.py``; distance to the curve after the
 transient, RMS / max):
@@ -70,8 +69,9 @@ start (0.9, 0.1, 0.8)                                                    SE3 9 /
 Limits seen: the eight's lobe tips have a 0.24 m radius of curvature, so at 1.5 m/s the
 hummingbird is asked for about 1 g sideways on top of its transient and flips (RotorPy's rate
 loop lags the commanded rates); the crazyflie tumbles with ``k_beta = 8`` and ``k_w = 50``
-(72 ms motors). A flight that leaves the curve without going 20 m away still ends FINISHED:
-judge it by its metrics.
+(72 ms motors). A flight that leaves the curve without exceeding :data:`MAX_SPEED`,
+:data:`MAX_BODY_RATE` or the ``divergence_radius`` of ``simulate`` still ends FINISHED: judge
+it by its metrics.
 
 ``wind`` accepts ``None``, a constant wind vector ``(3,)`` in m/s, a mapping
 ``{"type": "constant", "vector": [wx, wy, wz]}`` or ``{"type": "sinusoid", "amplitudes":
@@ -81,33 +81,29 @@ object with ``update(t, position) -> (3,)``); see :func:`make_wind`.
 
 from __future__ import annotations
 
-import enum
-import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, as_nonnegative, as_points, as_positive, expected
+from .._validation import as_finite_scalar, as_points, as_positive, expected
 from ..control import Quadcopter, QuadcopterCommand
 from ..curves import Curve
-from ..field import VectorField, gains
 from ..rotations import as_quat, from_quat
+from ..sim import ModelBase, Step
 
 __all__ = [
     "ROTORPY_VERSION",
     "VEHICLES",
     "DEFAULT_K_W",
     "DEFAULT_DT",
-    "DIVERGENCE_DISTANCE",
     "MAX_SPEED",
     "MAX_BODY_RATE",
-    "FlightStatus",
-    "FlightMetrics",
-    "FlightResult",
-    "ScenarioResult",
+    "INPUTS",
+    "RotorPyQuadcopter",
+    "SE3Baseline",
+    "as_rotorpy_state",
     "VectorFieldController",
     "CurveTrajectory",
     "vehicle_params",
@@ -115,9 +111,6 @@ __all__ = [
     "max_thrust",
     "drag_model",
     "make_wind",
-    "fly",
-    "flight_metrics",
-    "run_scenario",
 ]
 
 #: The RotorPy release this adapter was written and tested against (the ``rotorpy`` extra).
@@ -135,16 +128,20 @@ VEHICLES: Mapping[str, str] = MappingProxyType({
 #: (``k_w dt < 1``) works: 30-100 on the hummingbird, 20-50 on the crazyflie (integrations.md).
 DEFAULT_K_W: Mapping[str, float] = MappingProxyType({"hummingbird": 50.0, "crazyflie": 30.0})
 
-#: Default simulation step (s): RotorPy's default rate, 100 Hz; the controller runs every step.
+#: Default simulation step (s): RotorPy's default rate, 100 Hz. Its ``cmd_ctbr`` rate loop is
+#: evaluated once per step, so the step is part of the vehicle's behaviour (``k_w dt < 1``).
 DEFAULT_DT = 0.01
 
-#: A flight counts as diverged when the vehicle is this far (m) beyond the curve's bounding
-#: sphere (RotorPy's own FLY_AWAY threshold is a 20 m position error).
-DIVERGENCE_DISTANCE = 20.0
-#: Speed (m/s) above which a flight counts as diverged (RotorPy's OVER_SPEED threshold).
+#: Speed (m/s) above which :meth:`RotorPyQuadcopter.diverged` reports divergence (RotorPy's
+#: own OVER_SPEED threshold).
 MAX_SPEED = 100.0
-#: Body rate (rad/s) above which a flight counts as diverged (RotorPy's OVER_SPIN threshold).
+#: Body rate (rad/s) above which :meth:`RotorPyQuadcopter.diverged` reports divergence
+#: (RotorPy's own OVER_SPIN threshold).
 MAX_BODY_RATE = 100.0
+
+#: Input kinds of :class:`RotorPyQuadcopter` and the RotorPy control abstraction of each.
+INPUTS: Mapping[str, str] = MappingProxyType({"ctbr": "cmd_ctbr",
+                                              "motor_speeds": "cmd_motor_speeds"})
 
 #: Time step (s) of the central difference of the jerk that gives the snap of
 #: :class:`CurveTrajectory` (RotorPy's SE3Control does not use the snap; it is there so that
@@ -577,569 +574,346 @@ class CurveTrajectory:
                 "yaw": self.yaw, "yaw_dot": 0.0, "yaw_ddot": 0.0}
 
 
-class _HoldTrajectory:
-    """Flat outputs that hold a point (for controllers that ignore them)."""
-
-    def __init__(self, point: np.ndarray) -> None:
-        self.point = point
-
-    def update(self, t: float) -> dict[str, Any]:
-        z = np.zeros(3)
-        return {"x": self.point.copy(), "x_dot": z, "x_ddot": z, "x_dddot": z, "x_ddddot": z,
-                "yaw": 0.0, "yaw_dot": 0.0, "yaw_ddot": 0.0}
 
 
-# ---------------------------------------------------------------------------------- results
-class FlightStatus(enum.Enum):
-    """How a RotorPy flight ended (RotorPy itself says TIMEOUT even for a diverged one)."""
-
-    #: The requested duration was flown with every value finite.
-    FINISHED = "finished"
-    #: The state or the command became NaN or infinite (the last finite row is kept).
-    NON_FINITE = "non_finite"
-    #: The vehicle left the neighbourhood of the curve (see :data:`DIVERGENCE_DISTANCE`),
-    #: or exceeded :data:`MAX_SPEED` or :data:`MAX_BODY_RATE`.
-    DIVERGED = "diverged"
+# ------------------------------------------------------------------------------------ model
+def _hat(w: np.ndarray) -> np.ndarray:
+    """Skew matrix of ``w`` (3,): ``hat(w) a = w x a``."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-@dataclass(frozen=True)
-class FlightMetrics:
-    """Distance to the curve over a flight after its transient.
+def as_rotorpy_state(x: Any) -> dict[str, np.ndarray]:
+    """RotorPy's state dict of a :class:`RotorPyQuadcopter` state vector, without the wind.
+
+    Parameters
+    ----------
+    x : array_like, shape (18 + n_rotors,)
+        State ``[p, v, R row-major, w, rotor speeds]``.
+
+    Returns
+    -------
+    dict
+        ``x`` (3,) m, ``v`` (3,) m/s (world frame), ``q`` (4,) scalar-last quaternion of
+        ``R``, ``w`` (3,) rad/s (body frame), ``rotor_speeds`` (n_rotors,) rad/s; all copies.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    return {"x": x[0:3].copy(), "v": x[3:6].copy(), "q": as_quat(x[6:15].reshape(3, 3)),
+            "w": x[15:18].copy(), "rotor_speeds": x[18:].copy()}
+
+
+class RotorPyQuadcopter(ModelBase):
+    """A RotorPy multirotor as a :mod:`vfnav.sim` model.
+
+    The dynamics are RotorPy's ``Multirotor`` (motor lag ``tau_m``, rotor drag, parasitic drag,
+    translational lift, its own rate loop in ``cmd_ctbr``); this class only translates between
+    vfnav's state and input vectors and RotorPy's dicts, and blows the wind.
+
+    State (``15 + 3 + n_rotors``, 22 for a quadrotor): ``[p (3, m, world), v (3, m/s, world),
+    R (9, row-major R_world_body), w (3, rad/s, body frame), Omega (n_rotors, rad/s, rotor
+    speeds)]``. The first 15 entries are the layout of :class:`vfnav.sim.Quadcopter`, so its
+    policies read this state unchanged. ``R`` goes to RotorPy as the scalar-last quaternion
+    ``as_quat(R)`` and comes back as ``from_quat(q)``, an orthonormal matrix every step.
+
+    Input, chosen at construction by ``input``:
+
+    - ``"ctbr"`` (4): ``[tau (N, collective thrust along body +z), omega_cmd (3, rad/s, body
+      frame)]``, RotorPy's ``cmd_ctbr``: what :class:`vfnav.control.Quadcopter` commands
+      (thesis (4.9)-(4.18)); RotorPy's rate loop turns it into rotor speeds;
+    - ``"motor_speeds"`` (n_rotors): commanded rotor speeds, rad/s, RotorPy's
+      ``cmd_motor_speeds``: what RotorPy's ``SE3Control`` commands (:class:`SE3Baseline`).
+
+    Position: ``p``.
+
+    Stepping. :meth:`step` sets RotorPy's ``state['wind']`` from the wind profile at the
+    start of the step (as ``rotorpy.simulate`` does) and calls ``Multirotor.step(state,
+    control, dt)``, which holds the rotor-speed command computed at the start of the step and
+    integrates with scipy's RK45. Use the step the vehicle is tuned for (:data:`DEFAULT_DT`):
+    the ``cmd_ctbr`` rate loop runs once per step. :meth:`derivative` is the instantaneous
+    right-hand side of the same dynamics (RotorPy's ``statedot`` for ``v'`` and ``w'``), for
+    analysis; ``simulate`` uses :meth:`step`.
+
+    Divergence. :meth:`diverged` reports a speed above ``max_speed`` or a body rate above
+    ``max_body_rate`` (RotorPy's own OVER_SPEED and OVER_SPIN limits by default);
+    :func:`vfnav.sim.simulate` stops the run there with ``DIVERGED``.
+
+    Parameters
+    ----------
+    vehicle : str or Mapping, optional
+        A name of :data:`VEHICLES` (``"hummingbird"``, 0.5 kg; ``"crazyflie"``, 30 g with
+        72 ms motors and thrust/weight about 2) or RotorPy parameters (see
+        :func:`vehicle_params`).
+    k_w : float, optional
+        Body-rate gain of RotorPy's ``cmd_ctbr`` rate loop, 1/s (default :data:`DEFAULT_K_W`).
+    wind : optional
+        Wind specification (:func:`make_wind`). The policy never sees it: it is not part of
+        the state.
+    input : {"ctbr", "motor_speeds"}, optional
+        Input kind (default ``"ctbr"``), see above.
+    aero : bool, optional
+        RotorPy's aerodynamic forces (drag, translational lift), default on.
+    max_speed : float, optional
+        Speed above which the vehicle counts as diverged, m/s.
+    max_body_rate : float, optional
+        Body rate (norm) above which the vehicle counts as diverged, rad/s.
 
     Attributes
     ----------
-    rms : float
-        Root mean square of ``D`` for ``t >= t_from``, m.
-    max : float
-        Largest ``D`` for ``t >= t_from``, m.
-    mean : float
-        Mean ``D`` for ``t >= t_from``, m.
-    final : float
-        ``D`` at the last sample, m.
-    t_from : float
-        Start of the measured window (end of the transient), s.
-    samples : int
-        Number of samples in the window.
-    mean_speed : float
-        Mean speed ``|v|`` in the window, m/s.
-    finite : bool
-        Whether every logged value of the flight is finite.
-    status : FlightStatus
-        How the flight ended.
+    params : dict
+        The vehicle's RotorPy parameters (a copy, with ``k_w`` set).
+    vehicle_name : str
+        The vehicle's name, or ``"custom"``.
+    n_rotors : int
+        Number of rotors.
+    mass : float
+        Mass, kg.
+    thrust_max : float
+        Largest collective thrust, N (:func:`max_thrust`).
+    wind : object or None
+        The wind profile (``update(t, position) -> (3,)``).
     """
 
-    rms: float
-    max: float
-    mean: float
-    final: float
-    t_from: float
-    samples: int
-    mean_speed: float
-    finite: bool
-    status: FlightStatus
+    def __init__(self, vehicle: str | Mapping[str, Any] = "hummingbird", *,
+                 k_w: float | None = None, wind: Any = None, input: str = "ctbr",
+                 aero: bool = True, max_speed: float = MAX_SPEED,
+                 max_body_rate: float = MAX_BODY_RATE) -> None:
+        _require_rotorpy()
+        from rotorpy.vehicles.multirotor import Multirotor
 
+        if input not in INPUTS:
+            raise TypeError(f"Unknown input {input!r}; expected one of {sorted(INPUTS)}")
+        self.params = vehicle_params(vehicle, k_w)
+        self.vehicle_name = vehicle if isinstance(vehicle, str) else "custom"
+        self.n_rotors = int(self.params["num_rotors"])
+        self.mass = float(self.params["mass"])
+        self.thrust_max = max_thrust(self.params)
+        self.input = input
+        self.wind = make_wind(wind)
+        self.max_speed = as_positive(max_speed, "max_speed")
+        self.max_body_rate = as_positive(max_body_rate, "max_body_rate")
+        self.state_dim = 18 + self.n_rotors
+        self.input_dim = 4 if input == "ctbr" else self.n_rotors
+        self.vehicle = Multirotor(self.params, initial_state=hover_state(self.params, np.zeros(3)),
+                                  control_abstraction=INPUTS[input], aero=bool(aero))
 
-@dataclass(frozen=True)
-class FlightResult:
-    """A RotorPy flight, logged at every step (row ``k`` is the state at ``t[k]``).
+    def __repr__(self) -> str:
+        return (f"RotorPyQuadcopter({self.vehicle_name!r}, k_w={self.params['k_w']:g}, "
+                f"wind={self.wind!r}, input={self.input!r})")
 
-    Attributes
-    ----------
-    t : numpy.ndarray, shape (K,)
-        Times, s.
-    position : numpy.ndarray, shape (K, 3)
-        Position, m, world frame.
-    velocity : numpy.ndarray, shape (K, 3)
-        Velocity, m/s, world frame.
-    quaternion : numpy.ndarray, shape (K, 4)
-        Attitude, scalar-last ``[x, y, z, w]``, body to world.
-    body_rates : numpy.ndarray, shape (K, 3)
-        Measured body rates, rad/s, body frame.
-    D : numpy.ndarray, shape (K,)
-        Distance to the curve (``curve.closest``, global), m: the metric of both controllers.
-    thrust : numpy.ndarray, shape (K,)
-        Commanded collective thrust, N (RotorPy's ``cmd_thrust``).
-    cmd_body_rates : numpy.ndarray, shape (K, 3)
-        Commanded body rates, rad/s, body frame (``cmd_w``; SE3Control's own value in
-        motor-speed mode, where RotorPy does not use it).
-    rotor_speeds : numpy.ndarray, shape (K, n_rotors)
-        Rotor speeds, rad/s.
-    wind : numpy.ndarray, shape (K, 3)
-        True wind, m/s, world frame: logged for reports, never shown to the controller.
-    signals : Mapping[str, numpy.ndarray]
-        Controller-specific signals, each ``(K, ...)``: for the vector field ``D_field``,
-        ``s``, ``beta``, ``speed_error`` (``|Phi - v|``), ``Phi``, ``a_r``; for the SE3
-        baseline ``x_ref`` and ``tracking_error`` (``|x - x_ref|``).
-    status : FlightStatus
-        How the flight ended.
-    message : str
-        Detail of the status.
-    vehicle : str
-        Vehicle name (or ``"custom"``).
-    controller : str
-        ``"vector_field"`` or ``"se3"`` (or the controller's class name).
-    k_w : float
-        Body-rate gain of RotorPy's rate loop used, 1/s.
-    dt : float
-        Step, s.
-    wall_time : float
-        Wall-clock time of the flight loop, s.
-    """
-
-    t: np.ndarray
-    position: np.ndarray
-    velocity: np.ndarray
-    quaternion: np.ndarray
-    body_rates: np.ndarray
-    D: np.ndarray
-    thrust: np.ndarray
-    cmd_body_rates: np.ndarray
-    rotor_speeds: np.ndarray
-    wind: np.ndarray
-    signals: Mapping[str, np.ndarray]
-    status: FlightStatus
-    message: str
-    vehicle: str
-    controller: str
-    k_w: float
-    dt: float
-    wall_time: float
-
-    @property
-    def finite(self) -> bool:
-        """Whether the flight ended normally with every logged value finite."""
-        arrays = [self.position, self.velocity, self.quaternion, self.body_rates, self.D,
-                  self.thrust, self.cmd_body_rates, self.rotor_speeds]
-        arrays += [np.asarray(v, dtype=np.float64) for v in self.signals.values()]
-        return self.status is not FlightStatus.NON_FINITE and all(
-            bool(np.all(np.isfinite(a))) for a in arrays)
-
-    def metrics(self, transient: float) -> FlightMetrics:
-        """Distance metrics after the transient; see :func:`flight_metrics`.
+    # --- state packing ---------------------------------------------------------------------
+    def make_state(self, p: Any, v: Any = None, R: Any = None, w: Any = None,
+                   rotor_speeds: Any = None) -> np.ndarray:
+        """Pack a state vector; by default a level hover at rest with rotors at hover speed.
 
         Parameters
         ----------
-        transient : float
-            Length of the transient, s.
+        p : array_like, shape (3,)
+            Position in the world frame, m.
+        v : array_like, shape (3,), optional
+            Velocity in the world frame, m/s (default zero).
+        R : array_like, shape (3, 3), optional
+            Attitude ``R_world_body`` (default identity).
+        w : array_like, shape (3,), optional
+            Body rates, rad/s, body frame (default zero).
+        rotor_speeds : array_like, shape (n_rotors,), optional
+            Rotor speeds, rad/s (default: all at the speed that carries the weight).
 
         Returns
         -------
-        FlightMetrics
-            The metrics.
+        numpy.ndarray, shape (state_dim,)
+            ``[p, v, R.ravel(), w, rotor_speeds]``.
         """
-        return flight_metrics(self, transient)
+        p = as_points(p, 3, "p").reshape(3)
+        v = np.zeros(3) if v is None else as_points(v, 3, "v").reshape(3)
+        R = np.eye(3) if R is None else np.asarray(R, dtype=np.float64)
+        if R.shape != (3, 3):
+            raise expected("R", "have shape (3, 3)", R.shape)
+        w = np.zeros(3) if w is None else as_points(w, 3, "w").reshape(3)
+        om = (np.full(self.n_rotors, _hover_rotor_speed(self.params)) if rotor_speeds is None
+              else np.asarray(rotor_speeds, dtype=np.float64))
+        if om.shape != (self.n_rotors,):
+            raise expected("rotor_speeds", f"have shape ({self.n_rotors},)", om.shape)
+        return self.check_state(np.concatenate([p, v, R.ravel(), w, om]), "x")
+
+    def _pack(self, state: Mapping[str, np.ndarray]) -> np.ndarray:
+        return np.concatenate([state["x"], state["v"], from_quat(state["q"]).ravel(),
+                               state["w"], state["rotor_speeds"]])
+
+    def _control(self, u: np.ndarray) -> dict[str, Any]:
+        if self.input == "ctbr":
+            return {"cmd_thrust": float(u[0]), "cmd_w": np.asarray(u[1:4], dtype=np.float64)}
+        return {"cmd_motor_speeds": np.asarray(u, dtype=np.float64)}
+
+    def _with_wind(self, t: float, x: np.ndarray) -> dict[str, np.ndarray]:
+        state = as_rotorpy_state(x)
+        state["wind"] = (np.zeros(3) if self.wind is None
+                         else np.asarray(self.wind.update(t, state["x"]), dtype=np.float64))
+        return state
+
+    # --- the model protocol ----------------------------------------------------------------
+    def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Instantaneous right-hand side of RotorPy's dynamics; see :meth:`Model.derivative`.
+
+        ``p' = v``; ``v'`` and ``w'`` from RotorPy's ``statedot`` (in the wind at ``(t, p)``);
+        ``R' = R hat(w)``; ``Omega' = (Omega_cmd - Omega) / tau_m`` with ``Omega_cmd`` the
+        rotor-speed command of ``u`` clipped to the rotors' range.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        x : numpy.ndarray, shape (state_dim,)
+            State.
+        u : numpy.ndarray, shape (input_dim,)
+            Applied input.
+
+        Returns
+        -------
+        numpy.ndarray, shape (state_dim,)
+            ``dx/dt``.
+        """
+        state = self._with_wind(t, x)
+        control = self._control(u)
+        d = self.vehicle.statedot(state, control, 0.0)
+        cmd = np.clip(self.vehicle.get_cmd_motor_speeds(state, control),
+                      self.vehicle.rotor_speed_min, self.vehicle.rotor_speed_max)
+        R = x[6:15].reshape(3, 3)
+        return np.concatenate([x[3:6], d["vdot"], (R @ _hat(x[15:18])).ravel(), d["wdot"],
+                               (cmd - x[18:]) / self.vehicle.tau_m])
+
+    def step(self, t: float, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """Advance by ``dt`` with RotorPy's own ``Multirotor.step``; see :meth:`Model.step`.
+
+        Parameters
+        ----------
+        t : float
+            Time at the start of the step, s (the wind is evaluated there).
+        x : numpy.ndarray, shape (state_dim,)
+            State at ``t``.
+        u : numpy.ndarray, shape (input_dim,)
+            Applied input, held over the step.
+        dt : float
+            Step length, s.
+
+        Returns
+        -------
+        numpy.ndarray, shape (state_dim,)
+            State at ``t + dt``.
+        """
+        return self._pack(self.vehicle.step(self._with_wind(t, x), self._control(u), dt))
+
+    def limit_input(self, u: np.ndarray) -> np.ndarray:
+        """The rotors' range on a rotor-speed input; see :meth:`vfnav.sim.ModelBase.limit_input`.
+
+        With ``input="motor_speeds"`` the commanded speeds are clipped to
+        ``[rotor_speed_min, rotor_speed_max]``, as RotorPy does inside its step, so that the
+        logged applied input is what the rotors are asked for. A ``"ctbr"`` input passes
+        unchanged (RotorPy clips the rotor speeds it derives from it).
+
+        Parameters
+        ----------
+        u : numpy.ndarray, shape (input_dim,)
+            Input after disturbance, saturation and failures.
+
+        Returns
+        -------
+        numpy.ndarray, shape (input_dim,)
+            The input the vehicle receives.
+        """
+        if self.input == "motor_speeds":
+            return np.clip(u, self.vehicle.rotor_speed_min, self.vehicle.rotor_speed_max)
+        return u
+
+    def position(self, x: np.ndarray) -> np.ndarray:
+        """The vehicle's position ``p``, m, world frame; see :meth:`Model.position`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (..., state_dim)
+            States.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 3)
+            Positions.
+        """
+        return np.asarray(x)[..., 0:3]
+
+    def diverged(self, x: np.ndarray) -> str | None:
+        """Why the vehicle counts as diverged, or None; see :meth:`vfnav.sim.ModelBase.diverged`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (state_dim,)
+            A finite state.
+
+        Returns
+        -------
+        str or None
+            A message naming the exceeded limit, or None within ``max_speed`` and
+            ``max_body_rate``.
+        """
+        speed, rate = float(np.linalg.norm(x[3:6])), float(np.linalg.norm(x[15:18]))
+        if speed > self.max_speed:
+            return f"speed {speed:.3g} m/s exceeded max_speed = {self.max_speed:g} m/s"
+        if rate > self.max_body_rate:
+            return (f"body rate {rate:.3g} rad/s exceeded max_body_rate = "
+                    f"{self.max_body_rate:g} rad/s")
+        return None
 
 
-def flight_metrics(result: FlightResult, transient: float) -> FlightMetrics:
-    """RMS, maximum and mean distance to the curve from ``t = transient`` on.
+# ----------------------------------------------------------------------------- SE3 baseline
+class SE3Baseline:
+    """RotorPy's ``SE3Control`` tracking a curve travelled at constant speed, as a policy.
 
-    Parameters
-    ----------
-    result : FlightResult
-        A flight.
-    transient : float
-        Length of the transient, s (>= 0). A flight that ended before it gives NaN metrics.
-
-    Returns
-    -------
-    FlightMetrics
-        The metrics.
-    """
-    t0 = as_nonnegative(transient, "transient")
-    m = result.t >= t0 - 1e-9 * max(1.0, t0)   # keep the sample at exactly t0
-    D = result.D[m]
-    speed = np.linalg.norm(result.velocity[m], axis=-1)
-    nan = float("nan")
-    return FlightMetrics(
-        rms=float(np.sqrt(np.mean(D**2))) if D.size else nan,
-        max=float(D.max()) if D.size else nan,
-        mean=float(D.mean()) if D.size else nan,
-        final=float(result.D[-1]) if result.D.size else nan,
-        t_from=t0, samples=int(D.size),
-        mean_speed=float(speed.mean()) if speed.size else nan,
-        finite=result.finite, status=result.status)
-
-
-@dataclass(frozen=True)
-class ScenarioResult:
-    """The vector-field flight of :func:`run_scenario` and its SE3 baseline.
-
-    ``t``, ``position``, ``velocity``, ``D`` and ``signals`` are those of the vector-field
-    flight (``flight``).
-
-    Attributes
-    ----------
-    flight : FlightResult
-        vfnav's controller on RotorPy.
-    baseline : FlightResult or None
-        RotorPy's SE3Control on the time-parametrized curve (None when not asked for).
-    metrics : FlightMetrics
-        Distance metrics of ``flight`` after ``transient``.
-    baseline_metrics : FlightMetrics or None
-        The same metrics of ``baseline``.
-    transient : float
-        Start of the measured window, s.
-    settings : Mapping[str, Any]
-        Everything the run used (vehicle, k_w, gains, speed, wind, start, dt, duration).
-    """
-
-    flight: FlightResult
-    baseline: FlightResult | None
-    metrics: FlightMetrics
-    baseline_metrics: FlightMetrics | None
-    transient: float
-    settings: Mapping[str, Any] = field(default_factory=dict)
-
-    @property
-    def t(self) -> np.ndarray:
-        """Times of the vector-field flight, s, shape (K,)."""
-        return self.flight.t
-
-    @property
-    def position(self) -> np.ndarray:
-        """Positions of the vector-field flight, m, shape (K, 3)."""
-        return self.flight.position
-
-    @property
-    def velocity(self) -> np.ndarray:
-        """Velocities of the vector-field flight, m/s, shape (K, 3)."""
-        return self.flight.velocity
-
-    @property
-    def D(self) -> np.ndarray:
-        """Distance to the curve of the vector-field flight, m, shape (K,)."""
-        return self.flight.D
-
-    @property
-    def signals(self) -> Mapping[str, np.ndarray]:
-        """Signals of the vector-field flight (see :class:`FlightResult`)."""
-        return self.flight.signals
-
-
-# ----------------------------------------------------------------------------------- flying
-def _bounding_sphere(curve: Curve) -> tuple[np.ndarray, float]:
-    _, pts = curve.sample()
-    c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    return c, float(np.max(np.linalg.norm(pts - c, axis=-1)))
-
-
-def fly(
-    curve: Curve,
-    controller: Any,
-    *,
-    vehicle: str | Mapping[str, Any] = "hummingbird",
-    duration: float,
-    dt: float = DEFAULT_DT,
-    start: Any = None,
-    initial_state: Mapping[str, Any] | None = None,
-    wind: Any = None,
-    trajectory: Any = None,
-    k_w: float | None = None,
-    control_abstraction: str | None = None,
-    aero: bool = True,
-    divergence_distance: float = DIVERGENCE_DISTANCE,
-    progress: Callable[[float], Any] | None = None,
-) -> FlightResult:
-    """Fly a RotorPy vehicle under a RotorPy-style controller and measure it against a curve.
-
-    Each step of ``dt``: the wind profile sets ``state['wind']`` (as ``rotorpy.simulate``
-    does), the controller gets ``update(t, state_without_wind, trajectory.update(t))``, and
-    ``vehicle.step(state, control, dt)`` advances RotorPy's dynamics. The flight stops early
-    when a value becomes non-finite or the vehicle diverges (``|x - c| > rho +
-    divergence_distance`` for the curve's bounding sphere ``(c, rho)``, ``|v| > MAX_SPEED``
-    or ``|w| > MAX_BODY_RATE``). Afterwards ``D`` is the global distance to the curve of every
-    logged position.
-
-    Parameters
-    ----------
-    curve : Curve
-        Curve in 3D to measure against (static).
-    controller : object
-        ``update(t, state, flat_output) -> dict``: a :class:`VectorFieldController` or
-        RotorPy's ``SE3Control``.
-    vehicle : str or Mapping, optional
-        Vehicle name of :data:`VEHICLES` or RotorPy parameters (see :func:`vehicle_params`).
-    duration : float
-        Flight time, s (> 0).
-    dt : float, optional
-        Step, s (default 0.01, RotorPy's 100 Hz); the controller runs every step.
-    start : array_like, shape (3,), optional
-        Start position, m: a level hover state there (:func:`hover_state`). Ignored when
-        ``initial_state`` is given; one of the two is required.
-    initial_state : Mapping, optional
-        A full RotorPy state (``x``, ``v``, ``q``, ``w``, ``rotor_speeds``; ``wind`` is
-        overwritten by the wind profile).
-    wind : optional
-        Wind specification, see :func:`make_wind`.
-    trajectory : object, optional
-        ``update(t) -> flat outputs`` for the controller (RotorPy's trajectory interface);
-        default a hold at the start (the vector-field controller ignores it).
-    k_w : float, optional
-        Body-rate gain of RotorPy's ``cmd_ctbr`` rate loop, 1/s (default
-        :data:`DEFAULT_K_W`).
-    control_abstraction : str, optional
-        RotorPy control abstraction; default the controller's ``control_abstraction``
-        attribute, else ``"cmd_motor_speeds"`` (SE3Control's default mode).
-    aero : bool, optional
-        RotorPy's aerodynamic forces (drag, translational lift), default on.
-    divergence_distance : float, optional
-        Distance beyond the curve's bounding sphere that counts as divergence, m.
-    progress : callable, optional
-        ``progress(fraction)`` about once per percent of the flight.
-
-    Returns
-    -------
-    FlightResult
-        The logged flight with ``D`` and the status.
-    """
-    _require_rotorpy()
-    from rotorpy.vehicles.multirotor import Multirotor
-
-    if not isinstance(curve, Curve) or curve.dim != 3:
-        raise TypeError("Expected `curve` to be a vfnav Curve in 3D, got "
-                        f"{type(curve).__name__}")
-    if not hasattr(controller, "update"):
-        raise TypeError(f"Expected `controller` to have update(t, state, flat_output), got "
-                        f"{type(controller).__name__}")
-    params = vehicle_params(vehicle, k_w)
-    name = vehicle if isinstance(vehicle, str) else "custom"
-    duration = as_positive(duration, "duration")
-    dt = as_positive(dt, "dt")
-    margin = as_positive(divergence_distance, "divergence_distance")
-    if initial_state is not None:
-        state = {k: np.array(v, dtype=np.float64) for k, v in initial_state.items()}
-        missing = {"x", "v", "q", "w", "rotor_speeds"} - set(state)
-        if missing:
-            raise expected("initial_state", "have keys x, v, q, w, rotor_speeds",
-                           f"missing {sorted(missing)}")
-        state.setdefault("wind", np.zeros(3))
-    elif start is not None:
-        state = hover_state(params, start)
-    else:
-        raise expected("start or initial_state", "be given", "neither")
-    wind_profile = make_wind(wind)
-    abstraction = control_abstraction or getattr(controller, "control_abstraction",
-                                                 "cmd_motor_speeds")
-    vehicle_model = Multirotor(params, initial_state=state, control_abstraction=abstraction,
-                               aero=bool(aero))
-    traj = trajectory if trajectory is not None else _HoldTrajectory(state["x"].copy())
-    if hasattr(controller, "reset"):
-        controller.reset()
-    is_vf = isinstance(controller, VectorFieldController)
-    center, rho = _bounding_sphere(curve)
-
-    n_steps = max(1, int(np.ceil(duration / dt - 1e-9)))
-    nr = len(state["rotor_speeds"])
-    T = np.empty(n_steps + 1)
-    X, V, W, WIND = (np.empty((n_steps + 1, 3)) for _ in range(4))
-    Q = np.empty((n_steps + 1, 4))
-    OM = np.empty((n_steps + 1, nr))
-    THR = np.empty(n_steps + 1)
-    CW = np.empty((n_steps + 1, 3))
-    sig: dict[str, list[Any]] = {}
-    status, message = FlightStatus.FINISHED, f"flew {duration:g} s"
-    every = max(1, n_steps // 100)
-    t_wall = time.perf_counter()
-    K = 0   # rows logged so far
-    for k in range(n_steps + 1):
-        t = k * dt
-        state["wind"] = (np.zeros(3) if wind_profile is None
-                         else np.asarray(wind_profile.update(t, state["x"]), dtype=np.float64))
-        seen = {key: state[key].copy() for key in ("x", "v", "q", "w")}  # no wind
-        flat = traj.update(t)
-        u = controller.update(t, seen, flat)
-        T[k], X[k], V[k], Q[k], W[k], WIND[k] = (t, state["x"], state["v"], state["q"],
-                                                 state["w"], state["wind"])
-        OM[k] = state["rotor_speeds"]
-        THR[k] = float(u.get("cmd_thrust", np.nan))
-        CW[k] = np.asarray(u.get("cmd_w", np.full(3, np.nan)), dtype=np.float64)
-        if is_vf:
-            cmd = controller.last_command
-            rec = cmd.field
-            row = {"D_field": float(rec.distance), "s": float(rec.s), "beta": cmd.beta,
-                   "speed_error": float(np.linalg.norm(rec.velocity - state["v"])),
-                   "Phi": np.array(rec.velocity), "a_r": np.array(cmd.a_r)}
-        else:
-            row = {"x_ref": np.asarray(flat["x"], dtype=np.float64),
-                   "tracking_error": float(np.linalg.norm(state["x"] - flat["x"]))}
-        if not (np.isfinite(THR[k]) and np.all(np.isfinite(CW[k]))
-                and all(np.all(np.isfinite(np.asarray(val, dtype=np.float64)))
-                        for val in row.values())):
-            status, message = FlightStatus.NON_FINITE, f"non-finite command at t = {t:.3f} s"
-            break   # row k is not kept
-        for key, val in row.items():
-            sig.setdefault(key, []).append(val)
-        K = k + 1
-        if k == n_steps:
-            break
-        if progress is not None and k % every == 0:
-            progress(k / n_steps)
-        new = vehicle_model.step(state, u, dt)
-        if not all(np.all(np.isfinite(new[key]))
-                   for key in ("x", "v", "q", "w", "rotor_speeds")):
-            status = FlightStatus.NON_FINITE
-            message = f"non-finite state after t = {t:.3f} s"
-            break
-        if (np.linalg.norm(new["x"] - center) > rho + margin
-                or np.linalg.norm(new["v"]) > MAX_SPEED
-                or np.linalg.norm(new["w"]) > MAX_BODY_RATE):
-            status = FlightStatus.DIVERGED
-            message = (f"diverged after t = {t:.3f} s: x = {np.round(new['x'], 3).tolist()}, "
-                       f"|v| = {np.linalg.norm(new['v']):.3g} m/s, "
-                       f"|w| = {np.linalg.norm(new['w']):.3g} rad/s")
-            break   # the offending state is not logged
-        state = new
-    wall = time.perf_counter() - t_wall
-    if progress is not None:
-        progress(1.0)
-    pos = X[:K]
-    D = curve.closest(pos).distance if K else np.empty(0)
-    signals = MappingProxyType({key: np.asarray(v, dtype=np.float64) for key, v in sig.items()})
-    ctrl_name = "vector_field" if is_vf else (
-        "se3" if type(controller).__name__ == "SE3Control" else type(controller).__name__)
-    return FlightResult(
-        t=T[:K], position=pos, velocity=V[:K], quaternion=Q[:K], body_rates=W[:K],
-        D=np.asarray(D, dtype=np.float64), thrust=THR[:K], cmd_body_rates=CW[:K],
-        rotor_speeds=OM[:K], wind=WIND[:K], signals=signals, status=status, message=message,
-        vehicle=name, controller=ctrl_name, k_w=float(params["k_w"]), dt=dt, wall_time=wall)
-
-
-def run_scenario(
-    curve: Curve,
-    speed: float,
-    k_f: float,
-    k_v: float,
-    k_beta: float,
-    vehicle: str | Mapping[str, Any] = "hummingbird",
-    wind: Any = None,
-    duration: float = 20.0,
-    *,
-    start: Any = None,
-    k_w: float | None = None,
-    dt: float = DEFAULT_DT,
-    drag: Any = "model",
-    heading: Any = 0.0,
-    local_search: bool = False,
-    window: float | None = None,
-    baseline: bool = True,
-    transient: float | None = None,
-    progress: Callable[[float], Any] | None = None,
-) -> ScenarioResult:
-    """Fly vfnav's controller on a RotorPy vehicle along a curve, and the SE3 baseline.
-
-    The field is ``VectorField(curve, speed, gains.atan(k_f))``; the controller
-    ``control.Quadcopter(field, mass, k_v, k_beta, drag, heading, thrust_max,
-    local_search)`` with the vehicle's mass and largest thrust, wrapped in a
-    :class:`VectorFieldController` (``cmd_ctbr``). The baseline is RotorPy's ``SE3Control``
-    (default gains, motor-speed mode) tracking :class:`CurveTrajectory` at the same speed,
-    starting at the closest point to the start, on the same vehicle, wind and start. Both are
-    measured by the distance to the curve.
+    The trajectory-tracking baseline of the RotorPy scenarios: RotorPy's geometric controller
+    with its default gains, in its motor-speed mode (it diverges in ``cmd_ctbr``, see
+    ``integrations.md``), following :class:`CurveTrajectory`. Fly it on a
+    :class:`RotorPyQuadcopter` of the same vehicle built with ``input="motor_speeds"``.
+    ``SE3Control`` keeps no memory between calls, so the policy's memory is passed through.
 
     Parameters
     ----------
-    curve : Curve
-        Static curve in 3D, m.
-    speed : float
-        Field speed ``v_r`` (and the baseline's speed along the curve), m/s.
-    k_f : float
-        Gain of the field's ``atan`` G function, 1/m.
-    k_v : float
-        Velocity gain of (4.3), 1/s.
-    k_beta : float
-        Attitude gain of (4.18), rad/s.
-    vehicle : str or Mapping, optional
-        ``"hummingbird"`` (0.5 kg), ``"crazyflie"`` (30 g, slow motors, thrust/weight about 2:
-        the harder plant) or RotorPy parameters.
-    wind : optional
-        Wind specification (:func:`make_wind`): None, a vector (3,) m/s, a mapping, or a
-        RotorPy wind profile.
-    duration : float, optional
-        Flight time, s.
-    start : array_like, shape (3,), optional
-        Start position, m (level hover). Default: the curve's first point
-        ``r(s0) + (0.3, 0.3, -0.3)`` m.
-    k_w : float, optional
-        Body-rate gain of RotorPy's rate loop, 1/s (default :data:`DEFAULT_K_W`).
-    dt : float, optional
-        Step, s.
-    drag : "model", float, callable or None, optional
-        Drag the controller compensates: ``"model"`` (default) :func:`drag_model` of the
-        vehicle; a number ``k_d`` (N s/m) or a callable ``f_d(v)`` as in
-        :class:`vfnav.control.Quadcopter`; None or 0 for none.
-    heading : float, "field" or callable, optional
-        Heading reference of the controller (rad); the baseline's yaw is 0.
-    local_search : bool, optional
-        Local closest-point search (needed on self-intersecting curves such as the eight of
-        (5.7)).
-    window : float, optional
-        Half window of the local search, in the curve's parameter.
-    baseline : bool, optional
-        Also fly the SE3 baseline (default True).
-    transient : float, optional
-        Start of the measured window, s; default ``min(5, duration / 2)``.
-    progress : callable, optional
-        ``progress(fraction)`` over both flights.
-
-    Returns
-    -------
-    ScenarioResult
-        Both flights, their metrics and the settings.
+    vehicle : str or Mapping
+        The vehicle (name or RotorPy parameters, :func:`vehicle_params`): the controller's
+        model of it.
+    trajectory : CurveTrajectory
+        The reference (anything with RotorPy's flat outputs ``update(t)``).
     """
-    _require_rotorpy()
-    from rotorpy.controllers.quadrotor_control import SE3Control
 
-    if not isinstance(curve, Curve) or curve.dim != 3:
-        raise TypeError("Expected `curve` to be a vfnav Curve in 3D, got "
-                        f"{type(curve).__name__}")
-    params = vehicle_params(vehicle, k_w)
-    duration = as_positive(duration, "duration")
-    t_tr = min(5.0, duration / 2) if transient is None else as_nonnegative(transient, "transient")
-    if start is None:
-        s0 = curve.interval[0]
-        p0 = np.asarray(curve.point(s0), dtype=np.float64).reshape(3) + np.array([0.3, 0.3, -0.3])
-    else:
-        p0 = as_points(start, 3, "start").reshape(3)
-    if isinstance(drag, str):
-        if drag != "model":
-            raise TypeError(f"Unknown drag {drag!r}; expected 'model', a number, a callable "
-                            "or None")
-        drag_fn: Any = drag_model(params)
-    else:
-        drag_fn = 0.0 if drag is None else drag
-    field_ = VectorField(curve, speed=speed, gain=gains.atan(k_f=k_f))
-    quad = Quadcopter(field_, params["mass"], k_v=k_v, k_beta=k_beta, drag=drag_fn,
-                      heading=heading, thrust_max=max_thrust(params),
-                      local_search=local_search, window=window)
+    def __init__(self, vehicle: str | Mapping[str, Any], trajectory: Any) -> None:
+        _require_rotorpy()
+        from rotorpy.controllers.quadrotor_control import SE3Control
 
-    def part(lo: float, hi: float) -> Callable[[float], Any] | None:
-        if progress is None:
-            return None
-        return lambda f: progress(lo + (hi - lo) * f)
+        if not callable(getattr(trajectory, "update", None)):
+            raise TypeError(f"Expected `trajectory` to have update(t), got "
+                            f"{type(trajectory).__name__}")
+        self.params = vehicle_params(vehicle)
+        self.trajectory = trajectory
+        self.controller = SE3Control(self.params)
 
-    vf = fly(curve, VectorFieldController(quad, params), vehicle=params, duration=duration,
-             dt=dt, start=p0, wind=wind, progress=part(0.0, 0.5 if baseline else 1.0))
-    vf = _renamed(vf, vehicle)
-    base = None
-    if baseline:
-        traj = CurveTrajectory(curve, speed, start=p0)
-        base = fly(curve, SE3Control(params), vehicle=params, duration=duration, dt=dt,
-                   start=p0, wind=wind, trajectory=traj, progress=part(0.5, 1.0))
-        base = _renamed(base, vehicle)
-    wind_desc = None if wind is None else repr(make_wind(wind))
-    settings = MappingProxyType({
-        "vehicle": vehicle if isinstance(vehicle, str) else "custom", "k_w": params["k_w"],
-        "speed": float(speed), "k_f": float(k_f), "k_v": float(k_v), "k_beta": float(k_beta),
-        "drag": "model" if isinstance(drag, str) else drag, "heading": heading,
-        "local_search": bool(local_search), "wind": wind_desc, "start": p0.tolist(),
-        "dt": dt, "duration": duration, "rotorpy": ROTORPY_VERSION})
-    return ScenarioResult(
-        flight=vf, baseline=base, metrics=vf.metrics(t_tr),
-        baseline_metrics=None if base is None else base.metrics(t_tr), transient=t_tr,
-        settings=settings)
+    def policy(self) -> Callable[[float, np.ndarray, Any], Step]:
+        """A policy for :func:`vfnav.sim.simulate` with a :class:`RotorPyQuadcopter`.
 
+        It reads ``p``, ``v``, ``R`` and ``w`` of the state (:func:`as_rotorpy_state`). The
+        command is ``cmd_motor_speeds`` (n_rotors,), rad/s. Logged signals: ``reference``
+        (3,) the reference position ``x_ref(t)``, m; ``tracking_error`` ``|p - x_ref|``, m;
+        ``thrust`` SE3Control's ``cmd_thrust``, N.
 
-def _renamed(res: FlightResult, vehicle: Any) -> FlightResult:
-    """The same flight with the vehicle's name (fly() saw only the parameter copy)."""
-    import dataclasses
+        Returns
+        -------
+        callable
+            ``policy(t, x, memory) -> vfnav.sim.Step``.
+        """
+        traj, ctrl = self.trajectory, self.controller
 
-    return dataclasses.replace(res, vehicle=vehicle if isinstance(vehicle, str) else "custom")
+        def policy(t: float, x: np.ndarray, memory: Any) -> Step:
+            flat = traj.update(t)
+            out = ctrl.update(t, as_rotorpy_state(x), flat)
+            ref = np.asarray(flat["x"], dtype=np.float64)
+            return Step(u=np.asarray(out["cmd_motor_speeds"], dtype=np.float64),
+                        memory=memory,
+                        signals={"reference": ref,
+                                 "tracking_error": float(np.linalg.norm(x[0:3] - ref)),
+                                 "thrust": float(out["cmd_thrust"])})
+
+        return policy

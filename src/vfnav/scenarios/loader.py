@@ -240,8 +240,6 @@ def expand_runs(scn: S.Scenario) -> list[RunConfig]:
     list of RunConfig
         One per case.
     """
-    if scn.robot.type == "rotorpy" and not scn.runs:
-        return _rotorpy_runs(scn)
     cases: list[tuple[int | None, Any]] = list(enumerate(scn.runs)) or [(None, None)]
     out = []
     for i, case in cases:
@@ -265,71 +263,33 @@ def expand_runs(scn: S.Scenario) -> list[RunConfig]:
     return out
 
 
-#: Run labels of a RotorPy scenario: vfnav's controller and RotorPy's SE3 baseline.
-ROTORPY_FOLLOWER = "vector-field"
-ROTORPY_BASELINE = "se3"
+#: What to install when a scenario flies RotorPy's vehicles without RotorPy.
+ROTORPY_EXTRA = 'pip install "vfnav[rotorpy]"'
 
 
-def _rotorpy_runs(scn: S.Scenario) -> list[RunConfig]:
-    """The runs of a RotorPy scenario: ``vector-field`` and (``baseline: se3``) ``se3``."""
-    paths = {name: name for name in S.SECTION_OVERRIDES}
-    common = dict(group=None, index=None, curve=scn.curve, field=scn.field, robot=scn.robot,
-                  controller=scn.controller, disturbances=tuple(scn.disturbances),
-                  failures=tuple((float(a), float(b)) for a, b in scn.failures),
-                  saturation=scn.saturation, initial=scn.initial,
-                  obstacles=tuple(scn.obstacles), paths=paths)
-    out = [RunConfig(label=ROTORPY_FOLLOWER, role="follower",
-                     title=f"vfnav vector field on RotorPy's {scn.robot.vehicle}", **common)]
-    if scn.robot.baseline == "se3":
-        out.append(RunConfig(label=ROTORPY_BASELINE, role="baseline",
-                             title="RotorPy SE3Control, time-parametrized curve", **common))
-    return out
+def _rotorpy_problems(rc: RunConfig, scn: S.Scenario) -> list[tuple[str, str]]:
+    """What a run on a RotorPy vehicle cannot have, and whether RotorPy is there to fly it."""
+    import importlib.util
 
-
-def _rotorpy_problems(scn: S.Scenario, curve: Any) -> list[tuple[str, str]]:
-    """What a RotorPy scenario cannot have (the adapter flies one static 3D curve with the
-    atan gain, from a level hover, in RotorPy's own wind)."""
+    rp = rc.paths
     probs: list[tuple[str, str]] = []
-    if scn.runs:
-        probs.append(("runs", "a RotorPy scenario has the runs `vector-field` and `se3` of its "
-                              "own; write one scenario per case instead of `runs:`"))
-    if scn.controller.type == "quadcopter" and scn.controller.thrust_max is not None:
-        probs.append(("controller.thrust_max", "is the vehicle's own largest thrust on RotorPy; "
-                                               "remove it"))
-    fs = scn.field
-    if fs.gain.type != "atan":
-        probs.append(("field.gain.type", f"RotorPy scenarios use the atan gain, got "
-                                         f"{fs.gain.type!r}"))
-    if fs.reverse:
-        probs.append(("field.reverse", "is not supported on RotorPy (reverse the curve)"))
-    if fs.avoidance is not None:
-        probs.append(("field.avoidance", "obstacle avoidance is not supported on RotorPy"))
-    if scn.obstacles:
-        probs.append(("obstacles", "obstacles are not supported on RotorPy"))
-    if scn.disturbances:
-        probs.append(("disturbances", "RotorPy scenarios take their disturbance from "
-                                      "`robot.wind` (which the controller never reads)"))
-    if scn.failures:
-        probs.append(("failures", "are not supported on RotorPy"))
-    if scn.saturation is not None:
-        probs.append(("saturation", "is not supported on RotorPy (the vehicle's motors "
-                                    "saturate on their own)"))
-    if scn.bound is not None:
+    if importlib.util.find_spec("rotorpy") is None:
+        probs.append((f"{rp['robot']}.type", f"flies RotorPy's vehicles, and RotorPy is not "
+                                             f"installed: {ROTORPY_EXTRA} (rotorpy==3.0.0)"))
+    c = rc.controller
+    want = {"quadcopter": "ctbr", "se3": "motor_speeds"}.get(c.type)
+    if want is not None and rc.robot.input != want:
+        probs.append((f"{rp['robot']}.input", f"controller {c.type!r} commands {want!r}; "
+                                              f"got {rc.robot.input!r}"))
+    if c.type == "quadcopter" and c.thrust_max is not None:
+        probs.append((f"{rp['controller']}.thrust_max", "is the vehicle's own largest thrust "
+                                                        "on RotorPy; remove it"))
+    if rc.disturbances:
+        probs.append((rp["disturbances"], "RotorPy scenarios take their disturbance from "
+                                          "`robot.wind` (which the controller never reads)"))
+    if scn.bound is not None and rc.role == "follower":
         probs.append(("bound", "the bounds of the thesis assume its model, not RotorPy's "
                                "vehicles; remove `bound:`"))
-    if scn.gates:
-        probs.append(("gates", "are not supported on RotorPy"))
-    ini = scn.initial
-    if ini.velocity is not None and any(v != 0 for v in ini.velocity):
-        probs.append(("initial.velocity", "RotorPy flights start from a level hover at rest; "
-                                          "give [0, 0, 0] or leave it out"))
-    if ini.heading != 0:
-        probs.append(("initial.heading", "RotorPy flights start level with yaw 0"))
-    if "substeps" in scn.time.model_fields_set:
-        probs.append(("time.substeps", "does not apply to RotorPy (its step is "
-                                       "1 / time.control_rate)"))
-    if curve is not None and curve.time_varying:
-        probs.append(("curve", "RotorPy scenarios fly static curves"))
     return probs
 
 
@@ -401,8 +361,8 @@ def _dims_problems(rc: RunConfig, dim: int) -> list[tuple[str, str]]:
             if len(p) != want:
                 probs.append((where, f"must have {want} coordinates (robot {rc.robot.type!r}), "
                                      f"got {len(p)}"))
-    if ini.velocity is not None and rc.robot.type != "rotorpy":
-        if rc.robot.type not in ("quadcopter", "double_integrator"):
+    if ini.velocity is not None:
+        if rc.robot.type not in ("quadcopter", "double_integrator", "rotorpy"):
             probs.append((f"{ip}.velocity", f"robot {rc.robot.type!r} has no velocity state"))
         elif len(ini.velocity) != rdim:
             probs.append((f"{ip}.velocity", f"must have {rdim} components, got "
@@ -596,14 +556,9 @@ def validate(scn: S.Scenario) -> list[tuple[str, str]]:
             dims.add(dim)
             probs += _dims_problems(rc, dim)
         probs += _physics_problems(rc, scn, built.curve if built is not None else None)
-    if scn.robot.type == "rotorpy":
-        built = built_by_path.get("curve")
-        probs += _rotorpy_problems(scn, built.curve if built is not None else None)
-    elif any(r.robot.type == "rotorpy" for r in runs):
-        i = next(i for i, r in enumerate(scn.runs) if r.robot is not None
-                 and r.robot.type == "rotorpy")
-        probs.append((f"runs[{i}].robot.type", "a RotorPy robot must be the scenario's own "
-                                               "`robot:` (it has no `runs:`)"))
+    for rc in runs:
+        if rc.robot.type == "rotorpy":
+            probs += _rotorpy_problems(rc, scn)
     probs += _check_problems(scn, runs)
     if scn.gates and dims and dims != {3}:
         probs.append(("gates", "gates are for 3D curves"))

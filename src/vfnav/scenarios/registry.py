@@ -5,9 +5,9 @@ Sections and their types:
 - ``curve``: ``named``, ``points``, ``waypoints``, ``joint_circle``
 - ``field.gain``: ``atan``, ``rational``, ``reach_quadratic``, ``singular_aware``
 - ``robot``: ``single_integrator``, ``double_integrator``, ``quadcopter``, ``unicycle``,
-  ``skid_steer``, ``joint_arm``
+  ``skid_steer``, ``joint_arm``, ``rotorpy``
 - ``controller``: ``velocity``, ``acceleration``, ``quadcopter``, ``feedback_linearization``,
-  ``joint_velocity``, ``trajectory_tracker``, ``augmented``
+  ``joint_velocity``, ``trajectory_tracker``, ``augmented``, ``se3``
 - ``disturbances[]``: ``random_bounded``, ``constant``, ``sinusoid``, ``away_from_curve``
 - ``obstacles[]``: ``sphere``, ``box``, ``polygon``
 - ``bound``: ``velocity_tube``, ``quadcopter``
@@ -278,7 +278,7 @@ CONTROLLERS_FOR: dict[str, tuple[str, ...]] = {
     "unicycle": ("feedback_linearization", "trajectory_tracker"),
     "skid_steer": ("feedback_linearization", "trajectory_tracker"),
     "joint_arm": ("joint_velocity",),
-    "rotorpy": ("quadcopter",),
+    "rotorpy": ("quadcopter", "se3"),
 }
 
 
@@ -309,10 +309,10 @@ def _model_arm(spec: S.JointArmRobot, force: Any) -> Any:
 
 
 def _model_rotorpy(spec: S.RotorPyRobot, force: Any) -> Any:
-    # RotorPy simulates its own vehicles: the runner flies them through
-    # vfnav.adapters.rotorpy.run_scenario, never through vfnav.sim.
-    raise TypeError("a RotorPy vehicle has no vfnav.sim model; it is flown by "
-                    "vfnav.adapters.rotorpy (the scenario runner does this)")
+    from ..adapters.rotorpy import RotorPyQuadcopter
+
+    wind = spec.wind.model_dump(mode="json") if spec.wind is not None else None
+    return RotorPyQuadcopter(spec.vehicle, k_w=spec.k_w, wind=wind, input=spec.input)
 
 
 ROBOTS: dict[str, Callable[[Any, Any], Any]] = {
@@ -585,12 +585,29 @@ def _acceleration(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0:
     return Policy(control.DoubleIntegrator(fld, c.k_v, **_search(fs)).policy())
 
 
-def _quadcopter(c: S.QuadcopterController, robot: S.QuadcopterRobot, fld: Any,
-                fs: S.FieldSpec, curve: Any, x0: Any) -> Policy:
-    ctl = control.Quadcopter(fld, mass=robot.mass, k_v=c.k_v, k_beta=c.k_beta, drag=robot.drag,
-                             heading=c.heading, g=robot.g, thrust_max=c.thrust_max,
-                             **_search(fs))
+def _quadcopter(c: S.QuadcopterController, robot: Any, fld: Any, fs: S.FieldSpec,
+                curve: Any, x0: Any) -> Policy:
+    if robot.type == "rotorpy":
+        # RotorPy's vehicle: its own mass, largest thrust and (``drag: model``) the still-air
+        # drag predicted from its parameters; RotorPy's gravity is 9.81 m/s^2.
+        from ..adapters import rotorpy as vr
+
+        params = vr.vehicle_params(robot.vehicle, robot.k_w)
+        drag = vr.drag_model(params) if robot.drag == "model" else robot.drag
+        mass, g, thrust_max = params["mass"], 9.81, vr.max_thrust(params)
+    else:
+        mass, g, drag, thrust_max = robot.mass, robot.g, robot.drag, c.thrust_max
+    ctl = control.Quadcopter(fld, mass=mass, k_v=c.k_v, k_beta=c.k_beta, drag=drag,
+                             heading=c.heading, g=g, thrust_max=thrust_max, **_search(fs))
     return Policy(ctl.policy())
+
+
+def _se3(c: S.SE3Controller, robot: S.RotorPyRobot, fld: Any, fs: S.FieldSpec, curve: Any,
+         x0: Any) -> Policy:
+    from ..adapters import rotorpy as vr
+
+    traj = vr.CurveTrajectory(curve, c.speed or fs.speed, start=x0, yaw=c.yaw)
+    return Policy(vr.SE3Baseline(vr.vehicle_params(robot.vehicle, robot.k_w), traj).policy())
 
 
 def _feedback(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any) -> Policy:
@@ -645,6 +662,7 @@ CONTROLLERS: dict[str, Callable[..., Policy]] = {
     "joint_velocity": _joint,
     "trajectory_tracker": _tracker,
     "augmented": _augmented,
+    "se3": _se3,
 }
 
 
@@ -702,7 +720,7 @@ def initial_states(spec: S.InitialSpec, robot: Any, model: Any) -> list[np.ndarr
     out = []
     for p in starts:
         p = np.array(p, dtype=np.float64)
-        if robot.type == "quadcopter":
+        if robot.type in ("quadcopter", "rotorpy"):
             v = np.zeros(3) if spec.velocity is None else np.array(spec.velocity)
             out.append(model.make_state(p, v, _rot_z(spec.heading)))
         elif robot.type == "double_integrator":

@@ -460,8 +460,6 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
         scn = scn.with_duration(duration)
     T = scn.time.duration
     runs = expand_runs(scn)
-    if scn.robot.type == "rotorpy":
-        return _simulate_rotorpy(scn, runs, progress)
     cache: dict[str, Any] = {}
     try:
         built = [_build_run(rc, scn, cache) for rc in runs]
@@ -488,111 +486,25 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
     return Outcome(scn, runs, traces, metrics, geometry, notes)
 
 
-# --------------------------------------------------------------------------- RotorPy
-#: What to install when a RotorPy scenario runs without RotorPy.
-ROTORPY_EXTRA = 'pip install "vfnav[rotorpy]"'
-
-
 def _transient(scn: S.Scenario) -> float | None:
     """Start of the ``*_after_transient`` window, s (at most half the run)."""
-    T = scn.time.duration
     tr = scn.convergence.transient
-    if tr is None:
-        return min(5.0, T / 2) if scn.robot.type == "rotorpy" else None
-    return min(float(tr), T / 2)
+    return None if tr is None else min(float(tr), scn.time.duration / 2)
 
 
-def _require_rotorpy(scn: S.Scenario) -> Any:
-    import importlib.util
+def _rotorpy_settings(scn: S.Scenario, built: list[_Built]) -> dict[str, Any] | None:
+    """What the report says about the RotorPy vehicles of a scenario (None without any)."""
+    from ..adapters.rotorpy import ROTORPY_VERSION, RotorPyQuadcopter
 
-    if importlib.util.find_spec("rotorpy") is None:
-        raise ScenarioError([("robot.type", f"scenario {scn.name!r} flies RotorPy's vehicles, "
-                                            f"and RotorPy is not installed: {ROTORPY_EXTRA} "
-                                            "(rotorpy==3.0.0)")], scn.name)
-    from ..adapters import rotorpy as vr
-
-    return vr
-
-
-def _flight_trace(f: Any, rc: RunConfig, k: int, n_starts: int, k_eta: float) -> Trace:
-    """A RotorPy flight as a trace (states ``[p, v, R row-major]``, inputs ``[tau, omega]``).
-
-    Commanded inputs are RotorPy's ``cmd_thrust`` and ``cmd_w``; applied ones the thrust of
-    the rotors (``k_eta sum Omega_i^2``) and the measured body rates."""
-    from ..rotations import from_quat
-
-    K = len(f.t)
-    R_ = np.full((K, 3, 3), np.nan)
-    good = np.all(np.isfinite(f.quaternion), axis=-1) & (np.linalg.norm(
-        np.nan_to_num(f.quaternion), axis=-1) > 0)
-    if np.any(good):
-        R_[good] = from_quat(f.quaternion[good])
-    x = np.column_stack([f.position, f.velocity, R_.reshape(K, 9)])
-    u_cmd = np.column_stack([f.thrust, f.cmd_body_rates])
-    thrust = k_eta * np.sum(np.asarray(f.rotor_speeds, dtype=np.float64) ** 2, axis=-1)
-    u = np.column_stack([thrust, f.body_rates])
-    signals = {kk: np.asarray(v) for kk, v in f.signals.items()}
-    signals.update(thrust=np.asarray(f.thrust), body_rates=np.asarray(f.cmd_body_rates),
-                   wind=np.asarray(f.wind), rotor_speeds=np.asarray(f.rotor_speeds))
-    extras: dict[str, Any] = {}
-    if "x_ref" in signals:
-        extras["reference"] = signals["x_ref"]
-    label = rc.label if n_starts == 1 else f"{rc.label}#{k}"
-    return Trace(run=rc.label, label=label, role=rc.role, start=k, t=np.asarray(f.t),
-                 x=x, position=np.asarray(f.position), u=u, u_command=u_cmd, signals=signals,
-                 D=np.asarray(f.D, dtype=np.float64), reason=f.status.value,
-                 message=f.message, extras=extras)
-
-
-def _simulate_rotorpy(scn: S.Scenario, runs: list[RunConfig], progress: bool) -> Outcome:
-    """Fly a RotorPy scenario with :func:`vfnav.adapters.rotorpy.run_scenario`: vfnav's
-    controller (run ``vector-field``) and, with ``baseline: se3``, RotorPy's SE3Control
-    (run ``se3``) from each start."""
-    vr = _require_rotorpy(scn)
-    robot, fs, c = scn.robot, scn.field, scn.controller
-    T = scn.time.duration
-    bc = R.build_curve(scn.curve)
-    curve = bc.curve
-    starts = scn.initial.positions if scn.initial.positions is not None \
-        else [scn.initial.position]
-    transient = _transient(scn)
-    wind = robot.wind.model_dump(mode="json") if robot.wind is not None else None
-    k_eta = float(vr.vehicle_params(robot.vehicle)["k_eta"])
-    bar = _Progress(T * len(starts) * len(runs), progress, scn.name)
-    by_run: dict[str, list[Trace]] = {rc.label: [] for rc in runs}
-    settings: dict[str, Any] = {}
-    t0 = time.perf_counter()
-    try:
-        for k, p0 in enumerate(starts):
-            try:
-                res = vr.run_scenario(
-                    curve, fs.speed, fs.gain.k_f, c.k_v, c.k_beta, vehicle=robot.vehicle,
-                    wind=wind, duration=T, start=p0, k_w=robot.k_w,
-                    dt=1.0 / scn.time.control_rate, drag=robot.drag, heading=c.heading,
-                    local_search=fs.closest == "local", window=fs.window,
-                    baseline=robot.baseline == "se3", transient=transient,
-                    progress=bar.callback(T * len(runs)))
-            except (TypeError, ValueError) as exc:
-                raise ScenarioError([("", f"cannot fly the scenario on RotorPy: {exc}")],
-                                    scn.name) from exc
-            settings = dict(res.settings)
-            flights = [res.flight] + ([res.baseline] if res.baseline is not None else [])
-            for rc, f in zip(runs, flights, strict=True):
-                by_run[rc.label].append(_flight_trace(f, rc, k, len(starts), k_eta))
-    finally:
-        bar.close()
-    wall = time.perf_counter() - t0
-    traces = [tr for rc in runs for tr in by_run[rc.label]]
-    built = [_Built(rc, curve, bc, None, None, None, None, [], [], None, 0.0, None, None,
-                    list(bc.notes)) for rc in runs]
-    notes = list(dict.fromkeys(bc.notes))
-    metrics = _metrics(scn, built, traces, wall, notes)
-    settings.pop("start", None)
-    settings.update(starts=[list(map(float, p)) for p in starts], transient=transient,
-                    baseline=robot.baseline)
-    metrics["rotorpy"] = _jsonable(settings)
-    geometry = _geometry(scn, built, traces)
-    return Outcome(scn, runs, traces, metrics, geometry, notes)
+    models = {b.config.label: b.model for b in built if isinstance(b.model, RotorPyQuadcopter)}
+    if not models:
+        return None
+    first = next(iter(models.values()))
+    return {"rotorpy": ROTORPY_VERSION, "vehicle": first.vehicle_name,
+            "k_w": float(first.params["k_w"]), "wind": repr(first.wind),
+            "dt": 1.0 / (scn.time.control_rate * scn.time.substeps),
+            "transient": _transient(scn),
+            "inputs": {lab: m.input for lab, m in models.items()}}
 
 
 def _metrics(scn: S.Scenario, built: list[_Built], traces: list[Trace], wall: float,
@@ -657,6 +569,9 @@ def _metrics(scn: S.Scenario, built: list[_Built], traces: list[Trace], wall: fl
     out["notes"] = notes
     out["missing_features"] = R.missing_features()
     out["timeseries"] = {"file": "timeseries.npz", "traces": [tr.label for tr in traces]}
+    rotorpy = _rotorpy_settings(scn, built)
+    if rotorpy is not None:
+        out["rotorpy"] = rotorpy
     return _jsonable(out)
 
 

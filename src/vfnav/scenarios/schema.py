@@ -25,7 +25,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = [
     "Scenario", "RunCase", "CurveSpec", "GainSpec", "RobotSpec", "ControllerSpec",
-    "DisturbanceSpec", "ObstacleSpec", "RotorPyRobot", "WindSpec", "FieldSpec", "Avoidance",
+    "DisturbanceSpec", "ObstacleSpec", "RotorPyRobot", "SE3Controller", "WindSpec", "FieldSpec",
+    "Avoidance",
     "InitialSpec", "TimeSpec",
     "ConvergenceSpec", "BoundSpec", "CheckSpec", "OutputSpec", "Gate", "ScannerSpec",
     "SECTION_OVERRIDES",
@@ -220,16 +221,16 @@ WindSpec = Annotated[ConstantWind | SinusoidWind, Field(discriminator="type")]
 
 
 class RotorPyRobot(_Model):
-    """A vehicle of the RotorPy simulator (optional extra ``rotorpy``), flown by vfnav's
-    quadcopter controller in RotorPy's ``cmd_ctbr`` mode (:mod:`vfnav.adapters.rotorpy`).
+    """A vehicle of the RotorPy simulator (optional extra ``rotorpy``) as a ``vfnav.sim``
+    model (:class:`vfnav.adapters.rotorpy.RotorPyQuadcopter`).
 
     ``k_w``: body-rate gain of RotorPy's rate loop, 1/s (null: the adapter's default for the
-    vehicle). ``drag``: the drag the controller compensates (``model``: the still-air model of
-    the vehicle; a number ``k_d`` in N s/m; 0 for none). ``wind``: the wind RotorPy blows
-    (the controller never reads it). ``baseline``: ``se3`` also flies RotorPy's own
-    ``SE3Control`` tracking the curve travelled at the field speed (run ``se3``, role
-    baseline); ``none`` does not. The controller runs at ``time.control_rate`` (the RotorPy
-    step is its inverse; ``time.substeps`` does not apply).
+    vehicle). ``drag``: the drag the ``quadcopter`` controller compensates (``model``: the
+    still-air model of the vehicle; a number ``k_d`` in N s/m; 0 for none). ``wind``: the wind
+    RotorPy blows (the controller never reads it). ``input``: ``ctbr`` (thrust and body rates,
+    RotorPy's ``cmd_ctbr``: the ``quadcopter`` controller) or ``motor_speeds`` (RotorPy's
+    ``cmd_motor_speeds``: the ``se3`` controller). RotorPy's rate loop runs once per
+    integration step, so RotorPy scenarios set ``time.substeps: 1`` (a 10 ms step at 100 Hz).
     """
 
     type: Literal["rotorpy"]
@@ -237,7 +238,7 @@ class RotorPyRobot(_Model):
     k_w: Pos | None = None
     drag: Literal["model"] | NonNeg = "model"
     wind: WindSpec | None = None
-    baseline: Literal["se3", "none"] = "se3"
+    input: Literal["ctbr", "motor_speeds"] = "ctbr"
 
 
 RobotSpec = Annotated[SingleIntegratorRobot | DoubleIntegratorRobot | QuadcopterRobot
@@ -299,10 +300,20 @@ class AugmentedController(_Model):
     velocity: Literal["command", "measured", "field"] = "command"
 
 
+class SE3Controller(_Model):
+    """Baseline on RotorPy: RotorPy's own ``SE3Control`` (default gains) tracking the curve
+    travelled at ``speed`` (default the field speed) from its point closest to the start,
+    with constant ``yaw`` (rad); needs a ``rotorpy`` robot with ``input: motor_speeds``."""
+
+    type: Literal["se3"]
+    speed: Pos | None = None
+    yaw: Real = 0.0
+
+
 ControllerSpec = Annotated[
     VelocityController | AccelerationController | QuadcopterController
     | FeedbackLinearizationController | JointVelocityController | TrajectoryTrackerController
-    | AugmentedController, Field(discriminator="type")]
+    | AugmentedController | SE3Controller, Field(discriminator="type")]
 
 
 # ---------------------------------------------------------------------- disturbances
@@ -424,8 +435,7 @@ class ConvergenceSpec(_Model):
     """``D`` at or below ``distance`` counts as converged (first entry, then ``settle`` s).
 
     ``transient``: the metrics ``*_after_transient`` are measured from this time on (never
-    later than half the run; null: no such metrics, except RotorPy scenarios, which default to
-    ``min(5, duration / 2)`` s as the adapter does).
+    later than half the run; null: no such metrics).
     """
 
     distance: Pos | Literal["bound"] = 0.1

@@ -18,7 +18,6 @@ robot:
   type: rotorpy
   vehicle: crazyflie
   k_w: 30.0
-  baseline: se3
 field:
   speed: 0.5
   gain: {type: atan, k_f: 3.0}
@@ -32,10 +31,19 @@ initial:
 time:
   duration: 12.0
   control_rate: 100
+  substeps: 1              # RotorPy's step is 10 ms: its rate loop runs once per step
 convergence:
   distance: 0.05
   settle: 1.0
   transient: 5.0
+runs:
+  - label: vector-field
+    title: vfnav vector field on RotorPy's crazyflie
+  - label: se3
+    title: RotorPy SE3Control, time-parametrized curve
+    role: baseline
+    robot: {type: rotorpy, vehicle: crazyflie, input: motor_speeds}
+    controller: {type: se3}   # tracks the curve travelled at the field speed
 checks:
   - metric: finite
     equals: true

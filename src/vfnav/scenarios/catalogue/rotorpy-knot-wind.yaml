@@ -20,7 +20,6 @@ robot:
   k_w: 50.0
   drag: model              # still-air model: the wind is not in it
   wind: {type: constant, vector: [2.0, 1.0, 0.0]}   # m/s, world frame, never read
-  baseline: se3
 field:
   speed: 1.5
   gain: {type: atan, k_f: 3.0}
@@ -33,10 +32,20 @@ initial:
 time:
   duration: 12.0
   control_rate: 100
+  substeps: 1              # RotorPy's step is 10 ms: its rate loop runs once per step
 convergence:
   distance: 0.15           # within 15 cm counts as converged in the wind
   settle: 1.0
   transient: 4.0
+runs:
+  - label: vector-field
+    title: vfnav vector field on RotorPy's hummingbird
+  - label: se3
+    title: RotorPy SE3Control, time-parametrized curve
+    role: baseline
+    robot: {type: rotorpy, vehicle: hummingbird, input: motor_speeds,
+            wind: {type: constant, vector: [2.0, 1.0, 0.0]}}   # the same wind
+    controller: {type: se3}   # tracks the curve travelled at the field speed
 checks:
   - metric: finite
     equals: true

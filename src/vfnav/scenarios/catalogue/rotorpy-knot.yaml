@@ -22,7 +22,6 @@ robot:
   vehicle: hummingbird
   k_w: 50.0                # RotorPy ships 1 (far too slow for rate commands)
   drag: model              # the still-air drag of the vehicle's own parameters
-  baseline: se3            # also fly RotorPy's SE3Control on the time-parametrized curve
 field:
   speed: 1.5
   gain: {type: atan, k_f: 3.0}
@@ -35,11 +34,20 @@ initial:
   position: [0.0, 0.0, 1.0]   # level hover at rest, 0.7 m from the knot
 time:
   duration: 12.0
-  control_rate: 100        # Hz: RotorPy's step is 10 ms
+  control_rate: 100        # Hz
+  substeps: 1              # RotorPy's step is 10 ms: its rate loop runs once per step
 convergence:
   distance: 0.05
   settle: 1.0
   transient: 4.0           # RMS and max are measured from 4 s on (at most half the run)
+runs:
+  - label: vector-field
+    title: vfnav vector field on RotorPy's hummingbird
+  - label: se3
+    title: RotorPy SE3Control, time-parametrized curve
+    role: baseline
+    robot: {type: rotorpy, vehicle: hummingbird, input: motor_speeds}
+    controller: {type: se3}   # tracks the curve travelled at the field speed
 checks:
   - metric: finite
     equals: true
