@@ -1,9 +1,11 @@
-"""The manipulator showcase (Section 5.3.3): a KR5 tool circle followed through joint space.
+"""The manipulator experiment (Section 5.3.3) as the scenario ``manipulator-circle``.
 
-Oracles: the exact circle geometry (point-circle distance and axis angle checked against dense
-sampling), the torus identity ``q ~ q + 2 pi e_i`` (a shifted start must give the same run up to
-rounding), and roboticstoolbox's own KR5 model for the tool poses (skipped without the ``arm``
-extra).
+A KR5 tool circle becomes a closed joint-space curve on the torus
+(:func:`vfnav.kinematics.joint_torus_curve`), followed through joint space by the runner like
+every scenario. Oracles: the exact circle geometry (point-circle distance and axis angle
+checked against dense sampling), the torus identity ``q ~ q + 2 pi e_i`` (a shifted start must
+give the same run up to rounding), and roboticstoolbox's own KR5 model for the tool poses
+(skipped without the ``arm`` extra).
 """
 
 from __future__ import annotations
@@ -11,36 +13,36 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vfnav.adapters.arm import (
+from vfnav import scenarios
+from vfnav.curves import Polyline, Spline, Torus
+from vfnav.kinematics import (
+    TWO_PI,
+    SerialArm,
     circle_position_error,
+    joint_space_circle,
     joint_torus_curve,
-    run_arm_showcase,
     tool_axis_error,
 )
-from vfnav.curves import Polyline, Spline, Torus
-from vfnav.kinematics import TWO_PI, SerialArm, joint_space_circle
+from vfnav.scenarios import simulate_scenario
 
-# Run settings shared by the tests: 100 Hz control, field speed 0.5 rad/s, k_f = 10 1/rad. The
-# joint curve is ~3.5 rad long (a lap in ~7 s); from q = 0 (D ~ 2.37 rad) the arm converges in
-# ~7 s, so 8 s is the end of the transient and 15 s leaves a full lap after it.
-SPEED = 0.5
-K_F = 10.0
-DT = 0.01
-DURATION = 15.0
-T_CONVERGED = 8.0
-
-# After convergence: measured D <= 1.3e-3 rad. D does not go to exactly 0 because the command
-# is held over each 10 ms step (zero-order hold): each step leaves the curve by about
-# (v dt)^2 kappa / 2 and the field brings it back at a rate (2/pi) k_f v, a bias of
-# ~1e-3 rad for this curve's curvature. 5e-3 rad (0.3 degrees of joint angle) bounds it with margin
-# and is still 500 times below the start.
+# The scenario: 100 Hz control, field speed 0.5 rad/s, k_f = 2 1/rad, 30 s from q = 0 (D about
+# 2.37 rad). Measured: D first within 1 cm at 11.4 s; the joint curve is about 3.5 rad long, a
+# lap in about 7 s, so the 16 s after convergence (plus the scenario's 2 s settle) hold more
+# than two laps.
+SETTLE = 2.0
+# After convergence (plus settle): measured D <= 4.4e-3 rad. D does not go to exactly 0
+# because the command is held over each 10 ms step (zero-order hold) and the atan gain near
+# the curve is only (2/pi) k_f = 1.3 /s: each step leaves the curve by about (v dt)^2 kappa / 2
+# and the field brings it back slowly. 5e-3 rad (0.3 degrees of joint angle) bounds it and is
+# still 470 times below the start.
 D_CONVERGED = 5e-3
-# Tool position after convergence: measured <= 0.3 mm; the brief asks for a few millimetres.
+# Tool position after convergence: measured <= 1.44 mm; the thesis' whiteboard circle asks for
+# a few millimetres.
 POSITION_TOL = 2e-3
-# Tool axis after convergence: measured <= 0.01 degrees; the brief asks for within a degree.
+# Tool axis after convergence: measured well below 0.1 degree; within a degree is asked.
 ORIENTATION_TOL = np.deg2rad(1.0)
 # The same run from a start shifted by 2 pi in some joints: the field is 2 pi periodic, so the
-# runs differ only by rounding of angles of size ~2 pi over 1500 steps (measured ~1e-13).
+# runs differ only by rounding of angles of size ~2 pi over 3000 steps (measured ~1e-13).
 WRAP_TOL = 1e-9
 # Agreement of our FK with roboticstoolbox's KR5 (both float64 DH products).
 RTB_TOL = 1e-9
@@ -52,9 +54,23 @@ def joint_curve():
 
 
 @pytest.fixture(scope="module")
-def run(joint_curve):
-    return run_arm_showcase(joint_curve=joint_curve, speed=SPEED, k_f=K_F, dt=DT,
-                            duration=DURATION)
+def scenario():
+    return scenarios.load("manipulator-circle")
+
+
+@pytest.fixture(scope="module")
+def run(scenario):
+    return simulate_scenario(scenario)
+
+
+def _trace(outcome):
+    (tr,) = outcome.traces
+    return tr
+
+
+def _after_convergence(tr, threshold):
+    t_conv = tr.t[np.argmax(tr.D <= threshold)]
+    return tr.t >= t_conv + SETTLE
 
 
 def test_circle_error_functions_match_dense_sampling():
@@ -89,40 +105,54 @@ def test_joint_torus_curve_passes_through_the_ik_samples(joint_curve, kind, base
     # own tolerance (~1e-12 on a 3.5 rad curve).
     assert np.max(curve.closest(q).distance) < 1e-8
     assert np.max(curve.closest(shifted).distance) < 1e-8
+    with pytest.raises(TypeError, match="kind"):
+        joint_torus_curve(joint_curve, "bezier")
 
 
-def test_showcase_converges_from_the_stretched_out_pose(run):
+def test_scenario_converges_from_the_stretched_out_pose(run, scenario, joint_curve):
+    tr = _trace(run)
+    m = run.metrics["runs"]["main"]
     # The start is q = 0, the singular stretched-out pose, far from the curve.
-    np.testing.assert_array_equal(run.q[0], np.zeros(6))
-    assert run.D[0] > 2.0
-    assert run.sim.finished
-    for a in (run.q, run.D, run.tool_path, run.position_error, run.orientation_error):
+    np.testing.assert_array_equal(tr.x[0], np.zeros(6))
+    assert tr.D[0] > 2.0
+    assert run.passed and m["finished"] and m["finite"]
+    for a in (tr.x, tr.D, tr.extras["tool"]):
         assert np.all(np.isfinite(a))
-    m = run.metrics(T_CONVERGED)
-    assert m.D_max < D_CONVERGED
-    assert m.position_error_max < POSITION_TOL
-    assert m.orientation_error_max < ORIENTATION_TOL
+    after = _after_convergence(tr, scenario.convergence.distance)
+    assert m["distance_max_after_convergence"] < D_CONVERGED
+    assert float(tr.D[after].max()) < D_CONVERGED
+    # The tool error the scenario reports is the distance of the FK tool point to the circle.
+    arm = SerialArm.kr5()
+    T = arm.fkine(tr.x)
+    np.testing.assert_array_equal(tr.extras["tool"], T[:, :3, 3])
+    jc = joint_curve
+    pos_err = circle_position_error(T[:, :3, 3], jc.center, jc.radius, jc.tool_axis)
+    assert m["tool_error_max_after_convergence"] == pytest.approx(float(pos_err[after].max()),
+                                                                  rel=1e-12)
+    assert m["tool_error_max_after_convergence"] < POSITION_TOL
+    assert float(tool_axis_error(T[after, :3, 2], jc.tool_axis).max()) < ORIENTATION_TOL
     # The field never increases D for a single integrator in continuous time (Prop. 2); the
     # 10 ms steps may break that only at the level of the hold bias (D_CONVERGED).
-    assert np.all(np.diff(run.D) < D_CONVERGED)
+    assert np.all(np.diff(tr.D) < D_CONVERGED)
+    # Joint continuity: per 10 ms step no joint moves more than q_dot_max dt (1.5 rad/s), so
+    # the run never jumps between IK branches or copies of the curve.
+    assert np.abs(np.diff(tr.x, axis=0)).max() <= scenario.robot.q_dot_max * 0.01 + 1e-12
     # The tool goes round the circle: the angle about the normal advances by more than a full
-    # turn over the 7 s after convergence (one lap of the joint curve is ~7 s).
-    jc = run.joint_curve
+    # turn after convergence (one lap of the joint curve is ~7 s).
     u = np.cross([0.0, 0.0, 1.0], jc.tool_axis)
-    e = run.tool_path[run.t >= T_CONVERGED] - jc.center
+    e = T[after, :3, 3] - jc.center
     angle = np.unwrap(np.arctan2(e[:, 2], e @ u))
     assert abs(angle[-1] - angle[0]) > TWO_PI
 
 
-def test_showcase_torus_wrap_gives_the_same_run(run, joint_curve):
+def test_scenario_torus_wrap_gives_the_same_run(run, scenario, joint_curve):
     shift = TWO_PI * np.array([1.0, 0.0, 0.0, -1.0, 0.0, 2.0])
-    wrapped = run_arm_showcase(joint_curve=joint_curve, speed=SPEED, k_f=K_F, dt=DT,
-                               duration=DURATION, q0=shift)
-    np.testing.assert_allclose(wrapped.D, run.D, atol=WRAP_TOL)
-    np.testing.assert_allclose(wrapped.q - shift, run.q, atol=WRAP_TOL)
-    np.testing.assert_allclose(wrapped.tool_path, run.tool_path, atol=WRAP_TOL)
-    m = wrapped.metrics(T_CONVERGED)
-    assert m.D_max < D_CONVERGED and m.position_error_max < POSITION_TOL
+    shifted = scenario.model_copy(update={"initial": scenario.initial.model_copy(
+        update={"position": shift.tolist()})})
+    wrapped, tr = _trace(simulate_scenario(shifted)), _trace(run)
+    np.testing.assert_allclose(wrapped.D, tr.D, atol=WRAP_TOL)
+    np.testing.assert_allclose(wrapped.x - shift, tr.x, atol=WRAP_TOL)
+    np.testing.assert_allclose(wrapped.extras["tool"], tr.extras["tool"], atol=WRAP_TOL)
     # Without the torus the shifted start would be a whole turn away from the curve.
     euclid = Polyline.from_points(joint_curve.q, closed=True)
     assert float(euclid.closest(shift).distance) > TWO_PI
@@ -133,7 +163,9 @@ def test_tool_poses_agree_with_roboticstoolbox(run):
         "roboticstoolbox",
         reason="roboticstoolbox-python (extra 'arm') is not installed: pip install 'vfnav[arm]'")
     kr5 = rtb.models.DH.KR5()
-    for k in np.linspace(0, len(run.t) - 1, 7).astype(int):
-        T = np.asarray(kr5.fkine(run.q[k]).A)
-        np.testing.assert_allclose(T[:3, 3], run.tool_path[k], atol=RTB_TOL)
-        np.testing.assert_allclose(T[:3, 2], run.tool_axis[k], atol=RTB_TOL)
+    tr = _trace(run)
+    axes = SerialArm.kr5().fkine(tr.x)[:, :3, 2]
+    for k in np.linspace(0, len(tr.t) - 1, 7).astype(int):
+        T = np.asarray(kr5.fkine(tr.x[k]).A)
+        np.testing.assert_allclose(T[:3, 3], tr.extras["tool"][k], atol=RTB_TOL)
+        np.testing.assert_allclose(T[:3, 2], axes[k], atol=RTB_TOL)

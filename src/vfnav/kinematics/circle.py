@@ -32,6 +32,7 @@ never unique along such a curve.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,6 +45,9 @@ __all__ = [
     "JointCurve",
     "joint_space_circle",
     "circle_pose",
+    "circle_position_error",
+    "tool_axis_error",
+    "joint_torus_curve",
     "KR5_CIRCLE_CENTER",
     "KR5_CIRCLE_RADIUS",
     "KR5_CIRCLE_NORMAL",
@@ -361,3 +365,121 @@ def _shift_into_limits(arm: SerialArm, q: np.ndarray) -> tuple[np.ndarray, bool]
     fits = k_lo <= k_hi
     k = np.where(fits, np.clip(0.0, k_lo, k_hi), 0.0)
     return q + TWO_PI * k, bool(np.all(fits))
+
+
+def _unit(v: ArrayLike, name: str) -> np.ndarray:
+    a = as_points(v, 3, name).reshape(-1)
+    if a.shape != (3,):
+        raise expected(name, "have shape (3,)", a.shape)
+    norm = float(np.linalg.norm(a))
+    if norm == 0.0:
+        raise expected(name, "be a nonzero vector", a)
+    return a / norm
+
+
+def circle_position_error(points: ArrayLike, center: ArrayLike, radius: float,
+                          normal: ArrayLike) -> np.ndarray:
+    """Exact distance of points to a circle in 3D (the tool error of Section 5.3.3).
+
+    With ``e = p - c``, ``h = e . n`` (height above the circle's plane) and
+    ``rho = |e - h n|`` (distance to its axis), the distance is ``sqrt(h^2 + (rho - R)^2)``.
+    The plane may have any orientation.
+
+    Parameters
+    ----------
+    points : array_like, shape (..., 3)
+        Points, m, world frame.
+    center : array_like, shape (3,)
+        Circle centre, m.
+    radius : float
+        Circle radius, m (> 0).
+    normal : array_like, shape (3,)
+        Plane normal, any nonzero length (normalized here).
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+        Distance to the circle, m.
+    """
+    p = as_points(points, 3, "points")
+    c = as_points(center, 3, "center").reshape(3)
+    R = as_positive(radius, "radius")
+    n = _unit(normal, "normal")
+    e = p - c
+    h = e @ n
+    rho = np.linalg.norm(e - h[..., None] * n, axis=-1)
+    return np.hypot(h, rho - R)
+
+
+def tool_axis_error(axes: ArrayLike, normal: ArrayLike) -> np.ndarray:
+    """Angle between tool z axes and the target direction (the plane normal).
+
+    Parameters
+    ----------
+    axes : array_like, shape (..., 3)
+        Tool z axes in the world frame (normalized here).
+    normal : array_like, shape (3,)
+        Target direction (normalized here).
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+        Angle in ``[0, pi]``, rad, from ``atan2(|z x n|, z . n)`` (accurate near 0, where
+        ``arccos`` of the dot product is not).
+    """
+    z = as_points(axes, 3, "axes")
+    z = z / np.linalg.norm(z, axis=-1, keepdims=True)
+    n = _unit(normal, "normal")
+    return np.arctan2(np.linalg.norm(np.cross(z, n), axis=-1), z @ n)
+
+
+def joint_torus_curve(joint_curve: JointCurve, kind: str = "polyline") -> Any:
+    """The closed joint-space curve of a :class:`JointCurve` on the torus (Appendix B).
+
+    The samples become a curve in ``R^n`` through all of them; wrapped in
+    :class:`vfnav.curves.Torus` with the joint periods, its distance is the torus distance
+    (B.4). When the samples wind (``winding != 0``: some joint turns ``k_i`` times per lap),
+    the curve in ``R^n`` is open, from ``q_0`` to ``q_0 + 2 pi k``, and closes only on the
+    torus; with zero winding it is closed already in ``R^n``.
+
+    Parameters
+    ----------
+    joint_curve : JointCurve
+        Samples of a closed joint curve (``closed`` must hold), rad.
+    kind : {"polyline", "spline"}, optional
+        ``"polyline"`` (default): :meth:`vfnav.curves.Polyline.from_points`, exact segment
+        geometry through the samples; ``"spline"``: :meth:`vfnav.curves.Spline.through` the
+        samples (quintic, C4), a smooth curve.
+
+    Returns
+    -------
+    vfnav.curves.Torus
+        ``Torus(base, joint_curve.periods)``, closed.
+
+    Raises
+    ------
+    ValueError
+        When the joint curve does not close on the torus.
+    TypeError
+        For an unknown ``kind`` or a ``joint_curve`` of another type.
+    """
+    # vfnav.curves imports vfnav.kinematics.torus: import it here, not at module level.
+    from vfnav.curves import Polyline, Spline, Torus
+
+    if not isinstance(joint_curve, JointCurve):
+        raise TypeError(f"Expected `joint_curve` to be a vfnav.kinematics.JointCurve, got "
+                        f"{type(joint_curve).__name__}")
+    if not joint_curve.closed:
+        raise expected("joint_curve", "close on the torus",
+                       f"a closure error of {joint_curve.closure_error:.3g} rad")
+    q = joint_curve.q
+    winds = bool(joint_curve.winding.any())
+    if winds:
+        q = np.vstack([q, q[0] + joint_curve.periods * joint_curve.winding])
+    if kind == "polyline":
+        base = Polyline.from_points(q, closed=not winds)
+    elif kind == "spline":
+        base = Spline.through(q, closed=not winds)
+    else:
+        raise TypeError(f"Unknown kind {kind!r}; expected 'polyline' or 'spline'")
+    return Torus(base, joint_curve.periods, closed=True)

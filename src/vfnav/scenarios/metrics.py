@@ -257,12 +257,10 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
         out["thrust_max_used"] = None
     circle = ctx.get("circle")
     if circle is not None and "tool" in tr.extras:
+        from ..kinematics import circle_position_error
+
         c, r, n = circle
-        tool = np.asarray(tr.extras["tool"])[ok]
-        rel = tool - c
-        h = rel @ n
-        inplane = rel - h[:, None] * n
-        err = np.hypot(np.linalg.norm(inplane, axis=-1) - r, h)
+        err = circle_position_error(np.asarray(tr.extras["tool"])[ok], c, r, n)
         sel = err[after] if np.any(after) else err
         out["tool_error_max_after_convergence"] = _f(sel.max()) if len(sel) else None
     else:

@@ -117,22 +117,12 @@ def _waypoints_curve(spec: S.WaypointsCurve) -> BuiltCurve:
 
 
 def _joint_circle_curve(spec: S.JointCircleCurve) -> BuiltCurve:
-    from ..kinematics import SerialArm, joint_space_circle
+    from ..kinematics import SerialArm, joint_space_circle, joint_torus_curve
 
     arm = SerialArm.kr5()
     jc = joint_space_circle(arm, center=spec.center, radius=spec.radius, normal=spec.normal,
                             n_samples=spec.n_samples, laps=spec.laps, roll=spec.roll)
-    base = curves.Polyline.from_points(jc.q, closed=True)
-    torus = getattr(curves, "Torus", None)
-    if torus is not None:
-        try:
-            return BuiltCurve(torus(base, jc.periods), joint_curve=jc, arm=arm)
-        except TypeError:
-            return BuiltCurve(torus(base, periods=jc.periods), joint_curve=jc, arm=arm)
-    note = ("vfnav.curves.Torus is missing: the joint curve is a plain polyline of the "
-            "unwrapped IK samples (its winding is 0 for every joint, so the Euclidean "
-            "distance equals the torus distance (B.4) near the curve)")
-    return BuiltCurve(base, notes=(note,), joint_curve=jc, arm=arm)
+    return BuiltCurve(joint_torus_curve(jc, "polyline"), joint_curve=jc, arm=arm)
 
 
 CURVES: dict[str, Callable[[Any], BuiltCurve]] = {
