@@ -3,6 +3,7 @@ no traceback, nothing written; an internal error exits 3 and names its details f
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -123,3 +124,18 @@ def test_errors_name_the_key_as_the_user_wrote_it(tmp_path: Path, kind: str, ext
     r = _vfnav("run", str(f), cwd=tmp_path)
     _one_line_error(r, EXIT_BAD_INPUT, key)
     assert f"curve.{kind}.{kind}" not in r.stderr and "curve.waypoints.degree" not in r.stderr
+
+
+def test_a_scenario_far_from_the_origin_is_not_diverged(tmp_path: Path) -> None:
+    # the same ellipse 50 km from the origin, the robot started on it: divergence is
+    # measured from the curve, not from the origin
+    text = scenarios.catalogue_text("diffdrive-ellipse")
+    text = text.replace("params: {a: 1.7, b: 1.0}", "params: {a: 1.7, b: 1.0, center_x: 50000}")
+    text = text.replace("position: [0.3, -0.4]", "position: [50000.3, -0.4]")
+    f = tmp_path / "far.yaml"
+    f.write_text(text)
+    r = _vfnav("run", str(f), "--duration", "5", "--quiet", "--no-animation", "--out", "far",
+               cwd=tmp_path)
+    m = json.loads((tmp_path / "far" / "metrics.json").read_text())
+    assert m["status"] != "diverged", m["why"]
+    assert m["finished"] is True, r.stderr

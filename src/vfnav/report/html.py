@@ -317,9 +317,18 @@ def write_report(outcome: Any, folder: str | Path, *, figures: Sequence[Path] = 
                  + ("".join(f"<p class='fail'>{html.escape(w)}</p>" for w in m.get("why", [])))
                  + "</section>")
     # metrics
+    from ..scenarios.metrics import METRICS
+
     top_keys = list(_TOP_KEYS) + [k for k in _TRANSIENT_KEYS if m.get(k) is not None]
-    mrows = "".join(f"<tr><td>{k}</td><td>{_fmt(m.get(k))}</td></tr>" for k in top_keys)
-    parts.append("<section><h2>Metrics</h2><table>" + mrows + "</table>")
+    mrows = "".join(
+        f"<tr><td>{k}</td><td>{_fmt(m.get(k))}</td><td>{html.escape(METRICS[k].unit)}</td>"
+        f"<td>{html.escape(METRICS[k].meaning)}: <code>{html.escape(METRICS[k].formula)}"
+        "</code></td></tr>" for k in top_keys)
+    parts.append("<section><h2>Metrics</h2><p style='font-size:12px'>D is the distance to "
+                 "the curve's closest point, Phi the field, v the executed velocity, t_c the "
+                 "time to converge. Per run: the worst over its starts; overall: the worst "
+                 "over the path-following runs.</p><table><tr><th>metric</th><th>value</th>"
+                 "<th>unit</th><th>definition</th></tr>" + mrows + "</table>")
     run_keys = [k for k in ("distance_final", "distance_max_after_convergence",
                             *_TRANSIENT_KEYS,
                             "time_to_converge", "converged", "speed_error_rms",
@@ -342,10 +351,6 @@ def write_report(outcome: Any, folder: str | Path, *, figures: Sequence[Path] = 
         figs.append(f"<h3 style='font-size:14px'>animation</h3>"
                     f"<img src='{html.escape(Path(animation).name)}' alt='animation'>")
     parts.append("<section><h2>Figures</h2>" + "".join(figs) + "</section>")
-    notes = m.get("notes") or []
-    if notes:
-        parts.append("<section><h2>Notes</h2><ul>" + "".join(
-            f"<li>{html.escape(n)}</li>" for n in notes) + "</ul></section>")
     parts.append("<section><h2>Files</h2><p>metrics.json, scenario.yaml (the scenario as "
                  "run), timeseries.npz:</p><pre>" + html.escape(TIMESERIES_LAYOUT)
                  + "</pre></section>")

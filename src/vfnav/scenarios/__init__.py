@@ -13,10 +13,10 @@ reproduces every experiment of Chapter 5 and Figures 2.2 and 3.2.
 
 from .errors import ScenarioError
 from .loader import RunConfig, catalogue_text, expand_runs, load, loads, names, parse, validate
-from .metrics import METRICS, Trace
+from .metrics import METRICS
+from .records import Geometry, Outcome, Trace
 from .run_folder import MARKER, RunFolder, RunFolderError
 from .runner import (
-    Outcome,
     field_data,
     run_scenario,
     simulate_scenario,
@@ -28,8 +28,8 @@ from .schema import Scenario
 DEFAULT_SCENARIO = "quad-knot"
 
 __all__ = [
-    "ScenarioError", "Scenario", "RunConfig", "Outcome", "Trace", "METRICS", "RunFolderError",
-    "RunFolder", "MARKER",
+    "ScenarioError", "Scenario", "RunConfig", "Outcome", "Trace", "Geometry", "METRICS",
+    "RunFolderError", "RunFolder", "MARKER",
     "load", "loads", "parse", "validate", "names", "catalogue_text", "expand_runs",
     "simulate_scenario", "run_scenario", "write_run_folder", "field_data", "DEFAULT_SCENARIO",
 ]

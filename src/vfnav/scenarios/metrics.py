@@ -10,102 +10,108 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = ["METRICS", "Trace", "trace_metrics", "aggregate", "evaluate_checks"]
+from . import registry as R
+from . import schema as S
+from .build import BuiltRun
+from .records import Trace
 
-#: Metric names, the direction in which they get worse, and what they mean.
-METRICS: dict[str, tuple[str, str]] = {
-    "distance_final": ("max", "distance D to the curve at the end, m (rad for the arm; D_v, "
-                              "the distance to the virtual point, for the augmented field)"),
-    "distance_max": ("max", "largest D over the run"),
-    "distance_max_after_convergence": ("max", "largest D after first reaching the convergence "
-                                              "distance (plus `convergence.settle`)"),
-    "distance_bound": ("const", "ultimate bound of the thesis for D (null where none)"),
-    "distance_rms_after_transient": ("max", "RMS of D from `convergence.transient` on, m "
-                                            "(null without a transient)"),
-    "distance_max_after_transient": ("max", "largest D from `convergence.transient` on, m"),
-    "finite": ("all", "every logged position, distance, input and signal is finite"),
-    "converged": ("all", "D reached the convergence distance and ends within it"),
-    "finished": ("all", "the simulation reached its duration (no divergence)"),
-    "time_to_converge": ("max", "first time D reached the convergence distance, s"),
-    "speed_error_rms": ("max", "RMS of ||Phi - v|| over the run, m/s (null without a field)"),
-    "speed_error_max_after_convergence": ("max", "largest ||Phi - v|| after convergence"),
-    "speed_max": ("max", "largest speed of the guided point, m/s"),
-    "obstacle_clearance_min": ("min", "smallest distance D_o to the obstacles, m (null "
-                                      "without obstacles)"),
-    "contour_directions": ("union", "how obstacles were contoured: cw/ccw (2D), above/below "
-                                    "(3D)"),
-    "feedforward_max": ("max", "largest ||Phi_T||, m/s"),
-    "v_m": ("const", "largest normal speed of the curve over the run (3.31), m/s"),
-    "singular_clearance_min": ("min", "smallest distance to the set of points with several "
-                                      "closest points, m"),
-    "branch_switches": ("max", "jumps of the closest parameter s* by more than a quarter of "
-                               "the curve between control steps"),
-    "laps": ("min", "laps of the curve travelled (from s*)"),
-    "dv_meets_d_time": ("max", "first time the field's own distance D_v agrees with D "
-                               "within 2 cm, s"),
-    "gate_miss_max": ("max", "largest distance from a gate centre to the flown path, m"),
-    "thrust_max_used": ("max", "largest thrust after convergence, N"),
-    "tool_error_max_after_convergence": ("max", "largest distance of the tool from its circle "
-                                                "after convergence, m"),
-    "wall_time": ("const", "seconds the simulations took"),
+__all__ = ["METRICS", "MetricDef", "trace_metrics", "aggregate", "evaluate_checks",
+           "scenario_metrics",
+           "global_distance", "obstacle_distance", "contour_directions"]
+
+@dataclass(frozen=True)
+class MetricDef:
+    """What a metric of ``metrics.json`` is: its unit, formula and meaning.
+
+    Attributes
+    ----------
+    worse : str
+        How the values of several traces combine into the run's (and the runs' into the
+        scenario's): ``max`` or ``min`` (the worst), ``all`` (booleans), ``union`` (lists),
+        ``const`` (one value for the run).
+    unit : str
+        SI unit (``""`` for counts and booleans).
+    formula : str
+        How it is computed, in the notation of the thesis.
+    meaning : str
+        What it says, in one line.
+    """
+
+    worse: str
+    unit: str
+    formula: str
+    meaning: str
+
+
+_M = MetricDef
+#: Every metric of a run, by name (the keys of ``metrics.json``, its ``runs`` and checks).
+#: D is the distance to the curve's global closest point (rad on the torus for the arm; for
+#: the augmented field, D_v to the virtual point s_v); t_c is ``time_to_converge``; K the
+#: control steps; ``threshold`` the scenario's convergence distance.
+METRICS: dict[str, MetricDef] = {
+    "distance_final": _M("max", "m", "D(t_K)", "distance to the curve at the end"),
+    "distance_max": _M("max", "m", "max_k D(t_k)", "largest distance over the run"),
+    "distance_max_after_convergence": _M(
+        "max", "m", "max D(t_k) for t_k >= t_c + settle",
+        "largest distance once converged (plus `convergence.settle`)"),
+    "distance_bound": _M("const", "m", "the thesis' ultimate bound ((3.38), (4.29), (5.4))",
+                         "what D must stay under after the transient; null where none"),
+    "distance_rms_after_transient": _M(
+        "max", "m", "sqrt(mean D(t_k)^2) for t_k >= transient",
+        "RMS distance from `convergence.transient` on; null without a transient"),
+    "distance_max_after_transient": _M("max", "m", "max D(t_k) for t_k >= transient",
+                                       "largest distance from `convergence.transient` on"),
+    "finite": _M("all", "", "every logged value is finite",
+                 "no NaN or infinity in positions, distances, inputs and signals"),
+    "converged": _M("all", "", "D(t_k) <= threshold for some k and at the end",
+                    "reached the curve and is still there at the end"),
+    "finished": _M("all", "", "stop reason == finished",
+                   "the simulation reached its duration (it did not diverge)"),
+    "time_to_converge": _M("max", "s", "t_c = min t_k with D(t_k) <= threshold",
+                           "first time the robot came within the convergence distance"),
+    "speed_error_rms": _M("max", "m/s", "sqrt(mean ||Phi(p_k, t_k) - v_k||^2)",
+                          "velocity-tracking error: how far the executed velocity is from the "
+                          "field's; null without a field"),
+    "speed_error_max_after_convergence": _M(
+        "max", "m/s", "max ||Phi - v|| for t_k >= t_c", "largest velocity-tracking error once "
+        "converged"),
+    "speed_max": _M("max", "m/s", "max ||v_k||", "largest speed of the guided point"),
+    "obstacle_clearance_min": _M("min", "m", "min D_o(t_k)",
+                                 "closest approach to an obstacle; null without obstacles"),
+    "contour_directions": _M("union", "", "sign of (p - c) x v near each obstacle",
+                             "how obstacles were passed: cw/ccw (2D), above/below (3D)"),
+    "feedforward_max": _M("max", "m/s", "max ||Phi_T|| (3.30)",
+                          "largest feed-forward term of a moving curve"),
+    "v_m": _M("const", "m/s", "max over the curve and the run of the normal speed (3.31)",
+              "how fast the curve moves; 0 for a static curve"),
+    "singular_clearance_min": _M("min", "m", "min distance from p_k to the singular set",
+                                 "closest approach to the points with several closest points"),
+    "branch_switches": _M("max", "", "count of |s*(t_k) - s*(t_k-1)| > interval / 4",
+                          "jumps of the closest parameter between control steps"),
+    "laps": _M("min", "", "travelled s* / length of the interval",
+               "laps of the curve travelled"),
+    "dv_meets_d_time": _M("max", "s", "min t_k with |D_v - D| <= 0.02 m",
+                          "when the augmented field's own distance agrees with D"),
+    "gate_miss_max": _M("max", "m", "max over gates of the distance from its centre to the "
+                                    "path", "how far the drone passed from a gate centre"),
+    "thrust_max_used": _M("max", "N", "max tau(t_k) for t_k >= t_c",
+                          "largest thrust once converged"),
+    "tool_error_max_after_convergence": _M(
+        "max", "m", "max distance of the tool point from its target circle for t_k >= t_c",
+        "how far the arm's tool drew from the circle"),
+    "wall_time": _M("const", "s", "wall-clock time of the simulations",
+                    "how long simulating took on this machine (not the figures)"),
 }
 
 #: |D_v - D| under which the field's own distance agrees with the true distance, m.
 DV_AGREEMENT = 0.02
 #: A jump of s* by more than this fraction of the parameter interval is a branch switch.
 BRANCH_JUMP_FRACTION = 0.25
-
-
-@dataclass
-class Trace:
-    """One simulated trajectory and what the metrics and figures need of it.
-
-    Attributes
-    ----------
-    run, label, role : str
-        Its run, a label (``run`` or ``run#k`` for several starts) and the run's role.
-    start : int
-        Index of its start position.
-    t : numpy.ndarray, shape (K,)
-        Times, s.
-    x : numpy.ndarray, shape (K, state_dim)
-        States.
-    position : numpy.ndarray, shape (K, n)
-        Guided point (the control point of ground robots, joint angles for the arm).
-    u, u_command : numpy.ndarray, shape (K, m)
-        Applied and commanded inputs.
-    signals : dict
-        The policy's signals.
-    D : numpy.ndarray, shape (K,)
-        Distance to the curve (global closest point), recomputed from the positions.
-    reason, message : str
-        Stop reason and its detail.
-    D_o : numpy.ndarray or None
-        Distance to the obstacles present at each time.
-    extras : dict
-        Anything else (tool positions, reference positions, ...).
-    """
-
-    run: str
-    label: str
-    role: str
-    start: int
-    t: np.ndarray
-    x: np.ndarray
-    position: np.ndarray
-    u: np.ndarray
-    u_command: np.ndarray
-    signals: dict[str, np.ndarray]
-    D: np.ndarray
-    reason: str
-    message: str
-    D_o: np.ndarray | None = None
-    extras: dict[str, Any] = field(default_factory=dict)
 
 
 def _f(x: Any) -> float | None:
@@ -287,7 +293,7 @@ def aggregate(items: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         keys += [k for k in it if k not in keys]
     for k in keys:
         vals = [it.get(k) for it in items]
-        how = METRICS.get(k, ("const", ""))[0]
+        how = METRICS[k].worse if k in METRICS else "const"
         if how == "all":
             known = [v for v in vals if v is not None]
             out[k] = all(known) if known else None
@@ -378,3 +384,236 @@ def evaluate_checks(checks: Sequence[Any], top: Mapping[str, Any],
             entry["passed"] = bool(value == limit)
         out[name] = entry
     return out
+
+
+# ------------------------------------------------------------------ a whole scenario
+def global_distance(curve: Any, t: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """Distance D from each position to the curve (its global closest point) at its time.
+
+    Parameters
+    ----------
+    curve : vfnav.curves.Curve
+        The curve.
+    t : numpy.ndarray, shape (K,)
+        Times, s.
+    pos : numpy.ndarray, shape (K, n)
+        Positions of the guided point.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,)
+        D, NaN where the position is not finite.
+    """
+    ok = np.all(np.isfinite(pos), axis=-1)
+    out = np.full(len(t), np.nan)
+    if not curve.time_varying:
+        out[ok] = curve.closest(pos[ok]).distance
+        return out
+    for k in np.nonzero(ok)[0]:
+        out[k] = float(curve.closest(pos[k], float(t[k])).distance)
+    return out
+
+
+def obstacle_distance(specs: list[Any], t: np.ndarray, pos: np.ndarray
+                      ) -> np.ndarray | None:
+    """Distance D_o from each position to the obstacles present at its time.
+
+    Parameters
+    ----------
+    specs : list
+        Obstacle sections of the run.
+    t : numpy.ndarray, shape (K,)
+        Times, s.
+    pos : numpy.ndarray, shape (K, n)
+        Positions of the guided point.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,), or None
+        D_o (NaN where no obstacle is present yet); None without obstacles.
+    """
+    if not specs:
+        return None
+    out = np.full(len(t), np.inf)
+    ok = np.all(np.isfinite(pos), axis=-1)
+    for spec in specs:
+        ob = R.build_obstacle(spec)
+        sel = ok & (t >= spec.appear_at)
+        if np.any(sel):
+            out[sel] = np.minimum(out[sel], ob.closest(pos[sel]).distance)
+    out[~np.isfinite(out)] = np.nan
+    return out
+
+
+def _center(spec: Any) -> np.ndarray:
+    if spec.type == "polygon":
+        return np.mean(np.array(spec.vertices), axis=0)
+    return np.array(spec.center, dtype=np.float64)
+
+
+def contour_directions(specs: list[Any], t: np.ndarray, pos: np.ndarray, zone: float
+                       ) -> list[str]:
+    """How each obstacle that came within ``zone`` of the robot was passed.
+
+    Parameters
+    ----------
+    specs : list
+        Obstacle sections of the run.
+    t : numpy.ndarray, shape (K,)
+        Times, s.
+    pos : numpy.ndarray, shape (K, n)
+        Positions of the guided point.
+    zone : float
+        Distance to an obstacle within which the robot is contouring it, m.
+
+    Returns
+    -------
+    list of str
+        ``cw``/``ccw`` in 2D, ``above``/``below`` in 3D, one per obstacle passed.
+    """
+    out = []
+    ok = np.all(np.isfinite(pos), axis=-1)
+    vel = np.gradient(pos, t, axis=0) if len(t) > 2 else np.zeros_like(pos)
+    for spec in specs:
+        ob = R.build_obstacle(spec)
+        sel = ok & (t >= spec.appear_at)
+        if not np.any(sel):
+            continue
+        d = np.full(len(t), np.inf)
+        d[sel] = ob.closest(pos[sel]).distance
+        near = d < zone
+        if not np.any(near):
+            continue
+        rel = pos[near] - _center(spec)
+        if pos.shape[1] == 2:
+            cross = rel[:, 0] * vel[near, 1] - rel[:, 1] * vel[near, 0]
+            out.append("ccw" if float(np.sum(cross)) > 0 else "cw")
+        else:
+            out.append("above" if float(np.mean(rel[:, 2])) > 0 else "below")
+    return out
+
+
+def _threshold(scn: S.Scenario, bound: float | None) -> float:
+    if scn.convergence.distance == "bound":
+        return float(bound) if bound is not None and math.isfinite(bound) else 0.1
+    return float(scn.convergence.distance)
+
+
+def _transient(scn: S.Scenario) -> float | None:
+    """Start of the ``*_after_transient`` window, s (at most half the run)."""
+    tr = scn.convergence.transient
+    return None if tr is None else min(float(tr), scn.time.duration / 2)
+
+
+def _rotorpy_settings(scn: S.Scenario, built: list[BuiltRun]) -> dict[str, Any] | None:
+    """What the report says about the RotorPy vehicles of a scenario (None without any)."""
+    from ..adapters.rotorpy import ROTORPY_VERSION, RotorPyQuadcopter
+
+    models = {b.config.label: b.model for b in built if isinstance(b.model, RotorPyQuadcopter)}
+    if not models:
+        return None
+    first = next(iter(models.values()))
+    return {"rotorpy": ROTORPY_VERSION, "vehicle": first.vehicle_name,
+            "k_w": float(first.params["k_w"]), "wind": repr(first.wind),
+            "dt": 1.0 / (scn.time.control_rate * scn.time.substeps),
+            "transient": _transient(scn),
+            "inputs": {lab: m.input for lab, m in models.items()}}
+
+
+def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace],
+                     wall: float) -> dict[str, Any]:
+    """The content of ``metrics.json``: metrics per run and overall, the checks, the status.
+
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario as run.
+    built : list of BuiltRun
+        Its runs.
+    traces : list of Trace
+        Every simulated start.
+    wall : float
+        Seconds the simulations took.
+
+    Returns
+    -------
+    dict
+        Plain JSON data: ``scenario``, ``title``, ``thesis``, ``duration``, ``status``
+        (``ok``, ``failed_checks`` or ``diverged``), ``why``, the metrics of :data:`METRICS`
+        over the followers, ``runs`` (the metrics of each run), ``checks`` and
+        ``timeseries``; ``rotorpy`` for RotorPy vehicles. Non-finite numbers become null.
+    """
+    from scipy.spatial import cKDTree
+
+    per_run: dict[str, dict[str, Any]] = {}
+    primary = next((b for b in built if b.config.role == "follower"), built[0])
+    for b in built:
+        rc = b.config
+        tree = cKDTree(b.singular) if b.singular is not None and len(b.singular) else None
+        ctx = {"threshold": _threshold(scn, b.bound if b.bound is not None else primary.bound),
+               "settle": scn.convergence.settle, "interval": b.curve.interval,
+               "closed": b.curve.closed,
+               "gates": [g.center for g in scn.gates] if scn.gates else None,
+               "singular": tree, "dim": b.curve.dim, "transient": _transient(scn)}
+        jc = b.built_curve.joint_curve
+        if jc is not None:
+            ctx["circle"] = (np.asarray(jc.center), float(jc.radius), np.asarray(jc.tool_axis))
+        mine = [trace_metrics(tr, ctx) for tr in traces if tr.run == rc.label]
+        m = aggregate(mine)
+        m["distance_bound"] = b.bound
+        m["v_m"] = b.v_m
+        m["stop_reasons"] = sorted({tr.reason for tr in traces if tr.run == rc.label})
+        m["starts"] = len(mine)
+        m["role"] = rc.role
+        m["title"] = rc.title
+        per_run[rc.label] = m
+    followers = [per_run[b.config.label] for b in built if b.config.role == "follower"]
+    top = aggregate(followers or list(per_run.values()))
+    top["distance_bound"] = primary.bound
+    top["v_m"] = primary.v_m
+    top["wall_time"] = round(wall, 3)
+    for k in ("stop_reasons", "starts", "role", "title"):
+        top.pop(k, None)
+    checks = evaluate_checks(scn.checks, top, per_run, scn.time.duration)
+    diverged = [tr.label for tr in traces if tr.reason != "finished"]
+    failed = [k for k, v in checks.items() if v["passed"] is False]
+    if diverged:
+        status = "diverged"
+    elif failed:
+        status = "failed_checks"
+    else:
+        status = "ok"
+    why = []
+    if diverged:
+        why += [f"{tr.label}: {tr.reason} ({tr.message})" for tr in traces
+                if tr.reason != "finished"]
+    why += [f"check {k} failed: {v['value']} {v['op']} {v['limit']} is false"
+            for k, v in checks.items() if v["passed"] is False]
+    out: dict[str, Any] = {
+        "scenario": scn.name,
+        "title": scn.title,
+        "thesis": scn.thesis,
+        "duration": scn.time.duration,
+        "status": status,
+        "why": why,
+    }
+    out.update(top)
+    out["runs"] = per_run
+    out["checks"] = checks
+    out["timeseries"] = {"file": "timeseries.npz", "traces": [tr.label for tr in traces]}
+    rotorpy = _rotorpy_settings(scn, built)
+    if rotorpy is not None:
+        out["rotorpy"] = rotorpy
+    return _jsonable(out)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -49,8 +49,6 @@ class BuiltCurve:
     ----------
     curve : vfnav.curves.Curve
         The curve the field follows.
-    notes : tuple of str
-        Fallbacks taken while building.
     joint_curve : Any
         For ``joint_circle``: the :class:`vfnav.kinematics.JointCurve` (tool path).
     arm : Any
@@ -58,7 +56,6 @@ class BuiltCurve:
     """
 
     curve: Any
-    notes: tuple[str, ...] = ()
     joint_curve: Any = None
     arm: Any = None
 
@@ -502,7 +499,7 @@ BOUNDS: dict[str, Callable[[Any, dict[str, Any]], float]] = {
 
 
 # ------------------------------------------------------------------------ controllers
-@dataclass
+@dataclass(frozen=True)
 class Policy:
     """A built controller: the policy for :func:`vfnav.sim.simulate` and its first memory.
 
@@ -512,13 +509,10 @@ class Policy:
         ``policy(t, x, memory) -> Step``.
     memory0 : Any
         Memory of the first call.
-    notes : list of str
-        Fallbacks taken.
     """
 
     policy: Callable[..., Any]
     memory0: Any = None
-    notes: list[str] = field(default_factory=list)
 
 
 def _search(fs: S.FieldSpec) -> dict[str, Any]:

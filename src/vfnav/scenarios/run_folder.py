@@ -28,7 +28,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["MARKER", "RunFolderError", "RunFolder"]
+import numpy as np
+
+from .records import Outcome, Trace
+
+__all__ = ["MARKER", "RunFolderError", "RunFolder", "write_run_folder", "save_timeseries"]
 
 #: The file that marks a folder written by vfnav: ``{"tool", "version", "scenario",
 #: "created", "files"}``.
@@ -200,3 +204,84 @@ class RunFolder:
         os.replace(self._stage / MARKER, self.path / MARKER)
         self._stage.rmdir()
 
+
+# ------------------------------------------------------------------ writing a run
+def save_timeseries(path: Path, traces: list[Trace]) -> None:
+    """Write the traces as ``timeseries.npz`` (the layout is in :mod:`vfnav.scenarios.runner`).
+
+    Parameters
+    ----------
+    path : Path
+        The ``.npz`` file.
+    traces : list of Trace
+        The traces.
+    """
+    arrays: dict[str, np.ndarray] = {"traces": np.array([tr.label for tr in traces])}
+    for tr in traces:
+        p = tr.label
+        arrays[f"{p}/t"] = tr.t
+        arrays[f"{p}/x"] = tr.x
+        arrays[f"{p}/position"] = tr.position
+        arrays[f"{p}/u"] = tr.u
+        arrays[f"{p}/u_command"] = tr.u_command
+        arrays[f"{p}/D"] = tr.D
+        if tr.D_o is not None:
+            arrays[f"{p}/D_o"] = tr.D_o
+        for k, v in tr.signals.items():
+            arrays[f"{p}/signals/{k}"] = np.asarray(v)
+        for k, v in tr.extras.items():
+            if isinstance(v, np.ndarray):
+                arrays[f"{p}/extras/{k}"] = v
+    np.savez_compressed(path, **arrays)
+
+
+def _write_data(outcome: Outcome, folder: Path) -> None:
+    """The files that must never be lost: time series, scenario, metrics (metrics last)."""
+    import yaml
+
+    save_timeseries(folder / "timeseries.npz", outcome.traces)
+    (folder / "scenario.yaml").write_text(
+        yaml.safe_dump(outcome.scenario.model_dump(mode="json", exclude_none=True),
+                       sort_keys=False), "utf-8")
+    (folder / "metrics.json").write_text(json.dumps(outcome.metrics, indent=2), "utf-8")
+
+
+def _write_all(outcome: Outcome, folder: Path, animation: bool | None) -> None:
+    from .. import report
+    from .animation import save_animation
+    from .figures import save_scenario_figures
+
+    scn = outcome.scenario
+    figures = save_scenario_figures(outcome, folder, dpi=scn.outputs.dpi)
+    anim = scn.outputs.animation if animation is None else animation
+    gif = None
+    if anim:
+        gif = save_animation(outcome, folder / "animation.gif", frames=scn.outputs.frames)
+    report.write_report(outcome, folder, figures=figures, animation=gif)
+    _write_data(outcome, folder)
+
+
+def write_run_folder(outcome: Outcome, out: str | Path | RunFolder, *,
+                     animation: bool | None = None, force: bool = False) -> Path:
+    """Write the run folder of an outcome (rules in :mod:`vfnav.scenarios.run_folder`).
+
+    Parameters
+    ----------
+    outcome : Outcome
+        From :func:`simulate_scenario`.
+    out : str, Path or RunFolder
+        The folder, or a destination already checked with :class:`RunFolder`.
+    animation : bool, optional
+        Override ``outputs.animation``.
+    force : bool
+        Write into a non-empty folder that vfnav did not write (see :class:`RunFolder`).
+
+    Returns
+    -------
+    Path
+        The folder.
+    """
+    folder = out if isinstance(out, RunFolder) else RunFolder(out, force=force)
+    return folder.commit(lambda d: _write_all(outcome, d, animation),
+                         scenario=outcome.scenario.name,
+                         rescue=lambda d: _write_data(outcome, d))

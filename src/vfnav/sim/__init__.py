@@ -20,7 +20,7 @@ from vfnav.sim.models import (
     skid_steer_body_velocity,
     skid_steer_wheel_speeds,
 )
-from vfnav.sim.simulate import simulate
+from vfnav.sim.simulate import MAX_LOG_BYTES, MAX_STEPS, simulate
 
 __all__ = [
     "Model",
@@ -31,6 +31,8 @@ __all__ = [
     "StopReason",
     "rk4_step",
     "simulate",
+    "MAX_STEPS",
+    "MAX_LOG_BYTES",
     "SingleIntegrator",
     "DoubleIntegrator",
     "Quadcopter",

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from vfnav._validation import as_positive, check_interval, expected
+from vfnav._validation import as_finite_array, as_positive, check_interval, expected
 from vfnav.sim._types import Model, ModelBase, Policy, SimResult, Step, StopReason
 
 __all__ = ["simulate"]
@@ -17,6 +17,12 @@ __all__ = ["simulate"]
 #: Relative slack when checking that ``control_dt`` is an integer multiple of ``dt`` and when
 #: counting the steps of ``duration`` (absorbs the rounding of decimal step sizes like 0.001).
 STEP_RATIO_TOLERANCE = 1e-9
+#: Most integration steps one call may take (about an hour of a light model at 1 us a step);
+#: more is refused before any work, with the count.
+MAX_STEPS = 4_000_000_000
+#: Most memory the logged rows may take, bytes (a third of the 24 GiB machines vfnav is tested
+#: on); more is refused before any work, with the estimate.
+MAX_LOG_BYTES = 8 * 2**30
 
 
 def _as_radius(x: Any) -> float:
@@ -139,6 +145,7 @@ def simulate(
     failures: Sequence[tuple[float, float]] = (),
     saturation: Any = None,
     divergence_radius: float = 1e6,
+    divergence_center: Any = None,
     progress: Callable[[float], Any] | None = None,
 ) -> SimResult:
     """Simulate ``model`` under ``policy`` with fixed steps and a zero-order-hold controller.
@@ -151,7 +158,8 @@ def simulate(
 
     where ``fail`` zeroes the input inside a failure interval and ``limit`` is the model's own
     :meth:`~vfnav.sim.ModelBase.limit_input`. The run stops early when the state or a command is
-    not finite (``NON_FINITE``), when ``|model.position(x)|`` exceeds ``divergence_radius`` or
+    not finite (``NON_FINITE``), when ``|model.position(x) - divergence_center|`` exceeds
+    ``divergence_radius`` or
     the model's own ``diverged(x)`` hook (if it has one, see
     :meth:`~vfnav.sim.ModelBase.diverged`) returns a message (``DIVERGED``), or when the policy
     asks to (``STOPPED_BY_POLICY``). Logging is at the control
@@ -187,11 +195,14 @@ def simulate(
         shape ``(2, input_dim)`` gives lower and upper bounds per channel (``inf`` allowed), a
         callable ``u -> u`` does anything else. Default ``None``: no saturation.
     divergence_radius : float, optional
-        Stop with ``DIVERGED`` when the position norm exceeds this, m (default 1e6; ``inf``
-        disables the check).
+        Stop with ``DIVERGED`` when the position is farther than this from
+        ``divergence_center``, m (default 1e6; ``inf`` disables the check).
+    divergence_center : array_like, shape (n,), optional
+        Centre of the divergence ball in the space of ``model.position``, m (default: the
+        origin). Put it on the curve for a curve far from the origin.
     progress : callable, optional
-        ``progress(fraction)`` with ``fraction`` in [0, 1], called about once per percent of the
-        run (e.g. to drive a progress bar).
+        ``progress(fraction)`` with ``fraction`` in [0, 1], called about once per thousandth
+        of the run (e.g. to drive a progress bar).
 
     Returns
     -------
@@ -203,7 +214,8 @@ def simulate(
     ------
     ValueError
         For a bad argument (named in the message), or a policy, disturbance or model returning
-        arrays of the wrong shape.
+        arrays of the wrong shape; for a run of more than :data:`MAX_STEPS` steps or whose log
+        would take more than :data:`MAX_LOG_BYTES` (before any step).
     """
     _check_model(model)
     n, m = int(model.state_dim), int(model.input_dim)
@@ -238,8 +250,23 @@ def simulate(
     limit = getattr(model, "limit_input", None)
     diverged = getattr(model, "diverged", None)
 
-    n_steps = max(1, math.ceil(duration / dt * (1.0 - STEP_RATIO_TOLERANCE)))
+    center = None
+    if divergence_center is not None:
+        p0 = np.asarray(model.position(x), dtype=np.float64)
+        center = as_finite_array(divergence_center, "divergence_center")
+        if center.shape != p0.shape:
+            raise expected("divergence_center", f"have shape {p0.shape}", center.shape)
+    steps = duration / dt * (1.0 - STEP_RATIO_TOLERANCE)
+    if not steps <= MAX_STEPS:
+        raise expected("duration", f"be at most {MAX_STEPS:.2g} steps of dt = {dt:g} s "
+                                   f"(duration / dt = {steps:.3g})", duration)
+    n_steps = max(1, math.ceil(steps))
     k_max = -(-n_steps // ratio) + 1
+    log_bytes = 8 * k_max * (1 + n + 2 * m)
+    if log_bytes > MAX_LOG_BYTES:
+        raise expected("duration", f"log at most {MAX_LOG_BYTES / 2**30:g} GiB of rows at "
+                                   f"control_dt = {dt * ratio:g} s (this run: "
+                                   f"{log_bytes / 2**30:.3g} GiB before the signals)", duration)
     T = np.empty(k_max)
     X = np.empty((k_max, n))
     U = np.empty((k_max, m))
@@ -319,11 +346,13 @@ def simulate(
             message = f"state became non-finite at t = {i * dt:g} s"
             nan_row(i * dt, x_new)
             break
-        dist = float(np.linalg.norm(model.position(x_new)))
+        pos = np.asarray(model.position(x_new), dtype=np.float64)
+        dist = float(np.linalg.norm(pos if center is None else pos - center))
         if dist > radius:
             reason = StopReason.DIVERGED
+            where = "|position|" if center is None else "|position - divergence_center|"
             message = (
-                f"|position| = {dist:.3g} m exceeded divergence_radius = {radius:g} m "
+                f"{where} = {dist:.3g} m exceeded divergence_radius = {radius:g} m "
                 f"at t = {i * dt:g} s"
             )
             nan_row(i * dt, x_new)
@@ -336,7 +365,7 @@ def simulate(
             break
         x = x_new
         if progress is not None:
-            pct = (100 * i) // n_steps
+            pct = (1000 * i) // n_steps
             if pct != last_pct:
                 last_pct = pct
                 progress(i / n_steps)
