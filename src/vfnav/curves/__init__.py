@@ -1,6 +1,7 @@
 """Curves in n dimensions and their exact closest points (thesis Section 3.1, Section 5.1).
 
-Kinds: :class:`Parametric` (a user's ``r(s)`` or ``r(s, t)``), :class:`Polyline` (a sequence
+Kinds: :class:`Parametric` (a user's ``r(s)`` or ``r(s, t)``), :class:`Expression` (one
+formula per coordinate, parsed by a grammar, never executed), :class:`Polyline` (a sequence
 of points), :class:`Spline` (smooth through waypoints), :class:`Torus` (a curve of angles on the
 torus, Appendix B), and the thesis' named curves from :func:`named`. Every kind follows the
 :class:`Curve` protocol: one required method, ``derivatives(s, t, order)``, and defaults for
@@ -12,13 +13,14 @@ from __future__ import annotations
 from typing import Any
 
 from ._base import ClosestPoint, Curve
+from ._expression import Expression, FormulaError
 from ._parametric import Parametric
 from ._polyline import Polyline
 from ._spline import Spline
 from ._torus import Torus
 
-__all__ = ["Curve", "ClosestPoint", "Parametric", "Polyline", "Spline", "Torus", "describe",
-           "named", "names"]
+__all__ = ["Curve", "ClosestPoint", "Expression", "FormulaError", "Parametric", "Polyline",
+           "Spline", "Torus", "describe", "named", "names"]
 
 _LETTER_PREFIX = "letter_"
 
