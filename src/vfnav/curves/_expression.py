@@ -617,7 +617,10 @@ def _tokenize(ctx: _Context) -> list[_Token]:
             j = i + 1
             while j < n and (text[j] in _LETTERS or text[j] in _DIGITS):
                 j += 1
-            tokens.append(_Token("name", text[i:j], col))
+            word = text[i:j]
+            if not (word in _RESERVED or word in ctx.params):
+                raise _fail(ctx, col, f"unknown name {word!r}")
+            tokens.append(_Token("name", word, col))
             i = j
         elif c == "*":
             if i + 1 < n and text[i + 1] == "*":
@@ -767,9 +770,7 @@ class _Parser:
                 raise _fail(ctx, tok.col, f"{name!r} is not allowed here (constants only)")
             if name in _CONSTANTS:
                 return self.b.const(_CONSTANTS[name])
-            if name in ctx.params:
-                return self.b.const(ctx.params[name])
-            raise _fail(ctx, tok.col, f"unknown name {name!r}")
+            return self.b.const(ctx.params[name])  # the tokenizer let known names only
         if tok.kind == "end":
             raise _fail(ctx, tok.col, "the formula ends where an operand is expected")
         raise _fail(ctx, tok.col, f"expected an operand, got {_describe(tok)}")
@@ -1371,7 +1372,7 @@ class Expression(Parametric):
                 i, j = np.argwhere(bad)[0]
                 what = "r" if k == 0 else f"its derivative {KINDS[k]}"
                 raise expected(f"coords[{j}]", "be finite on the interval",
-                               f"{what} = {v[i, j]} at s = {s[i]:.17g} (t = 0)")
+                               f"{what} = {float(v[i, j])} at s = {float(s[i])!r} (t = 0)")
         speed = np.linalg.norm(vals[1], axis=1)
         vmax = float(speed.max())
         if vmax == 0.0:
@@ -1384,8 +1385,8 @@ class Expression(Parametric):
                     j = int(np.argmax(gap))
                     what = "r" if k == 0 else KINDS[k]
                     raise expected(f"coords[{j}]", "be periodic on the interval of a closed curve",
-                                   f"{what} = {vals[k][0, j]:.17g} at s = {s[0]:.17g} but "
-                                   f"{vals[k][-1, j]:.17g} at s = {s[-1]:.17g}")
+                                   f"{what} = {float(vals[k][0, j])!r} at s = {float(s[0])!r} but "
+                                   f"{float(vals[k][-1, j])!r} at s = {float(s[-1])!r}")
         h = s[1] - s[0]
         a, b = vals[1], vals[2]
         bb = np.einsum("ij,ij->i", b, b)
@@ -1399,7 +1400,7 @@ class Expression(Parametric):
         i = int(np.argmin(low - floor))
         if low[i] <= floor[i]:
             raise expected("coords", "describe a regular curve (|dr/ds| > 0 on the interval)",
-                           f"|dr/ds| = {speed[i]:.3g} at s = {s[i]:.17g}, "
+                           f"|dr/ds| = {speed[i]:.3g} at s = {float(s[i])!r}, "
                            f"stationary near s = {s[i] + u[i]:.6g}")
 
     # ------------------------------------------------------------------ evaluation
