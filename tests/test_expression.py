@@ -11,6 +11,7 @@ the compiled tape against the numpy path, and the field of the equivalent
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -337,8 +338,10 @@ def test_refusals_point_at_the_offending_column():
             ex.CurveFormulas(["s", text])
         assert info.value.column == col, (text, str(info.value))
         assert words in str(info.value), str(info.value)
-    with pytest.raises(FormulaError, match="coords\\[0\\]: unknown name 'os' at column 1"):
+    with pytest.raises(FormulaError, match="coords\\[0\\]: unknown name 'os' at column 1") as info:
         ex.CurveFormulas(["os", "s"])
+    back = pickle.loads(pickle.dumps(info.value))  # errors cross process boundaries (campaigns)
+    assert str(back) == str(info.value) and back.column == 1 and back.coordinate == 0
 
 
 def test_depth_is_checked_in_a_loop_before_any_recursion(monkeypatch):

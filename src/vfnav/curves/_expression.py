@@ -206,6 +206,7 @@ class FormulaError(ValueError):
     def __init__(self, label: str, formula: str, column: int, reason: str,
                  coordinate: int | None = None) -> None:
         self.label = label
+        self.formula = formula
         self.column = int(column)
         self.reason = reason
         self.coordinate = coordinate
@@ -217,6 +218,11 @@ class FormulaError(ValueError):
         caret = " " * (len(prefix) + self.column - 1 - lo) + "^"
         super().__init__(f"{label}: {reason} at column {self.column}\n    {prefix}{snippet}"
                          f"\n    {caret}")
+
+    def __reduce__(self) -> tuple:
+        # Rebuilt from its parts (the default would pass the message as the only argument).
+        return (type(self), (self.label, self.formula, self.column, self.reason,
+                             self.coordinate))
 
 
 # ---------------------------------------------------------------------------- tree
