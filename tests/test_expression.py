@@ -366,6 +366,9 @@ def test_long_flat_formulas_need_no_recursion():
     assert vals[0][0, 0] == pytest.approx(n * 0.3, rel=1e-12)  # summation rounding
     assert vals[1][0, 0] == pytest.approx(n, rel=1e-12)
     assert len(str(f.trees[0][0])) > 100
+    # the third derivative of a 250-factor product, written out, would be ~1e9 characters
+    assert len(str(f.trees[3][1])) <= 20_000 + 3 and len(repr(f.trees[3][1])) < 100
+    assert f.evaluate(0.3, 0.0, (0,))[0].shape == (2,)  # a 0-d s gives one point
     got = f.tape.evaluate(0.3, 0.0)
     _close(got[:4], np.concatenate(vals), TAPE_RTOL, "long formula")
     with pytest.raises(FormulaError, match="longer than the limit of 2000"):

@@ -226,7 +226,7 @@ class FormulaError(ValueError):
 
 
 # ---------------------------------------------------------------------------- tree
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Node:
     """One node of an expression tree (shared between trees: compare with ``is``).
 
@@ -249,7 +249,10 @@ class Node:
     deps: int = 0
 
     def __str__(self) -> str:
-        return _render(self)
+        return _render(self, _RENDER_LIMIT)
+
+    def __repr__(self) -> str:
+        return f"Node({_render(self, 80)!r})"
 
 
 def _topological(roots: Iterable[Node]) -> list[Node]:
@@ -277,30 +280,46 @@ _PREC = {"add": 1, "sub": 1, "mul": 2, "div": 2, "neg": 3, "pow": 4}
 _SYMBOL = {"add": " + ", "sub": " - ", "mul": "*", "div": "/", "pow": "^"}
 
 
-def _render(root: Node) -> str:
-    """Infix text of a tree, parenthesized as the grammar needs (no recursion)."""
+#: Longest text of a rendered tree: a third derivative of a long product written out without
+#: its shared subexpressions can grow as a high power of the formula's length.
+_RENDER_LIMIT = 20_000
+
+
+def _render(root: Node, limit: int) -> str:
+    """Infix text of a tree, parenthesized as the grammar needs (no recursion).
+
+    Text longer than ``limit`` characters is cut there and ends with ``...``.
+    """
     text: dict[int, tuple[str, int]] = {}
     for n in _topological([root]):
-        if n.op == "const":
-            text[id(n)] = (repr(n.value), 9 if n.value >= 0 else 3)
-        elif n.op in _VARIABLES:
-            text[id(n)] = (n.op, 9)
-        elif n.op == "neg":
-            a, pa = text[id(n.args[0])]
-            text[id(n)] = ("-" + (a if pa > 3 else f"({a})"), 3)
-        elif n.op in _SYMBOL:
-            p = _PREC[n.op]
-            (a, pa), (b, pb) = text[id(n.args[0])], text[id(n.args[1])]
-            if n.op == "pow":  # right-associative: the base needs parentheses at equal rank
-                a = a if pa > p else f"({a})"
-                b = b if pb >= 3 else f"({b})"
-            else:
-                a = a if pa >= p else f"({a})"
-                b = b if pb > p else f"({b})"
-            text[id(n)] = (a + _SYMBOL[n.op] + b, p)
-        else:
-            text[id(n)] = (f"{n.op}({', '.join(text[id(a)][0] for a in n.args)})", 9)
+        _render_node(n, text)
+        s, p = text[id(n)]
+        if len(s) > limit:
+            text[id(n)] = (s[:limit] + "...", 9)
     return text[id(root)][0]
+
+
+def _render_node(n: Node, text: dict[int, tuple[str, int]]) -> None:
+    """Add the text of ``n`` (and its rank for parentheses) given its operands' texts."""
+    if n.op == "const":
+        text[id(n)] = (repr(n.value), 9 if n.value >= 0 else 3)
+    elif n.op in _VARIABLES:
+        text[id(n)] = (n.op, 9)
+    elif n.op == "neg":
+        a, pa = text[id(n.args[0])]
+        text[id(n)] = ("-" + (a if pa > 3 else f"({a})"), 3)
+    elif n.op in _SYMBOL:
+        p = _PREC[n.op]
+        (a, pa), (b, pb) = text[id(n.args[0])], text[id(n.args[1])]
+        if n.op == "pow":  # right-associative: the base needs parentheses at equal rank
+            a = a if pa > p else f"({a})"
+            b = b if pb >= 3 else f"({b})"
+        else:
+            a = a if pa >= p else f"({a})"
+            b = b if pb > p else f"({b})"
+        text[id(n)] = (a + _SYMBOL[n.op] + b, p)
+    else:
+        text[id(n)] = (f"{n.op}({', '.join(text[id(a)][0] for a in n.args)})", 9)
 
 
 def _np_min(a: Any, b: Any) -> Any:
@@ -1235,7 +1254,7 @@ class CurveFormulas:
 
         Parameters
         ----------
-        s : array_like, shape (m,)
+        s : array_like, shape (...)
             Curve parameters.
         t : float
             Time, s.
@@ -1244,11 +1263,10 @@ class CurveFormulas:
 
         Returns
         -------
-        tuple of numpy.ndarray, each shape (m, dim)
+        tuple of numpy.ndarray, each shape (..., dim)
             One array per kind, in the order of ``kinds``.
         """
         s = np.asarray(s, dtype=np.float64)
-        m = s.shape[0]
         kinds = tuple(kinds)
         order = self._orders.get(kinds)
         if order is None:
@@ -1268,7 +1286,7 @@ class CurveFormulas:
                     val[id(n)] = _NUMPY[n.op](*(val[id(a)] for a in n.args))
         out = []
         for k in kinds:
-            cols = [np.broadcast_to(np.asarray(val[id(n)], dtype=np.float64), (m,))
+            cols = [np.broadcast_to(np.asarray(val[id(n)], dtype=np.float64), s.shape)
                     for n in self._trees[k]]
             out.append(np.stack(cols, axis=-1))
         return tuple(out)
