@@ -7,6 +7,7 @@ diverged or failed its checks (``metrics.json`` says why).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,6 +27,7 @@ examples:
   vfnav show quad-knot > my.yaml     a scenario's YAML, to copy and edit
   vfnav field skidsteer-lemniscate   plot the vector field of a scenario's curve
   vfnav run rotorpy-knot             fly RotorPy's hummingbird (pip install "vfnav[rotorpy]")
+  vfnav export runs/quad-knot --format csv   a run's time series as one CSV table
 
 exit codes: 0 success, 1 a run diverged or failed its checks, 2 bad input
 """
@@ -37,7 +39,8 @@ examples:
   vfnav run path/to/scenario.yaml --no-animation
 
 The run folder gets metrics.json (with the checks of the thesis section), timeseries.npz,
-the figures as PNG, animation.gif and report.html (open it in a browser; it works offline).
+the figures as PNG, animation.gif, report.html (open it in a browser; it works offline) and
+run.mcap (open it in Foxglove or Lichtblick; --no-mcap skips it).
 It is written to a temporary folder and renamed at the end, so a run that fails with an
 error leaves no folder that looks complete.
 exit codes: 0 all checks passed, 1 a run diverged or a check failed, 2 bad input
@@ -57,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        Parser with the sub-commands ``run``, ``list``, ``show`` and ``field``.
+        Parser with the sub-commands ``run``, ``list``, ``show``, ``field`` and ``export``.
     """
     fmt = argparse.RawDescriptionHelpFormatter
     p = argparse.ArgumentParser(
@@ -83,6 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override the scenario's duration, s")
     r.add_argument("--no-animation", action="store_true", help="skip the GIF (faster)")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    r.add_argument("--no-mcap", action="store_true",
+                   help="skip run.mcap, the MCAP log for Foxglove, Lichtblick and Rerun")
 
     sub.add_parser("list", help="list the built-in scenarios", formatter_class=fmt,
                    description="The built-in scenarios, one line each: name, thesis section "
@@ -106,7 +111,30 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--run", metavar="LABEL", default=None,
                    help="which run's curve and field (scenarios with several runs)")
     f.add_argument("--dpi", type=int, default=110, help="resolution of the image")
+
+    e = sub.add_parser("export", help="convert a run folder's time series to MCAP or CSV",
+                       formatter_class=fmt, epilog=_EXPORT_EPILOG,
+                       description="Convert a run folder's time series (timeseries.npz, with "
+                                   "metrics.json and scenario.yaml when present) to an MCAP "
+                                   "log or a CSV table.")
+    e.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by `vfnav run`")
+    e.add_argument("--format", required=True, metavar="mcap|csv",
+                   help="mcap: the ROS 2 log `vfnav run` writes as run.mcap; csv: one table, "
+                        "a row per trace and step")
+    e.add_argument("--out", metavar="PATH", default=None,
+                   help="output file (default: RUN_DIR/run.mcap or RUN_DIR/timeseries.csv)")
     return p
+
+
+_EXPORT_EPILOG = """\
+examples:
+  vfnav export runs/quad-knot --format mcap --out knot.mcap
+  vfnav export runs/quad-knot --format csv
+
+The Foxglove / Lichtblick layout (3D view, plots of D and the commands, for the topics of a
+run called main) is the package file vfnav/adapters/data/vfnav-layout.json.
+exit codes: 0 written, 2 bad input
+"""
 
 
 def _positive_float(text: str) -> float:
@@ -184,12 +212,40 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         outcome = scenarios.run_scenario(scn, out, duration=args.duration,
                                          progress=not args.quiet,
-                                         animation=False if args.no_animation else None)
+                                         animation=False if args.no_animation else None,
+                                         mcap=not args.no_mcap)
     except (scenarios.ScenarioError, scenarios.RunFolderError) as exc:
         return _error(str(exc))
     if not args.quiet:
         _summary(outcome, out)
     return EXIT_OK if outcome.passed else EXIT_FAILED
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    import importlib.util
+
+    from .adapters import mcap as vm
+
+    if args.format not in ("mcap", "csv"):
+        return _error(f"--format: expected mcap or csv, got {args.format!r}")
+    if args.format == "mcap" and importlib.util.find_spec("mcap") is None:
+        return _error(f"--format mcap needs the mcap package: {vm.MCAP_EXTRA}")
+    out = Path(args.out) if args.out else None
+    if out is not None and (out.is_dir() or not out.parent.is_dir()
+                            or not os.access(out.parent, os.W_OK)):
+        why = "is a folder" if out.is_dir() else "no such folder" if not out.parent.is_dir() \
+            else "folder is not writable"
+        return _error(f"--out {out}: {why}")
+    try:
+        write = vm.write_run_log if args.format == "mcap" else vm.write_run_csv
+        path = write(args.run_dir, out)
+    except ValueError as exc:
+        return _error(str(exc))
+    except OSError as exc:
+        where = f"--out {out}" if out is not None else f"RUN_DIR {args.run_dir}"
+        return _error(f"{where}: cannot write the {args.format} file ({exc.strerror or exc})")
+    print(f"{args.format}: {path}")
+    return EXIT_OK
 
 
 def _cmd_field(args: argparse.Namespace) -> int:
@@ -242,6 +298,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_show(args.scenario)
         if args.command == "field":
             return _cmd_field(args)
+        if args.command == "export":
+            return _cmd_export(args)
         return _cmd_run(args)
     except KeyboardInterrupt:
         print("vfnav: interrupted", file=sys.stderr)

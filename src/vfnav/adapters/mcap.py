@@ -1,20 +1,22 @@
-"""MCAP logs of vfnav runs, for Foxglove, Lichtblick, Rerun and PlotJuggler.
+"""MCAP logs of vfnav runs, for robotics viewers (Foxglove, Lichtblick, Rerun).
 
 :class:`McapLog` writes one MCAP file from timestamps and arrays (so a finished run and a live
 robot use the same writer); :func:`write_run_log` turns a run folder (``timeseries.npz``, and
 ``scenario.yaml`` and ``metrics.json`` when present) into ``run.mcap``; :func:`write_run_csv`
 writes the same time series as one CSV table.
 
-Encoding: ROS 2 messages (``ros2msg`` schemas, CDR payloads, the ``ros2`` profile), written with
-``mcap-ros2-support``. The schema text travels in the file, so no ROS installation is needed to
-read it. ROS 2 was chosen over Foxglove's JSON schemas because all three open viewers decode it
-without plugins: Foxglove and Lichtblick decode every ROS 2 message from its embedded schema
-(``visualization_msgs/MarkerArray`` and ``nav_msgs/Path`` in the 3D panel, any numeric field in
-the plot panel), and Rerun (0.28 and later) turns ``tf2_msgs/TFMessage`` and
-``geometry_msgs/PoseStamped`` into transforms and poses and decodes the other messages by
-reflection (as data columns, not drawn). Foxglove's JSON schemas are not read by Rerun. The
-message definitions are the standard ROS 2 ones (``visualization_msgs/Marker`` without the
-texture and mesh-file fields added in Humble: viewers read the definition embedded in the file).
+Encoding: ROS 2 messages (``ros2msg`` schemas, CDR payloads, the ``ros2`` profile), written
+with the ``mcap`` library; the CDR bytes are packed here (:class:`_Cdr`, a few microseconds a
+message, where a generic dictionary encoder costs tens to a hundred) and read back in the tests
+with ``mcap-ros2-support``'s decoder. The schema text travels in the file, so no ROS
+installation is needed to read it. ROS 2 rather than Foxglove's JSON schemas because, by their
+documentation, the open viewers decode it without plugins: Foxglove and Lichtblick decode any
+ROS 2 message from its embedded schema (``visualization_msgs/MarkerArray`` and ``nav_msgs/Path``
+in the 3D panel, any numeric field in the plot panel); Rerun (0.28 and later) turns
+``tf2_msgs/TFMessage`` and ``geometry_msgs/PoseStamped`` into transforms and poses and decodes
+the other messages by reflection (data columns, not drawn), and does not read JSON-encoded
+messages. The definitions are the standard ROS 2 ones (``visualization_msgs/Marker`` without
+the texture and mesh-file fields Humble added; viewers read the definition in the file).
 
 Topics of a run folder (``<ns>`` is a run label made topic-safe, ``/<run>`` for a run with one
 start, ``/<run>/start<k>`` for the k-th start of a run with several):
@@ -47,14 +49,15 @@ import json
 import math
 import os
 import re
+import struct
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["McapLog", "write_run_log", "write_run_csv", "read_timeseries", "layout",
-           "topic_namespace", "LAYOUT_FILE", "FIELD_RATE", "CURVE_RATE", "TRAIL_RATE",
+__all__ = ["McapLog", "write_run_log", "log_run_folder", "write_run_csv", "read_timeseries",
+           "layout", "topic_namespace", "LAYOUT_FILE", "FIELD_RATE", "CURVE_RATE", "TRAIL_RATE",
            "TRAIL_POINTS", "WORLD_FRAME", "MCAP_EXTRA"]
 
 #: Rate of the field arrows around the robot, Hz (a grid of arrows is a large message).
@@ -160,9 +163,59 @@ def topic_namespace(label: str) -> str:
     return "/" + "/".join(parts)
 
 
-def _stamp(ns_time: int) -> dict[str, int]:
-    sec, nsec = divmod(int(ns_time), 1_000_000_000)
-    return {"sec": sec, "nanosec": nsec}
+class _Cdr:
+    """One message in little-endian plain CDR (XCDR1), the ROS 2 wire format.
+
+    Each primitive is aligned to its size, counted from the end of the 4-byte encapsulation
+    header; strings are a length (with the NUL) and the bytes; sequences a count and the items.
+    """
+
+    __slots__ = ("b",)
+
+    def __init__(self) -> None:
+        self.b = bytearray(b"\x00\x01\x00\x00")   # PLAIN_CDR, little-endian
+
+    def _align(self, n: int) -> None:
+        self.b += b"\x00" * (-(len(self.b) - 4) % n)
+
+    def u8(self, v: int) -> None:
+        self.b.append(v)
+
+    def u32(self, v: int) -> None:
+        self._align(4)
+        self.b += _U32.pack(v)
+
+    def i32(self, v: int) -> None:
+        self._align(4)
+        self.b += _I32.pack(v)
+
+    def f64(self, a: Any) -> None:
+        a = np.ascontiguousarray(a, dtype="<f8")
+        if a.size:
+            self._align(8)
+            self.b += a.tobytes()
+
+    def f32(self, a: Any) -> None:
+        a = np.ascontiguousarray(a, dtype="<f4")
+        if a.size:
+            self._align(4)
+            self.b += a.tobytes()
+
+    def string(self, s: str) -> None:
+        e = s.encode("utf-8") + b"\x00"
+        self.u32(len(e))
+        self.b += e
+
+    def header(self, t_ns: int, frame: str) -> None:
+        sec, nsec = divmod(int(t_ns), 1_000_000_000)
+        self.i32(sec)
+        self.u32(nsec)
+        self.string(frame)
+
+
+_U32 = struct.Struct("<I")
+_I32 = struct.Struct("<i")
+_IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def _times_ns(t: Any, name: str = "t") -> np.ndarray:
@@ -173,26 +226,24 @@ def _times_ns(t: Any, name: str = "t") -> np.ndarray:
     return np.round(t * 1e9).astype(np.int64)
 
 
+def _time_ns(t: Any) -> int:
+    tn = _times_ns(t)
+    if len(tn) != 1:
+        raise ValueError(f"Expected `t` to be one time, got shape {np.shape(t)}")
+    return int(tn[0])
+
+
 def _points3(p: Any, name: str, k: int | None = None) -> np.ndarray:
-    """Points as ``(..., 3)`` float arrays (2D points get z = 0)."""
+    """Points as ``(K, 3)`` float arrays (2D points get z = 0)."""
     a = np.asarray(p, dtype=np.float64)
-    if a.ndim == 0 or a.shape[-1] not in (2, 3) or (k is not None and a.shape[0] != k):
-        want = f"({k}, 2 or 3)" if k is not None else "(..., 2 or 3)"
-        raise ValueError(f"Expected `{name}` to have shape {want}, got {a.shape}")
+    if a.ndim == 1 and a.shape[0] in (2, 3) and k in (None, 1):
+        a = a[None]
+    if a.ndim != 2 or a.shape[-1] not in (2, 3) or (k is not None and a.shape[0] != k):
+        want = f"({k}, 2 or 3)" if k is not None else "(J, 2 or 3)"
+        raise ValueError(f"Expected `{name}` to have shape {want}, got {np.shape(p)}")
     if a.shape[-1] == 2:
-        a = np.concatenate([a, np.zeros(a.shape[:-1] + (1,))], axis=-1)
+        a = np.column_stack([a, np.zeros(len(a))])
     return a
-
-
-def _xyz(p: np.ndarray) -> dict[str, float]:
-    return {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])}
-
-
-def _quat(q: np.ndarray) -> dict[str, float]:
-    return {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}
-
-
-_IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 class McapLog:
@@ -202,7 +253,8 @@ class McapLog:
     :meth:`close`, so a log that was not closed (an error, a crash) never looks complete; used
     as a context manager, an exception discards it. Messages are buffered and written in time
     order at :meth:`flush` (called by :meth:`close`, and whenever ``buffer`` messages wait), so
-    array calls for whole runs still give a file whose chunks follow time.
+    array calls for whole runs still give a file whose chunks follow time. Each method takes
+    one time (a live robot, step by step) or, where it says so, arrays of K times.
 
     Parameters
     ----------
@@ -223,8 +275,7 @@ class McapLog:
 
     def __init__(self, path: str | Path, *, compression: str = "zstd",
                  buffer: int = 200_000) -> None:
-        from mcap.writer import CompressionType
-        from mcap_ros2.writer import Writer
+        from mcap.writer import CompressionType, Writer
 
         kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                  "none": CompressionType.NONE}
@@ -238,24 +289,32 @@ class McapLog:
             raise ValueError(f"`path`: no such folder {self.path.parent}")
         self._tmp = self.path.with_name(f".{self.path.name}.partial-{os.getpid()}")
         self._file = open(self._tmp, "wb")  # noqa: SIM115 - closed by close() / abort()
+        from .. import __version__
+
         self._writer = Writer(self._file, compression=kinds[compression])
-        self._schemas: dict[str, Any] = {}
-        self._pending: list[tuple[int, int, str, Any, dict[str, Any]]] = []
+        self._writer.start(profile="ros2", library=f"vfnav {__version__}")
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._pending: list[tuple[int, int, int, bytes]] = []
         self._buffer = int(buffer)
         self._seq = 0
         self.closed = False
 
     # ----------------------------------------------------------------- plumbing
-    def _schema(self, name: str) -> Any:
-        if name not in self._schemas:
-            self._schemas[name] = self._writer.register_msgdef(_schema_name(name),
-                                                               _msgdef(name))
-        return self._schemas[name]
+    def _channel(self, topic: str, name: str) -> int:
+        if topic not in self._channels:
+            if name not in self._schemas:
+                self._schemas[name] = self._writer.register_schema(
+                    _schema_name(name), "ros2msg", _msgdef(name).encode("utf-8"))
+            self._channels[topic] = self._writer.register_channel(
+                topic, "cdr", self._schemas[name])
+        return self._channels[topic]
 
-    def _put(self, topic: str, name: str, t_ns: int, msg: dict[str, Any]) -> None:
+    def _put(self, topic: str, name: str, t_ns: int, msg: _Cdr) -> None:
         if self.closed:
             raise ValueError(f"the log {self.path} is closed")
-        self._pending.append((int(t_ns), self._seq, topic, self._schema(name), msg))
+        self._pending.append((int(t_ns), self._seq, self._channel(topic, name),
+                              bytes(msg.b)))
         self._seq += 1
         if len(self._pending) >= self._buffer:
             self.flush()
@@ -263,13 +322,10 @@ class McapLog:
     def flush(self) -> None:
         """Write the buffered messages, in time order (ties in the order they were added)."""
         self._pending.sort(key=lambda m: (m[0], m[1]))
-        w = self._writer
-        for t_ns, _, topic, schema, msg in self._pending:
-            w.write_message(topic, schema, msg, log_time=t_ns, publish_time=t_ns)
+        add = self._writer.add_message
+        for t_ns, _, cid, data in self._pending:
+            add(channel_id=cid, log_time=t_ns, data=data, publish_time=t_ns)
         self._pending.clear()
-
-    def _header(self, t_ns: int, frame: str = WORLD_FRAME) -> dict[str, Any]:
-        return {"stamp": _stamp(t_ns), "frame_id": frame}
 
     # ----------------------------------------------------------------- content
     def add_poses(self, ns: str, t: Any, position: Any, quaternion: Any = None, *,
@@ -291,21 +347,27 @@ class McapLog:
         """
         tn = _times_ns(t)
         K = len(tn)
-        p = _points3(np.reshape(position, (K, -1)), "position", K)
+        p = _points3(position, "position", K)
         q = np.broadcast_to(_IDENTITY, (K, 4)) if quaternion is None else \
-            np.reshape(np.asarray(quaternion, dtype=np.float64), (K, -1))
+            np.asarray(quaternion, dtype=np.float64).reshape(K, -1) \
+            if np.size(quaternion) == 4 * K else np.asarray(quaternion)
         if q.shape != (K, 4):
-            raise ValueError(f"Expected `quaternion` to have shape ({K}, 4), got {q.shape}")
+            raise ValueError(f"Expected `quaternion` to have shape ({K}, 4), got "
+                             f"{np.shape(quaternion)}")
         child = child_frame or f"{ns.strip('/')}/robot"
         for k in range(K):
-            pose = {"position": _xyz(p[k]), "orientation": _quat(q[k])}
-            h = self._header(tn[k])
-            self._put(f"{ns}/tf", "tf2_msgs/TFMessage", tn[k], {"transforms": [{
-                "header": h, "child_frame_id": child,
-                "transform": {"translation": pose["position"], "rotation": pose["orientation"]},
-            }]})
-            self._put(f"{ns}/pose", "geometry_msgs/PoseStamped", tn[k],
-                      {"header": h, "pose": pose})
+            tf = _Cdr()
+            tf.u32(1)
+            tf.header(tn[k], WORLD_FRAME)
+            tf.string(child)
+            tf.f64(p[k])
+            tf.f64(q[k])
+            self._put(f"{ns}/tf", "tf2_msgs/TFMessage", tn[k], tf)
+            ps = _Cdr()
+            ps.header(tn[k], WORLD_FRAME)
+            ps.f64(p[k])
+            ps.f64(q[k])
+            self._put(f"{ns}/pose", "geometry_msgs/PoseStamped", tn[k], ps)
 
     def add_path(self, ns: str, t: float, points: Any, *, name: str = "trail") -> None:
         """A path (the trail flown so far) at one time, as ``nav_msgs/Path``.
@@ -321,32 +383,50 @@ class McapLog:
         name : str
             Last part of the topic name.
         """
-        tn = int(_times_ns(t)[0])
-        p = _points3(np.reshape(points, (-1, np.shape(points)[-1])), "points")
-        h = self._header(tn)
-        poses = [{"header": h, "pose": {"position": _xyz(r), "orientation": _quat(_IDENTITY)}}
-                 for r in p]
-        self._put(f"{ns}/{name}", "nav_msgs/Path", tn, {"header": h, "poses": poses})
+        tn = _time_ns(t)
+        p = _points3(points, "points") if np.size(points) else np.zeros((0, 3))
+        m = _Cdr()
+        m.header(tn, WORLD_FRAME)
+        m.u32(len(p))
+        for r in p:
+            m.header(tn, WORLD_FRAME)
+            m.f64(r)
+            m.f64(_IDENTITY)
+        self._put(f"{ns}/{name}", "nav_msgs/Path", tn, m)
 
-    def _marker(self, t_ns: int, ns: str, mid: int, kind: int, *, center: Any = (0, 0, 0),
-                scale: Any = (1, 1, 1), color: Sequence[float], points: Any = (),
-                action: int = 0) -> dict[str, Any]:
-        c = _points3(np.asarray(center, dtype=np.float64), "center")
-        pts = [_xyz(r) for r in _points3(np.reshape(points, (-1, 3)) if len(points) else
-                                         np.zeros((0, 3)), "points")]
-        return {"header": self._header(t_ns), "ns": ns, "id": mid, "type": kind,
-                "action": action,
-                "pose": {"position": _xyz(c), "orientation": _quat(_IDENTITY)},
-                "scale": _xyz(np.asarray(scale, dtype=np.float64)),
-                "color": dict(zip("rgba", map(float, color), strict=True)),
-                "lifetime": {"sec": 0, "nanosec": 0}, "frame_locked": False,
-                "points": pts, "colors": [], "text": "", "mesh_resource": "",
-                "mesh_use_embedded_materials": False}
+    @staticmethod
+    def _marker(m: _Cdr, t_ns: int, ns: str, mid: int, kind: int, *,
+                center: Any = (0.0, 0.0, 0.0), scale: Any = (1.0, 1.0, 1.0),
+                color: Sequence[float] = (0.0, 0.0, 0.0, 0.0), points: Any = None,
+                action: int = 0) -> None:
+        m.header(t_ns, WORLD_FRAME)
+        m.string(ns)
+        m.i32(mid)
+        m.i32(kind)
+        m.i32(action)
+        m.f64(_points3(center, "center", 1)[0])
+        m.f64(_IDENTITY)
+        m.f64(scale)
+        m.f32(color)
+        m.i32(0)   # lifetime 0: forever
+        m.u32(0)
+        m.u8(0)    # frame_locked
+        pts = np.zeros((0, 3)) if points is None else points
+        m.u32(len(pts))
+        m.f64(pts)
+        m.u32(0)   # colors
+        m.string("")   # text
+        m.string("")   # mesh_resource
+        m.u8(0)
 
-    def _markers(self, topic: str, t_ns: int, markers: list[dict[str, Any]]) -> None:
-        clear = self._marker(t_ns, "", 0, 0, color=(0, 0, 0, 0), action=_DELETEALL)
-        self._put(topic, "visualization_msgs/MarkerArray", t_ns,
-                  {"markers": [clear] + markers})
+    def _markers(self, topic: str, t_ns: int, items: list[dict[str, Any]]) -> None:
+        """A MarkerArray that first deletes every marker of the topic, then adds ``items``."""
+        m = _Cdr()
+        m.u32(1 + len(items))
+        self._marker(m, t_ns, "", 0, _ARROW, action=_DELETEALL)
+        for it in items:
+            self._marker(m, t_ns, **it)
+        self._put(topic, "visualization_msgs/MarkerArray", t_ns, m)
 
     def add_curve(self, ns: str, t: float, points: Any, *, width: float = 0.03) -> None:
         """The curve at one time, as one line strip (replacing the previous one).
@@ -362,11 +442,11 @@ class McapLog:
         width : float
             Line width, m.
         """
-        tn = int(_times_ns(t)[0])
+        tn = _time_ns(t)
         p = _points3(points, "points")
-        m = self._marker(tn, "curve", 0, _LINE_STRIP, scale=(width, 0, 0),
-                         color=_COLORS["curve"], points=p.reshape(-1, 3))
-        self._markers(f"{ns}/curve", tn, [m])
+        self._markers(f"{ns}/curve", tn, [dict(ns="curve", mid=0, kind=_LINE_STRIP,
+                                               scale=(width, 0.0, 0.0),
+                                               color=_COLORS["curve"], points=p)])
 
     def add_obstacles(self, ns: str, t: float, obstacles: Sequence[Mapping[str, Any]]
                       ) -> None:
@@ -385,30 +465,26 @@ class McapLog:
             ``polygon`` (``vertices``, drawn as a closed line) -- the descriptions of
             ``registry.obstacle_geometry``.
         """
-        tn = int(_times_ns(t)[0])
+        tn = _time_ns(t)
         col = _COLORS["obstacle"]
-        out = []
+        out: list[dict[str, Any]] = []
         for i, ob in enumerate(obstacles):
             kind = ob.get("kind")
-            if kind == "sphere":
-                r = 2 * float(ob["radius"])
+            base = dict(ns="obstacles", mid=i, color=col)
+            if kind in ("sphere", "cylinder"):
+                d = 2 * float(ob["radius"])
                 flat = len(ob["center"]) == 2
-                out.append(self._marker(tn, "obstacles", i, _CYLINDER if flat else _SPHERE,
-                                        center=ob["center"], color=col,
-                                        scale=(r, r, r / 2 if flat else r)))
-            elif kind == "cylinder":
-                r = 2 * float(ob["radius"])
-                out.append(self._marker(tn, "obstacles", i, _CYLINDER, center=ob["center"],
-                                        scale=(r, r, float(ob["height"])), color=col))
+                h = float(ob["height"]) if kind == "cylinder" else (d / 2 if flat else d)
+                out.append(dict(base, kind=_SPHERE if kind == "sphere" and not flat
+                                else _CYLINDER, center=ob["center"], scale=(d, d, h)))
             elif kind == "box":
                 he = np.asarray(ob["half_extents"], dtype=np.float64)
                 size = 2 * (he if len(he) == 3 else np.append(he, 0.5 * he.min()))
-                out.append(self._marker(tn, "obstacles", i, _CUBE, center=ob["center"],
-                                        scale=size, color=col))
+                out.append(dict(base, kind=_CUBE, center=ob["center"], scale=size))
             elif kind == "polygon":
                 v = _points3(ob["vertices"], f"obstacles[{i}].vertices")
-                out.append(self._marker(tn, "obstacles", i, _LINE_STRIP, color=col,
-                                        scale=(0.03, 0, 0), points=np.vstack([v, v[:1]])))
+                out.append(dict(base, kind=_LINE_STRIP, scale=(0.03, 0.0, 0.0),
+                                points=np.vstack([v, v[:1]])))
             else:
                 raise TypeError(f"obstacles[{i}].kind: expected sphere, cylinder, box or "
                                 f"polygon, got {kind!r}")
@@ -428,16 +504,17 @@ class McapLog:
         vectors : array_like, shape (G, 3) or (G, 2)
             The arrows, m (tail to head).
         """
-        tn = int(_times_ns(t)[0])
-        p = _points3(points, "points").reshape(-1, 3)
-        v = _points3(vectors, "vectors").reshape(-1, 3)
+        tn = _time_ns(t)
+        p = _points3(points, "points")
+        v = _points3(vectors, "vectors")
         if v.shape != p.shape:
             raise ValueError(f"Expected `vectors` to have the shape of `points` {p.shape}, "
                              f"got {v.shape}")
         length = np.linalg.norm(v, axis=-1)
-        shaft = 0.08 * float(np.max(length)) if len(length) and np.max(length) > 0 else 0.01
-        out = [self._marker(tn, "field", i, _ARROW, scale=(shaft, 2 * shaft, 2 * shaft),
-                            color=_COLORS["field"], points=np.stack([p[i], p[i] + v[i]]))
+        top = float(np.max(length, initial=0.0, where=np.isfinite(length)))
+        shaft = 0.08 * top if top > 0 else 0.01
+        out = [dict(ns="field", mid=i, kind=_ARROW, scale=(shaft, 2 * shaft, 2 * shaft),
+                    color=_COLORS["field"], points=np.stack([p[i], p[i] + v[i]]))
                for i in range(len(p)) if np.all(np.isfinite(v[i]))]
         self._markers(f"{ns}/field", tn, out)
 
@@ -459,24 +536,31 @@ class McapLog:
         tn = _times_ns(t)
         K = len(tn)
         a = np.asarray(values, dtype=np.float64)
-        if a.ndim == 0 and K == 1:
-            a = a.reshape(1)
+        if np.ndim(t) == 0:
+            a = a[None]
         if a.ndim == 0 or a.shape[0] != K:
             raise ValueError(f"Expected `values` of {name!r} to have shape ({K}, ...), got "
-                             f"{a.shape}")
+                             f"{np.shape(values)}")
         topic = f"{ns}/{name}"
         if a.ndim == 1:
             for k in range(K):
-                self._put(topic, "std_msgs/Float64", tn[k], {"data": float(a[k])})
+                m = _Cdr()
+                m.f64(a[k])
+                self._put(topic, "std_msgs/Float64", tn[k], m)
             return
         shape = a.shape[1:]
-        strides = [int(np.prod(shape[i:])) for i in range(len(shape))]
-        dims = [{"label": f"dim{i}", "size": int(s), "stride": st}
-                for i, (s, st) in enumerate(zip(shape, strides, strict=True))]
         flat = a.reshape(K, -1)
         for k in range(K):
-            self._put(topic, "std_msgs/Float64MultiArray", tn[k],
-                      {"layout": {"dim": dims, "data_offset": 0}, "data": flat[k].tolist()})
+            m = _Cdr()
+            m.u32(len(shape))
+            for i, size in enumerate(shape):
+                m.string(f"dim{i}")
+                m.u32(int(size))
+                m.u32(int(np.prod(shape[i:])))
+            m.u32(0)   # data_offset
+            m.u32(flat.shape[1])
+            m.f64(flat[k])
+            self._put(topic, "std_msgs/Float64MultiArray", tn[k], m)
 
     def add_attachment(self, name: str, data: bytes | str, media_type: str, *,
                        t: float = 0.0) -> None:
@@ -494,7 +578,7 @@ class McapLog:
             Log time of the attachment, s.
         """
         raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
-        tn = int(_times_ns(t)[0])
+        tn = _time_ns(t)
         self._writer.add_attachment(create_time=tn, log_time=tn, name=name,
                                     media_type=media_type, data=raw)
 
@@ -838,3 +922,30 @@ def layout(namespace: str = "/main") -> dict[str, Any]:
     text = LAYOUT_FILE.read_text("utf-8")
     return json.loads(text.replace('"/main/', f'"{namespace}/').replace(
         '"main/robot"', f'"{namespace.strip("/")}/robot"'))
+
+
+def log_run_folder(folder: str | Path, metrics: dict[str, Any]) -> Path | None:
+    """``run.mcap`` of a run folder being written (the hook of ``write_run_folder``).
+
+    Without the ``mcap`` package the log is skipped and a note saying what to install is
+    added to ``metrics["notes"]`` (the run folder is still complete without it).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The run folder (``timeseries.npz`` and ``scenario.yaml`` written).
+    metrics : dict
+        The metrics (``metrics.json`` is written after the log).
+
+    Returns
+    -------
+    Path or None
+        The log, or None when ``mcap`` is not installed.
+    """
+    import importlib.util
+
+    if importlib.util.find_spec("mcap") is None:
+        metrics.setdefault("notes", []).append(
+            f"run.mcap not written: the mcap package is missing ({MCAP_EXTRA})")
+        return None
+    return write_run_log(folder, metrics=metrics)

@@ -8,6 +8,7 @@ with an error leaves no folder that looks complete)::
     scenario.yaml      the scenario as run (after --duration)
     *.png              the figures of the thesis section
     animation.gif      robot and curve over time
+    run.mcap           the run as an MCAP log (vfnav.adapters.mcap), unless skipped
     report.html        figures, metrics, checks and an interactive 3D view (works offline)
 
 Layout of ``timeseries.npz`` (``numpy.load``); one group of arrays per trace ``<trace>``
@@ -781,8 +782,8 @@ def _check_out_dir(out: Path) -> None:
                                  "folder (no metrics.json): choose another folder")
 
 
-def write_run_folder(outcome: Outcome, out: str | Path, *, animation: bool | None = None
-                     ) -> Path:
+def write_run_folder(outcome: Outcome, out: str | Path, *, animation: bool | None = None,
+                     mcap: bool = True) -> Path:
     """Write the run folder of an outcome, atomically (temporary folder, then rename).
 
     Parameters
@@ -794,6 +795,8 @@ def write_run_folder(outcome: Outcome, out: str | Path, *, animation: bool | Non
         non-empty folder is refused.
     animation : bool, optional
         Override ``outputs.animation``.
+    mcap : bool
+        Write ``run.mcap`` (:mod:`vfnav.adapters.mcap`).
 
     Returns
     -------
@@ -821,6 +824,10 @@ def write_run_folder(outcome: Outcome, out: str | Path, *, animation: bool | Non
             gif = plotting.save_animation(outcome, tmp / "animation.gif",
                                           frames=scn.outputs.frames)
         report.write_report(outcome, tmp, figures=figures, animation=gif)
+        if mcap:
+            from ..adapters.mcap import log_run_folder
+
+            log_run_folder(tmp, outcome.metrics)
         # metrics.json last: its presence marks a complete folder
         (tmp / "metrics.json").write_text(json.dumps(outcome.metrics, indent=2), "utf-8")
         if out.exists():
@@ -837,7 +844,8 @@ def write_run_folder(outcome: Outcome, out: str | Path, *, animation: bool | Non
 
 
 def run_scenario(scn: S.Scenario, out: str | Path, *, duration: float | None = None,
-                 progress: bool = False, animation: bool | None = None) -> Outcome:
+                 progress: bool = False, animation: bool | None = None,
+                 mcap: bool = True) -> Outcome:
     """Simulate a scenario and write its run folder.
 
     Parameters
@@ -852,6 +860,8 @@ def run_scenario(scn: S.Scenario, out: str | Path, *, duration: float | None = N
         Show a progress bar on stderr.
     animation : bool, optional
         Override ``outputs.animation``.
+    mcap : bool
+        Write ``run.mcap``.
 
     Returns
     -------
@@ -859,7 +869,7 @@ def run_scenario(scn: S.Scenario, out: str | Path, *, duration: float | None = N
         The outcome (``outcome.passed`` says whether every check passed).
     """
     outcome = simulate_scenario(scn, duration=duration, progress=progress)
-    write_run_folder(outcome, out, animation=animation)
+    write_run_folder(outcome, out, animation=animation, mcap=mcap)
     return outcome
 
 
