@@ -70,23 +70,27 @@ def test_every_array_of_the_time_series_is_a_signal_to_the_step(run_dir, log):
     assert list(traces) == ["main"]
     arrays = traces["main"]
     t_ns = np.round(arrays["t"] * 1e9).astype(np.int64)
+    fields = json.loads(log["metadata"]["vfnav"]["fields"])
     keys = [k for k in arrays if k != "t"]
     assert {"x", "u", "u_command", "D", "D_o", "signals/D", "signals/s"} <= set(keys)
+    for topic in ("state", "signals"):
+        msgs = log["topics"][f"/main/{topic}"]
+        assert len(msgs) == len(t_ns), topic
+        assert np.array_equal([m[0] for m in msgs], t_ns), topic
+        assert np.array_equal([m[1] for m in msgs], t_ns), topic
+        assert {m[2] for m in msgs} == {"vfnav_msgs/msg/Signals" if topic == "state"
+                                        else "vfnav_msgs/msg/Signals2"}
     for key in keys:
-        msgs = log["topics"][f"/main/{key}"]
-        v = arrays[key].reshape(len(t_ns), -1)
-        assert len(msgs) == len(t_ns), key
-        assert np.array_equal([m[0] for m in msgs], t_ns), key
-        assert np.array_equal([m[1] for m in msgs], t_ns), key
-        scalar = arrays[key].ndim == 1
-        assert {m[2] for m in msgs} == {"std_msgs/msg/Float64" if scalar
-                                        else "std_msgs/msg/Float64MultiArray"}
-        got = np.array([[m[3].data] if scalar else list(m[3].data) for m in msgs])
+        topic, name = ("signals", key[8:]) if key.startswith("signals/") else ("state", key)
+        field = fields[f"main/{topic}"][name]
+        assert field == field.lower()   # ROS 2 field names
+        got = np.array([np.atleast_1d(getattr(m[3], field))
+                        for m in log["topics"][f"/main/{topic}"]])
         # float64 values travel as their 8 bytes and come back exact; 1e-9 is the bar
-        np.testing.assert_allclose(got, v, rtol=0, atol=1e-9, equal_nan=True, err_msg=key)
-        if not scalar:
-            dims = msgs[0][3].layout.dim
-            assert [d.size for d in dims] == list(arrays[key].shape[1:])
+        np.testing.assert_allclose(got, arrays[key].reshape(len(t_ns), -1), rtol=0,
+                                   atol=1e-9, equal_nan=True, err_msg=key)
+    assert fields["main/state"]["D"] == "d" and fields["main/signals"]["Phi_T_norm"] == \
+        "phi_t_norm"
 
 
 def test_pose_and_transform_follow_the_robot(run_dir, log):
@@ -149,7 +153,7 @@ def test_runs_and_starts_get_their_own_namespaces(tmp_path):
     topics = _read(out / "run.mcap")["topics"]
     for ns in ("/sv_closest", "/sv_elsewhere"):
         assert f"{ns}/curve" in topics and f"{ns}/tf" in topics
-        assert f"{ns}/signals/s_v" in topics
+        assert f"{ns}/signals" in topics and f"{ns}/state" in topics
     assert vm.topic_namespace("vector-field#2") == "/vector_field/start2"
     assert vm.topic_namespace("3d") == "/_3d"
 
@@ -168,7 +172,7 @@ def test_truncated_and_corrupted_files_are_detected(run_dir, tmp_path):
     # an uncompressed log with one byte flipped inside a chunk: the chunk's CRC catches it
     path = tmp_path / "plain.mcap"
     with vm.McapLog(path, compression="none") as lg:
-        lg.add_signal("/a", "D", np.arange(50) * 0.1, np.linspace(0, 1, 50))
+        lg.add_signals("/a", np.arange(50) * 0.1, {"D": np.linspace(0, 1, 50)})
     raw = bytearray(path.read_bytes())
     ci = make_reader(io.BytesIO(bytes(raw))).get_summary().chunk_indexes[0]
     raw[ci.chunk_start_offset + ci.chunk_length - 40] ^= 0xFF
@@ -198,14 +202,21 @@ def test_live_use_one_step_at_a_time(tmp_path):
         for k in range(5):   # a robot logging as it goes, steps out of order within a flush
             t = 0.1 * (4 - k)
             lg.add_poses("/robot", t, [t, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0])
-            lg.add_signal("/robot", "beta", t, 2 * t)
+            lg.add_signals("/robot", t, {"beta": 2 * t, "rates": [t, 0.0, -t]})
         lg.add_obstacles("/robot", 0.0, [{"kind": "cylinder", "center": [1, 2, 0],
                                           "radius": 0.5, "height": 2.0}])
     topics = _read(path)["topics"]
-    times = [m[0] for m in topics["/robot/beta"]]
+    times = [m[0] for m in topics["/robot/signals"]]
     assert times == sorted(times) and len(times) == 5
-    assert [m[3].data for m in topics["/robot/beta"]] == pytest.approx(
+    assert [m[3].rates[2] for m in topics["/robot/signals"]] == pytest.approx(
+        [-1e-9 * t for t in times], abs=1e-9)   # log times are t rounded to 1 ns
+    assert [m[3].beta for m in topics["/robot/signals"]] == pytest.approx(
         [2e-9 * t for t in times], abs=2e-9)   # log times are t rounded to 1 ns; beta = 2 t
+    lg = vm.McapLog(tmp_path / "z.mcap")
+    lg.add_signals("/r", 0.0, {"beta": 1.0})
+    with pytest.raises(ValueError, match="names and shapes"):
+        lg.add_signals("/r", 0.1, {"beta": 1.0, "D": 2.0})
+    lg.abort()
     with pytest.raises(TypeError, match="kind"):
         vm.McapLog(tmp_path / "x.mcap").add_obstacles("/r", 0.0, [{"kind": "cone"}])
     with pytest.raises(ValueError, match="position"):
@@ -229,7 +240,12 @@ def test_layout_is_an_importable_layout_for_the_run_topics(log):
     assert set(three_d["topics"]) <= set(log["topics"])
     plotted = {p["value"].split(".")[0] for k, v in lay["configById"].items()
                if k.startswith("Plot!") for p in v["paths"]}
-    assert {"/main/D", "/main/u_command"} <= plotted & set(log["topics"])
+    assert {"/main/state"} <= plotted & set(log["topics"])
+    state = log["topics"]["/main/state"][0][3]
+    for v in lay["configById"].values():   # the plotted fields of /main/state exist
+        for path in v.get("paths", []):
+            if path["value"].startswith("/main/state."):
+                assert hasattr(state, path["value"].split(".")[1].split("[")[0]), path
     assert vm.layout("/other")["configById"]["3D!vfnav3d"]["followTf"] == "other/robot"
 
 

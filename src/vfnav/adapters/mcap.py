@@ -26,11 +26,14 @@ start, ``/<run>/start<k>`` for the k-th start of a run with several):
 - ``/<ns>/trail`` (``nav_msgs/Path``): the path flown so far, at :data:`TRAIL_RATE`;
 - ``/<ns>/field`` (``visualization_msgs/MarkerArray``): unit field arrows on a grid around the
   guided point, at :data:`FIELD_RATE` (2D and 3D curves);
-- ``/<ns>/<key>`` (``std_msgs/Float64`` for scalars, ``std_msgs/Float64MultiArray`` for
-  vectors and matrices, row-major): every array of the trace in ``timeseries.npz``, one
-  message per step, ``<key>`` as in the npz (``D``, ``x``, ``u``, ``u_command``,
-  ``signals/speed_error``, ``signals/body_rates``, ``extras/tool`` ...); a plot panel picks
-  ``/main/D.data`` or ``/main/signals/body_rates.data[0]``;
+- ``/<ns>/state`` and ``/<ns>/signals``: every array of the trace in ``timeseries.npz``, one
+  message per step (a generated ``vfnav_msgs/msg/Signals`` of float64 fields, see
+  :meth:`McapLog.add_signals`): ``state`` holds ``x``, ``position``, ``u``, ``u_command``,
+  ``D`` (as ``d``), ``D_o``, ``extras/*``; ``signals`` the controller's signals (``D`` as the
+  field saw it, ``s``, ``speed_error``, ``beta``, ``thrust``, ``body_rates`` ...). A plot panel
+  picks ``/main/state.d`` or ``/main/signals.body_rates[0]``. One message for all signals of a
+  step, not a topic per signal, keeps the log's cost a few percent of a run; the metadata
+  record lists each signal's field name;
 - ``/<run>/curve`` (``MarkerArray``, one line strip): the curve at t = 0, and at
   :data:`CURVE_RATE` when it moves;
 - ``/<run>/obstacles`` (``MarkerArray``: spheres, cubes, cylinders, closed line strips): the
@@ -246,6 +249,39 @@ def _points3(p: Any, name: str, k: int | None = None) -> np.ndarray:
     return a
 
 
+def _stamped(prefix: _Cdr, t_ns: np.ndarray, frame: str, values: np.ndarray,
+             child: str | None = None) -> list[bytes]:
+    """K messages ``prefix, header(t_k, frame)[, child], float64 values[k]``: the layout is the
+    same for every k (constant strings), so one message is laid out with :class:`_Cdr` and the
+    times and numbers are written into copies of it."""
+    m = _Cdr()
+    m.b = bytearray(prefix.b)
+    m._align(4)
+    at = len(m.b)
+    m.header(0, frame)
+    if child is not None:
+        m.string(child)
+    m._align(8)
+    K = len(t_ns)
+    buf = np.tile(np.frombuffer(bytes(m.b), np.uint8), (K, 1))
+    sec, nsec = np.divmod(t_ns, 1_000_000_000)
+    buf[:, at:at + 4] = sec.astype("<i4").view(np.uint8).reshape(K, 4)
+    buf[:, at + 4:at + 8] = nsec.astype("<u4").view(np.uint8).reshape(K, 4)
+    vals = np.ascontiguousarray(values, "<f8").reshape(K, -1).view(np.uint8)
+    rows = np.hstack([buf, vals])
+    return [r.tobytes() for r in rows]
+
+
+def _field_name(name: str, taken: set[str]) -> str:
+    """A ROS 2 field name for ``name`` (lower case, ``_`` between words), not in ``taken``."""
+    f = re.sub(r"_+", "_", re.sub(r"\W", "_", name, flags=re.ASCII).lower()).strip("_")
+    f = f if f and f[0].isalpha() else f"f_{f}".rstrip("_")
+    out, i = f, 2
+    while out in taken:
+        out, i = f"{f}_{i}", i + 1
+    return out
+
+
 class McapLog:
     """A MCAP log of ROS 2 messages: poses, trails, curves, obstacles, field arrows, signals.
 
@@ -293,7 +329,9 @@ class McapLog:
 
         self._writer = Writer(self._file, compression=kinds[compression])
         self._writer.start(profile="ros2", library=f"vfnav {__version__}")
-        self._schemas: dict[str, int] = {}
+        self._schemas: dict[tuple[str, str], int] = {}
+        self._fields: dict[str, tuple[tuple[str, tuple[int, ...]], ...]] = {}
+        self._names: dict[str, str] = {}
         self._channels: dict[str, int] = {}
         self._pending: list[tuple[int, int, int, bytes]] = []
         self._buffer = int(buffer)
@@ -301,21 +339,30 @@ class McapLog:
         self.closed = False
 
     # ----------------------------------------------------------------- plumbing
-    def _channel(self, topic: str, name: str) -> int:
+    def _channel(self, topic: str, name: str, text: str | None = None) -> int:
+        """The channel of ``topic`` with schema ``name`` (a ``_DEFS`` type, or a generated
+        definition ``text``); a topic keeps the schema it was first given."""
         if topic not in self._channels:
-            if name not in self._schemas:
-                self._schemas[name] = self._writer.register_schema(
-                    _schema_name(name), "ros2msg", _msgdef(name).encode("utf-8"))
+            text = _msgdef(name) if text is None else text
+            if (name, text) not in self._schemas:
+                self._schemas[(name, text)] = self._writer.register_schema(
+                    _schema_name(name), "ros2msg", text.encode("utf-8"))
             self._channels[topic] = self._writer.register_channel(
-                topic, "cdr", self._schemas[name])
+                topic, "cdr", self._schemas[(name, text)])
         return self._channels[topic]
 
     def _put(self, topic: str, name: str, t_ns: int, msg: _Cdr) -> None:
+        self._put_many(topic, name, np.array([t_ns]), [bytes(msg.b)])
+
+    def _put_many(self, topic: str, name: str, t_ns: np.ndarray, data: Sequence[bytes],
+                  text: str | None = None) -> None:
         if self.closed:
             raise ValueError(f"the log {self.path} is closed")
-        self._pending.append((int(t_ns), self._seq, self._channel(topic, name),
-                              bytes(msg.b)))
-        self._seq += 1
+        cid = self._channel(topic, name, text)
+        seq = self._seq
+        self._pending.extend(zip(t_ns.tolist(), range(seq, seq + len(data)),
+                                 [cid] * len(data), data, strict=True))
+        self._seq += len(data)
         if len(self._pending) >= self._buffer:
             self.flush()
 
@@ -355,19 +402,13 @@ class McapLog:
             raise ValueError(f"Expected `quaternion` to have shape ({K}, 4), got "
                              f"{np.shape(quaternion)}")
         child = child_frame or f"{ns.strip('/')}/robot"
-        for k in range(K):
-            tf = _Cdr()
-            tf.u32(1)
-            tf.header(tn[k], WORLD_FRAME)
-            tf.string(child)
-            tf.f64(p[k])
-            tf.f64(q[k])
-            self._put(f"{ns}/tf", "tf2_msgs/TFMessage", tn[k], tf)
-            ps = _Cdr()
-            ps.header(tn[k], WORLD_FRAME)
-            ps.f64(p[k])
-            ps.f64(q[k])
-            self._put(f"{ns}/pose", "geometry_msgs/PoseStamped", tn[k], ps)
+        pq = np.column_stack([p, q])
+        tf = _Cdr()
+        tf.u32(1)   # one transform
+        self._put_many(f"{ns}/tf", "tf2_msgs/TFMessage", tn,
+                       _stamped(tf, tn, WORLD_FRAME, pq, child))
+        self._put_many(f"{ns}/pose", "geometry_msgs/PoseStamped", tn,
+                       _stamped(_Cdr(), tn, WORLD_FRAME, pq))
 
     def add_path(self, ns: str, t: float, points: Any, *, name: str = "trail") -> None:
         """A path (the trail flown so far) at one time, as ``nav_msgs/Path``.
@@ -518,49 +559,69 @@ class McapLog:
                for i in range(len(p)) if np.all(np.isfinite(v[i]))]
         self._markers(f"{ns}/field", tn, out)
 
-    def add_signal(self, ns: str, name: str, t: Any, values: Any) -> None:
-        """A numeric signal, one message per time, on topic ``<ns>/<name>``.
+    def add_signals(self, ns: str, t: Any, signals: Mapping[str, Any], *,
+                    topic: str = "signals") -> dict[str, str]:
+        """Numeric signals, one message per time holding all of them, on ``<ns>/<topic>``.
+
+        The message type (``vfnav_msgs/msg/Signals``, with a number when a file holds several
+        different ones) is generated from the signals: a ``float64`` field per scalar signal,
+        a ``float64[n]`` per vector or matrix (row-major). ROS 2 field names are lower case, so
+        each name is lowercased with ``/`` and other signs as ``_`` (``D`` -> ``d``,
+        ``signals/R_r`` -> ``signals_r_r``; a clash gets ``_2``); the definition keeps the
+        original name and shape in a comment. Later calls on the topic (a live robot, step by
+        step) must give the same names and shapes.
 
         Parameters
         ----------
         ns : str
             Topic namespace.
-        name : str
-            Signal name (``D``, ``signals/body_rates``); may contain ``/``.
         t : float or array_like, shape (K,)
             Times, s.
-        values : array_like, shape (K,) or (K, ...)
-            Values: scalars as ``std_msgs/Float64`` (field ``data``), anything else as
-            ``std_msgs/Float64MultiArray`` (row-major ``data``, the shape in ``layout.dim``).
+        signals : mapping of str to array_like, each shape (K,) or (K, ...)
+            The signals (for one time: scalars and arrays of any shape).
+        topic : str
+            Last part of the topic name.
+
+        Returns
+        -------
+        dict
+            Field name of each signal.
         """
         tn = _times_ns(t)
         K = len(tn)
-        a = np.asarray(values, dtype=np.float64)
-        if np.ndim(t) == 0:
-            a = a[None]
-        if a.ndim == 0 or a.shape[0] != K:
-            raise ValueError(f"Expected `values` of {name!r} to have shape ({K}, ...), got "
-                             f"{np.shape(values)}")
-        topic = f"{ns}/{name}"
-        if a.ndim == 1:
-            for k in range(K):
-                m = _Cdr()
-                m.f64(a[k])
-                self._put(topic, "std_msgs/Float64", tn[k], m)
-            return
-        shape = a.shape[1:]
-        flat = a.reshape(K, -1)
-        for k in range(K):
-            m = _Cdr()
-            m.u32(len(shape))
-            for i, size in enumerate(shape):
-                m.string(f"dim{i}")
-                m.u32(int(size))
-                m.u32(int(np.prod(shape[i:])))
-            m.u32(0)   # data_offset
-            m.u32(flat.shape[1])
-            m.f64(flat[k])
-            self._put(topic, "std_msgs/Float64MultiArray", tn[k], m)
+        one = np.ndim(t) == 0
+        cols, spec = [], []
+        for name, v in signals.items():
+            a = np.asarray(v, dtype=np.float64)
+            a = a[None] if one else a
+            if a.ndim == 0 or a.shape[0] != K:
+                raise ValueError(f"Expected signal {name!r} to have shape ({K}, ...), got "
+                                 f"{np.shape(v)}")
+            cols.append(a.reshape(K, -1))
+            spec.append((str(name), a.shape[1:]))
+        full = f"{ns}/{topic}"
+        spec_t = tuple(spec)
+        if full in self._fields and self._fields[full] != spec_t:
+            raise ValueError(f"`signals` of {full}: expected the names and shapes "
+                             f"{self._fields[full]}, got {spec_t}")
+        self._fields[full] = spec_t
+        fields: dict[str, str] = {}
+        lines = []
+        for name, shape in spec:
+            f = _field_name(name, set(fields.values()))
+            fields[name] = f
+            n = int(np.prod(shape))
+            typ = "float64" if not shape else f"float64[{n}]"
+            lines.append(f"{typ} {f}  # {name}, shape {tuple(shape)}\n")
+        text = "".join(lines)
+        if text not in self._names:
+            self._names[text] = "vfnav_msgs/Signals" + (str(len(self._names) + 1)
+                                                        if self._names else "")
+        # every field is float64 and the first sits at offset 0: the body is the row's bytes
+        body = np.ascontiguousarray(np.hstack(cols) if cols else np.zeros((K, 0)), "<f8")
+        head = b"\x00\x01\x00\x00"
+        self._put_many(full, self._names[text], tn, [head + r.tobytes() for r in body], text)
+        return fields
 
     def add_attachment(self, name: str, data: bytes | str, media_type: str, *,
                        t: float = 0.0) -> None:
@@ -813,9 +874,10 @@ def write_run_log(folder: str | Path, out: str | Path | None = None, *,
 
     with McapLog(out) as log:
         t_end = max(float(a["t"][-1]) for a in traces.values() if len(a["t"]))
-        fields: dict[str, tuple[Any, float, bool]] = {}
+        geo: dict[str, tuple[Any, float, bool]] = {}
         for label, rc in runs.items():
-            fields[label] = _run_geometry(log, topic_namespace(label), rc, t_end)
+            geo[label] = _run_geometry(log, topic_namespace(label), rc, t_end)
+        fields: dict[str, dict[str, str]] = {}
         topics: dict[str, str] = {}
         for label, arrays in traces.items():
             ns = topic_namespace(label)
@@ -827,10 +889,14 @@ def write_run_log(folder: str | Path, out: str | Path | None = None, *,
             p, q = _pose(arrays, rc.robot.type if rc is not None else None)
             log.add_poses(ns, t, p, q)
             _trail(log, ns, t, p)
-            for key, v in arrays.items():
-                if key != "t" and v.dtype.kind in "fiub" and v.ndim >= 1 and len(v) == len(t):
-                    log.add_signal(ns, key, t, v)
-            fg = fields.get(label.partition("#")[0])
+            series = {k: v for k, v in arrays.items()
+                      if k != "t" and v.dtype.kind in "fiub" and v.ndim >= 1 and len(v) == len(t)}
+            state = {k: v for k, v in series.items() if not k.startswith("signals/")}
+            sig = {k[len("signals/"):]: v for k, v in series.items() if k.startswith("signals/")}
+            fields[label + "/state"] = log.add_signals(ns, t, state, topic="state")
+            if sig:
+                fields[label + "/signals"] = log.add_signals(ns, t, sig, topic="signals")
+            fg = geo.get(label.partition("#")[0])
             if field and fg is not None and fg[0] is not None and \
                     arrays["position"].shape[1] in (2, 3):
                 _field_arrows(log, ns, fg[0], t, arrays["position"], fg[1], fg[2])
@@ -842,7 +908,8 @@ def write_run_log(folder: str | Path, out: str | Path | None = None, *,
         meta = {"library": f"vfnav {__version__}", "traces": topics,
                 "scenario": scn.name if scn is not None else "",
                 "title": scn.title if scn is not None else "",
-                "status": str(metrics.get("status", "")) if metrics is not None else ""}
+                "status": str(metrics.get("status", "")) if metrics is not None else "",
+                "fields": fields}
         log.add_metadata("vfnav", meta)
     return out
 
