@@ -293,3 +293,22 @@ def test_export_bad_input_is_one_line_and_exit_2(case, run_dir, tmp_path, capsys
     assert main(["export", *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("vfnav: error: ")
+
+
+@pytest.mark.parametrize("frame", ["w", "wo", "wor", "worl", "world_frame"])
+def test_packed_layouts_decode_for_every_string_alignment(frame, tmp_path, monkeypatch):
+    """Poses and paths are packed for many steps at once; the frame names move the float64
+    block across the 8-byte alignment, and the independent decoder must read every case."""
+    monkeypatch.setattr(vm, "WORLD_FRAME", frame)
+    P = np.arange(12.0).reshape(4, 3)
+    with vm.McapLog(tmp_path / "a.mcap") as lg:
+        lg.add_path("/x", 0.5, P)
+        lg.add_poses("/x", [0.1, 0.2], P[:2], child_frame="c" * len(frame))
+    topics = _read(tmp_path / "a.mcap")["topics"]
+    (path,) = topics["/x/trail"]
+    got = [[q.pose.position.x, q.pose.position.y, q.pose.position.z] for q in path[3].poses]
+    assert got == P.tolist() and {q.header.frame_id for q in path[3].poses} == {frame}
+    tf = [m[3].transforms[0] for m in topics["/x/tf"]]
+    assert [[x.transform.translation.x, x.transform.translation.y, x.transform.translation.z]
+            for x in tf] == P[:2].tolist()
+    assert [x.header.stamp.nanosec for x in tf] == [100_000_000, 200_000_000]

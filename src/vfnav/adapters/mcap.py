@@ -250,10 +250,17 @@ def _points3(p: Any, name: str, k: int | None = None) -> np.ndarray:
 
 
 def _stamped(prefix: _Cdr, t_ns: np.ndarray, frame: str, values: np.ndarray,
-             child: str | None = None) -> list[bytes]:
-    """K messages ``prefix, header(t_k, frame)[, child], float64 values[k]``: the layout is the
-    same for every k (constant strings), so one message is laid out with :class:`_Cdr` and the
-    times and numbers are written into copies of it."""
+             child: str | None = None) -> np.ndarray:
+    """K items ``header(t_k, frame)[, child], float64 values[k]`` laid out after ``prefix``.
+
+    With constant strings the layout is the same for every k, so one item is laid out with
+    :class:`_Cdr` and the times and numbers are written into copies of it.
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (K, L)
+        The bytes of each item (without the prefix's).
+    """
     m = _Cdr()
     m.b = bytearray(prefix.b)
     m._align(4)
@@ -263,13 +270,18 @@ def _stamped(prefix: _Cdr, t_ns: np.ndarray, frame: str, values: np.ndarray,
         m.string(child)
     m._align(8)
     K = len(t_ns)
-    buf = np.tile(np.frombuffer(bytes(m.b), np.uint8), (K, 1))
+    buf = np.tile(np.frombuffer(bytes(m.b[len(prefix.b):]), np.uint8), (K, 1))
+    at -= len(prefix.b)
     sec, nsec = np.divmod(t_ns, 1_000_000_000)
     buf[:, at:at + 4] = sec.astype("<i4").view(np.uint8).reshape(K, 4)
     buf[:, at + 4:at + 8] = nsec.astype("<u4").view(np.uint8).reshape(K, 4)
     vals = np.ascontiguousarray(values, "<f8").reshape(K, -1).view(np.uint8)
-    rows = np.hstack([buf, vals])
-    return [r.tobytes() for r in rows]
+    return np.hstack([buf, vals])
+
+
+def _messages(prefix: _Cdr, rows: np.ndarray) -> list[bytes]:
+    head = bytes(prefix.b)
+    return [head + r.tobytes() for r in rows]
 
 
 def _field_name(name: str, taken: set[str]) -> str:
@@ -406,9 +418,10 @@ class McapLog:
         tf = _Cdr()
         tf.u32(1)   # one transform
         self._put_many(f"{ns}/tf", "tf2_msgs/TFMessage", tn,
-                       _stamped(tf, tn, WORLD_FRAME, pq, child))
+                       _messages(tf, _stamped(tf, tn, WORLD_FRAME, pq, child)))
+        ps = _Cdr()
         self._put_many(f"{ns}/pose", "geometry_msgs/PoseStamped", tn,
-                       _stamped(_Cdr(), tn, WORLD_FRAME, pq))
+                       _messages(ps, _stamped(ps, tn, WORLD_FRAME, pq)))
 
     def add_path(self, ns: str, t: float, points: Any, *, name: str = "trail") -> None:
         """A path (the trail flown so far) at one time, as ``nav_msgs/Path``.
@@ -429,10 +442,13 @@ class McapLog:
         m = _Cdr()
         m.header(tn, WORLD_FRAME)
         m.u32(len(p))
-        for r in p:
+        pq = np.column_stack([p, np.broadcast_to(_IDENTITY, (len(p), 4))])
+        if len(p) and (len(m.b) - 4) % 8:   # the first pose starts 4 bytes off: lay it alone
             m.header(tn, WORLD_FRAME)
-            m.f64(r)
-            m.f64(_IDENTITY)
+            m.f64(pq[0])
+            pq = pq[1:]
+        # each pose ends on a multiple of 8 bytes, so all the others share one layout
+        m.b += _stamped(m, np.full(len(pq), tn), WORLD_FRAME, pq).tobytes()
         self._put(f"{ns}/{name}", "nav_msgs/Path", tn, m)
 
     @staticmethod
