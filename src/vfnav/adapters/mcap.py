@@ -74,7 +74,7 @@ TRAIL_POINTS = 500
 #: Samples of a curve's line strip.
 CURVE_POINTS = 400
 #: Arrows per side of the field grid (2D: side^2 arrows, 3D: side^3).
-FIELD_SIDE = {2: 7, 3: 4}
+FIELD_SIDE = {2: 7, 3: 3}
 #: The root frame.
 WORLD_FRAME = "world"
 #: What to install for MCAP logs.
@@ -380,7 +380,7 @@ class McapLog:
 
     def flush(self) -> None:
         """Write the buffered messages, in time order (ties in the order they were added)."""
-        self._pending.sort(key=lambda m: (m[0], m[1]))
+        self._pending.sort()   # (time, sequence number, ...): the number is unique
         add = self._writer.add_message
         for t_ns, _, cid, data in self._pending:
             add(channel_id=cid, log_time=t_ns, data=data, publish_time=t_ns)
