@@ -246,7 +246,7 @@ def _write_data(outcome: Outcome, folder: Path) -> None:
     (folder / "metrics.json").write_text(json.dumps(outcome.metrics, indent=2), "utf-8")
 
 
-def _write_all(outcome: Outcome, folder: Path, animation: bool | None) -> None:
+def _write_all(outcome: Outcome, folder: Path, animation: bool | None, mcap: bool) -> None:
     from .. import report
     from .animation import save_animation
     from .figures import save_scenario_figures
@@ -259,10 +259,15 @@ def _write_all(outcome: Outcome, folder: Path, animation: bool | None) -> None:
         gif = save_animation(outcome, folder / "animation.gif", frames=scn.outputs.frames)
     report.write_report(outcome, folder, figures=figures, animation=gif)
     _write_data(outcome, folder)
+    if mcap:
+        from ..adapters.mcap import write_run_log
+
+        write_run_log(folder, metrics=outcome.metrics)
 
 
 def write_run_folder(outcome: Outcome, out: str | Path | RunFolder, *,
-                     animation: bool | None = None, force: bool = False) -> Path:
+                     animation: bool | None = None, mcap: bool = True,
+                     force: bool = False) -> Path:
     """Write the run folder of an outcome (rules in :mod:`vfnav.scenarios.run_folder`).
 
     Parameters
@@ -273,6 +278,8 @@ def write_run_folder(outcome: Outcome, out: str | Path | RunFolder, *,
         The folder, or a destination already checked with :class:`RunFolder`.
     animation : bool, optional
         Override ``outputs.animation``.
+    mcap : bool
+        Write ``run.mcap``, the run as an MCAP log (:mod:`vfnav.adapters.mcap`).
     force : bool
         Write into a non-empty folder that vfnav did not write (see :class:`RunFolder`).
 
@@ -282,6 +289,6 @@ def write_run_folder(outcome: Outcome, out: str | Path | RunFolder, *,
         The folder.
     """
     folder = out if isinstance(out, RunFolder) else RunFolder(out, force=force)
-    return folder.commit(lambda d: _write_all(outcome, d, animation),
+    return folder.commit(lambda d: _write_all(outcome, d, animation, mcap),
                          scenario=outcome.scenario.name,
                          rescue=lambda d: _write_data(outcome, d))

@@ -13,6 +13,7 @@ with an error leaves no folder that looks complete)::
     scenario.yaml      the scenario as run (after --duration)
     *.png              the figures of the thesis section
     animation.gif      robot and curve over time
+    run.mcap           the run as an MCAP log (vfnav.adapters.mcap), unless skipped
     report.html        figures, metrics, checks and an interactive 3D view (works offline)
 
 Layout of ``timeseries.npz`` (``numpy.load``); one group of arrays per trace ``<trace>``
@@ -177,8 +178,8 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
 
 def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
                  duration: float | None = None,
-                 progress: bool = False, animation: bool | None = None, force: bool = False,
-                 create_parents: bool = False) -> Outcome:
+                 progress: bool = False, animation: bool | None = None, mcap: bool = True,
+                 force: bool = False, create_parents: bool = False) -> Outcome:
     """Check the run folder, simulate a scenario and write its run folder.
 
     Parameters
@@ -194,6 +195,8 @@ def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
         Show a progress bar on stderr.
     animation : bool, optional
         Override ``outputs.animation``.
+    mcap : bool
+        Write ``run.mcap``, the run as an MCAP log.
     force : bool
         Write into a non-empty folder that vfnav did not write (when ``out`` is a path).
     create_parents : bool
@@ -211,5 +214,5 @@ def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
     except BaseException:
         folder.discard()
         raise
-    write_run_folder(outcome, folder, animation=animation)
+    write_run_folder(outcome, folder, animation=animation, mcap=mcap)
     return outcome
