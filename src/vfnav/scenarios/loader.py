@@ -353,6 +353,9 @@ def _curve_problems(c: Any, cp: str = "curve") -> tuple[list[tuple[str, str]], A
             return probs, None
     try:
         built = build_curve(c)
+    except curves.FormulaError as exc:
+        # the grammar's message: the reason, the column, and a caret under the formula
+        return [(f"{cp}.{exc.label}", str(exc).split(": ", 1)[1])], None
     except (TypeError, ValueError) as exc:
         msg = str(exc)
         path = cp

@@ -2,7 +2,7 @@
 
 Sections and their types:
 
-- ``curve``: ``named``, ``points``, ``waypoints``, ``joint_circle``
+- ``curve``: ``named``, ``points``, ``waypoints``, ``joint_circle``, ``expression``
 - ``field.gain``: ``atan``, ``rational``, ``reach_quadratic``, ``singular_aware``
 - ``robot``: ``single_integrator``, ``double_integrator``, ``quadcopter``, ``unicycle``,
   ``skid_steer``, ``joint_arm``, ``rotorpy``
@@ -84,9 +84,15 @@ def _joint_circle_curve(spec: S.JointCircleCurve) -> BuiltCurve:
     return BuiltCurve(joint_torus_curve(jc, "polyline"), joint_curve=jc, arm=arm)
 
 
+def _expression_curve(spec: S.ExpressionCurve) -> BuiltCurve:
+    return BuiltCurve(curves.Expression(spec.coords, interval=tuple(spec.interval),
+                                        closed=spec.closed, params=spec.params))
+
+
 CURVES: dict[str, Callable[[Any], BuiltCurve]] = {
     "named": _named_curve,
     "points": _points_curve,
+    "expression": _expression_curve,
     "waypoints": _waypoints_curve,
     "joint_circle": _joint_circle_curve,
 }

@@ -24,7 +24,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = [
-    "Scenario", "RunCase", "CurveSpec", "GainSpec", "RobotSpec", "ControllerSpec",
+    "Scenario", "RunCase", "CurveSpec", "ExpressionCurve", "GainSpec", "RobotSpec", "ControllerSpec",
     "DisturbanceSpec", "ObstacleSpec", "RotorPyRobot", "SE3Controller", "WindSpec", "FieldSpec",
     "Avoidance",
     "InitialSpec", "TimeSpec",
@@ -92,8 +92,23 @@ class JointCircleCurve(_Model):
     roll: Real | None = 0.0
 
 
-CurveSpec = Annotated[NamedCurve | PointsCurve | WaypointsCurve | JointCircleCurve,
-                      Field(discriminator="type")]
+class ExpressionCurve(_Model):
+    """A curve from one formula per coordinate in ``s`` (and ``t`` for a moving curve).
+
+    The formulas are read by the grammar of :mod:`vfnav.curves._expression` (numbers, ``s``,
+    ``t``, ``pi``, ``e``, the names of ``params``, ``+ - * / ^`` and the elementary functions),
+    never executed; the interval's ends may be formulas of constants (``2*pi``).
+    """
+
+    type: Literal["expression"]
+    coords: Annotated[list[str | Real], Field(min_length=2, max_length=16)]
+    interval: Annotated[list[str | Real], Field(min_length=2, max_length=2)]
+    closed: bool = False
+    params: dict[str, Real] = {}
+
+
+CurveSpec = Annotated[NamedCurve | PointsCurve | WaypointsCurve | JointCircleCurve
+                      | ExpressionCurve, Field(discriminator="type")]
 
 
 # ---------------------------------------------------------------------------- gains
