@@ -24,12 +24,12 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = [
-    "Scenario", "RunCase", "CurveSpec", "ExpressionCurve", "GainSpec", "RobotSpec", "ControllerSpec",
+    "Scenario", "RunCase", "CurveSpec", "GainSpec", "RobotSpec", "ControllerSpec",
     "DisturbanceSpec", "ObstacleSpec", "RotorPyRobot", "SE3Controller", "WindSpec", "FieldSpec",
     "Avoidance",
     "InitialSpec", "TimeSpec",
     "ConvergenceSpec", "BoundSpec", "CheckSpec", "OutputSpec", "Gate", "ScannerSpec",
-    "SECTION_OVERRIDES",
+    "SECTION_OVERRIDES", "ExpressionCurve",
 ]
 
 _TWO_PI = 2.0 * math.pi
