@@ -40,12 +40,17 @@ class MetricDef:
         How it is computed, in the notation of the thesis.
     meaning : str
         What it says, in one line.
+    full_run : bool
+        Whether its value depends on the run lasting long enough (to converge, to reach the
+        obstacles or gates); a check on it is skipped, not failed, in a run shortened below
+        the scenario's own duration (``--duration``), unless the check sets ``min_duration``.
     """
 
     worse: str
     unit: str
     formula: str
     meaning: str
+    full_run: bool = False
 
 
 _M = MetricDef
@@ -54,37 +59,40 @@ _M = MetricDef
 #: the augmented field, D_v to the virtual point s_v); t_c is ``time_to_converge``; K the
 #: control steps; ``threshold`` the scenario's convergence distance.
 METRICS: dict[str, MetricDef] = {
-    "distance_final": _M("max", "m", "D(t_K)", "distance to the curve at the end"),
+    "distance_final": _M("max", "m", "D(t_K)", "distance to the curve at the end", full_run=True),
     "distance_max": _M("max", "m", "max_k D(t_k)", "largest distance over the run"),
     "distance_max_after_convergence": _M(
         "max", "m", "max D(t_k) for t_k >= t_c + settle",
-        "largest distance once converged (plus `convergence.settle`)"),
+        "largest distance once converged (plus `convergence.settle`)", full_run=True),
     "distance_bound": _M("const", "m", "the thesis' ultimate bound ((3.38), (4.29), (5.4))",
                          "what D must stay under after the transient; null where none"),
     "distance_rms_after_transient": _M(
         "max", "m", "sqrt(mean D(t_k)^2) for t_k >= transient",
-        "RMS distance from `convergence.transient` on; null without a transient"),
+        "RMS distance from `convergence.transient` on; null without a transient", full_run=True),
     "distance_max_after_transient": _M("max", "m", "max D(t_k) for t_k >= transient",
-                                       "largest distance from `convergence.transient` on"),
+                                       "largest distance from `convergence.transient` on",
+                                       full_run=True),
     "finite": _M("all", "", "every logged value is finite",
                  "no NaN or infinity in positions, distances, inputs and signals"),
     "converged": _M("all", "", "D(t_k) <= threshold for some k and at the end",
-                    "reached the curve and is still there at the end"),
+                    "reached the curve and is still there at the end", full_run=True),
     "finished": _M("all", "", "stop reason == finished",
                    "the simulation reached its duration (it did not diverge)"),
     "time_to_converge": _M("max", "s", "t_c = min t_k with D(t_k) <= threshold",
-                           "first time the robot came within the convergence distance"),
+                           "first time the robot came within the convergence distance",
+                           full_run=True),
     "speed_error_rms": _M("max", "m/s", "sqrt(mean ||Phi(p_k, t_k) - v_k||^2)",
                           "velocity-tracking error: how far the executed velocity is from the "
                           "field's; null without a field"),
     "speed_error_max_after_convergence": _M(
         "max", "m/s", "max ||Phi - v|| for t_k >= t_c", "largest velocity-tracking error once "
-        "converged"),
+        "converged", full_run=True),
     "speed_max": _M("max", "m/s", "max ||v_k||", "largest speed of the guided point"),
     "obstacle_clearance_min": _M("min", "m", "min D_o(t_k)",
                                  "closest approach to an obstacle; null without obstacles"),
     "contour_directions": _M("union", "", "sign of (p - c) x v near each obstacle",
-                             "how obstacles were passed: cw/ccw (2D), above/below (3D)"),
+                             "how obstacles were passed: cw/ccw (2D), above/below (3D)",
+                             full_run=True),
     "feedforward_max": _M("max", "m/s", "max ||Phi_T|| (3.30)",
                           "largest feed-forward term of a moving curve"),
     "v_m": _M("const", "m/s", "max over the curve and the run of the normal speed (3.31)",
@@ -94,16 +102,17 @@ METRICS: dict[str, MetricDef] = {
     "branch_switches": _M("max", "", "count of |s*(t_k) - s*(t_k-1)| > interval / 4",
                           "jumps of the closest parameter between control steps"),
     "laps": _M("min", "", "travelled s* / length of the interval",
-               "laps of the curve travelled"),
+               "laps of the curve travelled", full_run=True),
     "dv_meets_d_time": _M("max", "s", "min t_k with |D_v - D| <= 0.02 m",
-                          "when the augmented field's own distance agrees with D"),
+                          "when the augmented field's own distance agrees with D", full_run=True),
     "gate_miss_max": _M("max", "m", "max over gates of the distance from its centre to the "
-                                    "path", "how far the drone passed from a gate centre"),
+                                    "path", "how far the drone passed from a gate centre",
+                                    full_run=True),
     "thrust_max_used": _M("max", "N", "max tau(t_k) for t_k >= t_c",
-                          "largest thrust once converged"),
+                          "largest thrust once converged", full_run=True),
     "tool_error_max_after_convergence": _M(
         "max", "m", "max distance of the tool point from its target circle for t_k >= t_c",
-        "how far the arm's tool drew from the circle"),
+        "how far the arm's tool drew from the circle", full_run=True),
     "wall_time": _M("const", "s", "wall-clock time of the simulations",
                     "how long simulating took on this machine (not the figures)"),
 }
@@ -329,8 +338,8 @@ def _resolve(limit: Any, top: Mapping[str, Any], runs: Mapping[str, Mapping[str,
 
 
 def evaluate_checks(checks: Sequence[Any], top: Mapping[str, Any],
-                    runs: Mapping[str, Mapping[str, Any]], duration: float
-                    ) -> dict[str, dict[str, Any]]:
+                    runs: Mapping[str, Mapping[str, Any]], duration: float,
+                    full_duration: float | None = None) -> dict[str, dict[str, Any]]:
     """Evaluate the scenario's checks against the metrics.
 
     Parameters
@@ -343,6 +352,9 @@ def evaluate_checks(checks: Sequence[Any], top: Mapping[str, Any],
         Per-run metrics, by label.
     duration : float
         Duration of the runs, s (checks with a larger ``min_duration`` are skipped).
+    full_duration : float, optional
+        The scenario's own duration, s, when the runs were shortened: checks on a metric
+        marked :attr:`MetricDef.full_run` without a ``min_duration`` are skipped.
 
     Returns
     -------
@@ -372,6 +384,11 @@ def evaluate_checks(checks: Sequence[Any], top: Mapping[str, Any],
             entry["passed"] = None
             entry["skipped"] = (f"applies to runs of at least {ck.min_duration:g} s; this one "
                                 f"lasted {duration:g} s")
+        elif (ck.min_duration is None and full_duration is not None
+              and duration < full_duration and METRICS[ck.metric].full_run):
+            entry["passed"] = None
+            entry["skipped"] = (f"needs the scenario's full {full_duration:g} s (to converge); "
+                                f"this run was shortened to {duration:g} s")
         elif value is None or limit is None:
             entry["passed"] = False
             entry["reason"] = "the metric has no value (e.g. the run never converged)" \
@@ -521,7 +538,7 @@ def _rotorpy_settings(scn: S.Scenario, built: list[BuiltRun]) -> dict[str, Any] 
 
 
 def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace],
-                     wall: float) -> dict[str, Any]:
+                     wall: float, full_duration: float | None = None) -> dict[str, Any]:
     """The content of ``metrics.json``: metrics per run and overall, the checks, the status.
 
     Parameters
@@ -534,6 +551,9 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
         Every simulated start.
     wall : float
         Seconds the simulations took.
+    full_duration : float, optional
+        The scenario's own duration, s, when the run was shortened (see
+        :func:`evaluate_checks`).
 
     Returns
     -------
@@ -574,7 +594,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
     top["wall_time"] = round(wall, 3)
     for k in ("stop_reasons", "starts", "role", "title"):
         top.pop(k, None)
-    checks = evaluate_checks(scn.checks, top, per_run, scn.time.duration)
+    checks = evaluate_checks(scn.checks, top, per_run, scn.time.duration, full_duration)
     diverged = [tr.label for tr in traces if tr.reason != "finished"]
     failed = [k for k, v in checks.items() if v["passed"] is False]
     if diverged:

@@ -149,6 +149,7 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
     Outcome
         Traces, metrics (with ``checks`` and ``status``) and figure geometry.
     """
+    full = scn.time.duration
     if duration is not None:
         scn = scn.with_duration(duration)
     T = scn.time.duration
@@ -172,7 +173,8 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
         bar.close()
     wall = time.perf_counter() - t0
     return Outcome(scenario=scn, runs=runs, traces=traces,
-                   metrics=scenario_metrics(scn, built, traces, wall),
+                   metrics=scenario_metrics(scn, built, traces, wall,
+                                            full if scn.time.duration < full else None),
                    geometry=scenario_geometry(scn, built, traces))
 
 
