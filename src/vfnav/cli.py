@@ -26,6 +26,7 @@ examples:
   vfnav show quad-knot > my.yaml     a scenario's YAML, to copy and edit
   vfnav field skidsteer-lemniscate   plot the vector field of a scenario's curve
   vfnav run rotorpy-knot             fly RotorPy's hummingbird (pip install "vfnav[rotorpy]")
+  vfnav ros quad-knot                drive a robot through ROS 1 topics (docs/ros.md)
 
 exit codes: 0 success, 1 a run diverged or failed its checks, 2 bad input
 """
@@ -57,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        Parser with the sub-commands ``run``, ``list``, ``show`` and ``field``.
+        Parser with the sub-commands ``run``, ``list``, ``show``, ``field`` and ``ros``.
     """
     fmt = argparse.RawDescriptionHelpFormatter
     p = argparse.ArgumentParser(
@@ -106,7 +107,88 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--run", metavar="LABEL", default=None,
                    help="which run's curve and field (scenarios with several runs)")
     f.add_argument("--dpi", type=int, default=110, help="resolution of the image")
+    _add_ros_parser(sub, fmt)
     return p
+
+
+_ROS_EPILOG = """\
+examples:
+  vfnav ros quad-knot                            odometry on drone/odom, commands on drone/acrorate
+  vfnav ros skidsteer-lemniscate --odom /odom --cmd-vel /cmd_vel
+  vfnav ros quad-espcopter --state-input pose --pose /mocap/espcopter/pose
+  vfnav ros my.yaml __ns:=/robot1                ROS remappings are passed through
+
+Curves can be replaced at run time on `path` (nav_msgs/Path), `example_path`
+(distancefield/Path) and `example_path_equation` (distancefield/PathEq). Options left out are read
+from the node's private parameters (~odom_timeout, ~topics/odom ...). rospy comes from Debian
+(docs/ros.md). exit codes: 0 stopped normally, 2 bad input
+"""
+
+
+def _add_ros_parser(sub: argparse._SubParsersAction, fmt: type) -> None:
+    r = sub.add_parser("ros", help="run the ROS 1 node that drives a robot along a scenario's "
+                                   "curve", formatter_class=fmt, epilog=_ROS_EPILOG,
+                       description="Run a ROS 1 node whose curve, field, robot, controller and "
+                                   "rate come from a scenario (as `vfnav run`), closing the "
+                                   "loop through topics.")
+    r.add_argument("scenario", metavar="SCENARIO|FILE", help="built-in scenario or YAML file")
+    r.add_argument("--run", metavar="LABEL", default=None, help="which run of the scenario")
+    r.add_argument("--state-input", choices=("odometry", "pose"), default=None,
+                   help="nav_msgs/Odometry (default) or geometry_msgs/PoseStamped from motion "
+                        "capture (velocity estimated by the node)")
+    for name, what in (("odom", "nav_msgs/Odometry in"), ("pose", "PoseStamped in"),
+                       ("cmd-vel", "Twist out"), ("wheels", "skid-steer wheel speeds out"),
+                       ("acrorate", "quadcopter thrust + body rates out (Quaternion)"),
+                       ("attitude-target", "mavros_msgs/AttitudeTarget out ('' disables)"),
+                       ("path", "nav_msgs/Path in"), ("df-path", "distancefield/Path in"),
+                       ("df-path-equation", "distancefield/PathEq in"),
+                       ("diagnostics", "prefix of the diagnostics topics"),
+                       ("world-frame", "frame_id of the diagnostics"),
+                       ("body-frame", "frame_id of AttitudeTarget")):
+        r.add_argument(f"--{name}", metavar="NAME", default=None, help=f"topic/frame: {what}")
+    r.add_argument("--odom-timeout", metavar="SECONDS", type=_positive_float, default=None,
+                   help="publish the stop output when the last state is older (default: 5 "
+                        "control periods, at least 0.1 s)")
+    r.add_argument("--filter-time-constant", metavar="SECONDS", type=float, default=None,
+                   help="low-pass time constant of the velocity estimated from poses "
+                        "(default 0.02)")
+    r.add_argument("--thrust-full", metavar="NEWTONS", type=_positive_float, default=None,
+                   help="thrust that AttitudeTarget.thrust = 1 stands for")
+    r.add_argument("--duration", metavar="SECONDS", type=_positive_float, default=None,
+                   help="stop after this long (wall time); default: until shut down")
+    r.add_argument("--summary", metavar="JSON", default=None,
+                   help="write latency and counters to this file at exit")
+    r.add_argument("--name", default="vfnav", help="ROS node name (default vfnav)")
+
+
+def _cmd_ros(args: argparse.Namespace, remaps: list[str]) -> int:
+    from . import scenarios
+
+    try:
+        scn = scenarios.load(args.scenario)
+    except scenarios.ScenarioError as exc:
+        return _error(str(exc))
+    from .adapters import ros as ros_adapter
+    from .adapters.ros_env import RosUnavailableError
+
+    names = {"odom": args.odom, "pose": args.pose, "cmd_vel": args.cmd_vel,
+             "wheels": args.wheels, "acrorate": args.acrorate,
+             "attitude_target": args.attitude_target, "path": args.path,
+             "df_path": args.df_path, "df_path_equation": args.df_path_equation,
+             "diagnostics": args.diagnostics, "world_frame": args.world_frame,
+             "body_frame": args.body_frame}
+    try:
+        ros_adapter.run_node(scn, run=args.run,
+                             topics={k: v for k, v in names.items() if v is not None},
+                             state_input=args.state_input, odom_timeout=args.odom_timeout,
+                             filter_time_constant=args.filter_time_constant,
+                             thrust_full=args.thrust_full, duration=args.duration,
+                             summary=args.summary, node_name=args.name, argv=remaps)
+    except RosUnavailableError as exc:
+        return _error(str(exc))
+    except ValueError as exc:
+        return _error(str(exc))
+    return EXIT_OK
 
 
 def _positive_float(text: str) -> float:
@@ -224,6 +306,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit code: 0 success, 1 a run diverged or failed its checks, 2 bad input.
     """
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    remaps = [a for a in argv if ":=" in a]   # ROS remappings (name:=value, __ns:=...)
+    argv = [a for a in argv if ":=" not in a]
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: 0 for --help/--version, 2 for bad arguments
@@ -238,6 +323,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_show(args.scenario)
         if args.command == "field":
             return _cmd_field(args)
+        if args.command == "ros":
+            return _cmd_ros(args, remaps)
         return _cmd_run(args)
     except KeyboardInterrupt:
         print("vfnav: interrupted", file=sys.stderr)
