@@ -157,9 +157,11 @@ class VelocityEstimator:
 
     ``v_k = v_{k-1} + a (d_k - v_{k-1})``, ``d_k = (p_k - p_{k-1}) / (t_k - t_{k-1})``,
     ``a = 1 - exp(-(t_k - t_{k-1}) / time_constant)``. For a motion of constant acceleration
-    the estimate lags the true velocity by about ``time_constant + dt / 2`` (``dt`` the sample
-    period): 22.8 ms with the defaults at 180 Hz. Samples whose time does not advance are
-    ignored; a gap longer than ``reset_after`` restarts the filter.
+    the estimate lags the true velocity by ``dt / 2 + dt e / (1 - e)``, ``e = exp(-dt /
+    time_constant)``, ``dt`` the sample period (half a period from the backward difference, the
+    rest from the filter), which is about ``time_constant``: 20.1 ms with the default at 180 Hz.
+    Samples whose time does not advance are ignored; a gap longer than ``reset_after``
+    restarts the filter.
 
     Parameters
     ----------

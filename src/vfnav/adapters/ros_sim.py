@@ -44,7 +44,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--run", default=None)
     p.add_argument("--start", type=float, nargs="+", default=None,
                    help="start position (default: the scenario's first start)")
-    p.add_argument("--duration", type=float, required=True, help="wall seconds, then exit")
+    p.add_argument("--duration", type=float, required=True,
+                   help="simulated seconds after the first command (real time), then exit")
     p.add_argument("--wait", type=float, default=60.0,
                    help="longest wait for the first command, s")
     p.add_argument("--state-output", choices=("odometry", "pose"), default="odometry")
@@ -208,13 +209,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     stop = threading.Event()
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, lambda *a: stop.set())
-    wall_end = time.monotonic() + args.duration
+    t_launch = time.monotonic()
     T, X, U = [], [], []
     t_sim = 0.0
     next_pub = time.monotonic()
-    while not stop.is_set() and time.monotonic() < wall_end and not rospy.is_shutdown():
+    while not stop.is_set() and not rospy.is_shutdown():
         now = time.monotonic()
         if started.is_set():
+            if t_sim >= args.duration:
+                break
             target = now - t_start[0]
             n = 0
             while t_sim + dt <= target and n < MAX_CATCH_UP:
@@ -232,7 +235,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 T.append(t_sim)
                 X.append(x.copy())
                 U.append(u_cmd.copy())
-        elif now - (wall_end - args.duration) > args.wait:
+        elif now - t_launch > args.wait:
             print("ros_sim: no command arrived", file=sys.stderr)
             break
         silent = (args.silent_after is not None and started.is_set()
