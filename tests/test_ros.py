@@ -113,6 +113,17 @@ def test_navigator_states_and_stop_outputs():
         vros.Navigator(scenarios.load("manipulator-circle"))
 
 
+def test_navigator_mode_contouring_near_an_obstacle():
+    # quad-obstacles: 5 cm above the first sphere the navigation field contours it (D_o well
+    # inside its D_in); far from every obstacle it follows the curve
+    s = scenarios.load("quad-obstacles")
+    ob = scenarios.expand_runs(s)[0].obstacles[0]
+    nav = vros.Navigator(s)
+    near = np.array(ob.center) + [0.0, 0.0, ob.radius + 0.05]
+    assert nav.command(0.0, nav.state(near, [0, 0, 0, 1], [0, 0, 0])).mode == "contouring"
+    assert nav.command(0.1, nav.state([3, 3, 3], [0, 0, 0, 1], [0, 0, 0])).mode == "following"
+
+
 # --------------------------------------------------------------------------- the master
 @pytest.fixture(scope="module")
 def rospy():
@@ -377,7 +388,11 @@ def test_stale_odometry_stops_the_robot(master, rig):
     rec, summary = r.wait()
     ct, cu = rec["cmd_t"], rec["cmd_u"]
     speed = np.linalg.norm(cu, axis=1)
-    assert np.all(speed[ct < silent - 0.1] > 0.5)      # it was moving (v_r = 1 m/s)
+    # it was moving (v_r = 1 m/s) before the silence; the first commands may be the node's
+    # `waiting` stops (the simulated robot's clock starts with the first command, whatever it
+    # is), so the check starts 0.5 s in: states come at 50 Hz from the robot's launch on
+    moving = (ct > 0.5) & (ct < silent - 0.1)
+    assert moving.sum() > 10 and np.all(speed[moving] > 0.5)
     # within the timeout plus 0.25 s of slack (the last odometry may be up to one 20 ms state
     # period older than `silent`; one 20 ms control period to notice; the rest is the delivery
     # and scheduling delay a loaded 2-core machine may add) every command is a stop
