@@ -94,8 +94,9 @@ def test_run_default_scenario_writes_a_complete_folder(tmp_path: Path,
     from PIL import Image
 
     gif = Image.open(out / "animation.gif")
-    assert 50 <= gif.n_frames <= 120 and max(gif.size) <= 500   # small: ~100 frames, low dpi
-    assert (out / "animation.gif").stat().st_size < 2_000_000
+    # ~100 frames, large enough to read (530 x 440 px) and still small
+    assert 50 <= gif.n_frames <= 120 and 450 <= max(gif.size) <= 800
+    assert (out / "animation.gif").stat().st_size < 4_000_000
     for fig in scenarios.load(scenarios.DEFAULT_SCENARIO).outputs.figures:
         assert _image_is_drawn(out / f"{fig}.png"), fig
 

@@ -89,8 +89,14 @@ def plot_trajectory(points: np.ndarray, ax: Any = None, *, markers: bool = True,
     cols = [points[:, i] for i in range(min(points.shape[1], 3 if _is3d(ax) else 2))]
     out = list(ax.plot(*cols, **style))
     if markers and len(points):
+        # the legend names the markers once per axes (in grey: every trajectory has them)
+        named = {line.get_label() for line in ax.get_lines()}
         out += ax.plot(*[[c[0]] for c in cols], "o", color=color, ms=4)
         out += ax.plot(*[[c[-1]] for c in cols], "x", color=color, ms=5)
+        for mark, label in (("o", "start"), ("x", "end")):
+            if label not in named:
+                out += ax.plot(*[[np.nan] for _ in cols], mark, color="0.35", ms=5,
+                               label=label)
     return out
 
 

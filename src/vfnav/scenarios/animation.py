@@ -44,7 +44,7 @@ def _runs_to_animate(outcome: Any) -> list[str]:
     return [outcome.runs[0].label]
 
 
-def save_animation(outcome: Any, path: str | Path, frames: int = 100, dpi: int = 60) -> Path:
+def save_animation(outcome: Any, path: str | Path, frames: int = 100, dpi: int = 96) -> Path:
     """Write the animation of the first run (or ``outputs.animate_runs``).
 
     Parameters
@@ -121,6 +121,8 @@ def save_animation(outcome: Any, path: str | Path, frames: int = 100, dpi: int =
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
     xyz_labels(ax, 3 if ax.name == "3d" else 2)
+    if ax.name != "3d":
+        ax.set_aspect("equal", adjustable="box")        # the limits stay, the box adapts
     _few_ticks(ax)
     if ax.name == "3d":
         fig.subplots_adjust(left=0.0, right=0.95, bottom=0.03, top=0.95)

@@ -229,6 +229,7 @@ def fig_snapshots(outcome: Any) -> Any:
         for ax in axes:
             ax.set_xlim(lo[0] - pad, hi[0] + pad)
             ax.set_ylim(lo[1] - pad, hi[1] + pad)
+            ax.set_aspect("equal", adjustable="box")    # the limits stay, the box adapts
     fig.suptitle(outcome.scenario.title, fontsize=10)
     fig.tight_layout()
     return fig
@@ -246,6 +247,7 @@ def fig_quad_errors(outcome: Any) -> Any:
         axs[0].plot(t, tr.signals["beta"], color="tab:red", label="beta (rad)")
     axs[0].legend(fontsize=8)
     axs[0].set_title("errors", fontsize=9)
+    axs[0].set_ylabel("D (m), ||Phi - v|| (m/s),\nbeta (rad)", fontsize=9)
     axs[0].grid(alpha=0.3)
     axs[1].plot(t, tr.u_command[:, 0], color="black", label="tau (N)")
     axs[1].set_ylabel("tau (N)")

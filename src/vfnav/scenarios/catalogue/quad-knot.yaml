@@ -22,7 +22,11 @@ controller:
   type: quadcopter
   k_v: 2.0
   k_beta: 5.0
-  heading: 0.0             # not given in the thesis: a fixed heading
+  # Not given in the thesis. The heading follows the field: with a fixed heading the yaw rate
+  # spikes to about 25 rad/s where the drone tilts near 90 degrees (the thrust axis then lies
+  # almost along the fixed heading, and the reference x axis turns fast); along the field it
+  # stays under 5 rad/s.
+  heading: field
 initial:
   position: [3.0, 3.0, 1.0]   # not given in the thesis: a start off the curve, at rest, level
   velocity: [0.0, 0.0, 0.0]
@@ -33,16 +37,22 @@ time:
 convergence:
   distance: 0.05           # D below 5 cm counts as converged
   settle: 1.0            # the max after convergence is taken from 1 s after D first got there
+  transient: 15.0        # the residual is measured over the last 10 s (two laps)
 checks:
   - metric: converged
     equals: true
   - metric: distance_max_after_convergence
     max: 0.05
     note: D stays within 5 cm once it got there (asymptotic convergence, no disturbance)
-  - metric: distance_final
-    max: 0.01
+  - metric: distance_max_after_transient
+    max: 0.015
     min_duration: 20
-    note: D goes to 0
+    note: >
+      D keeps a periodic residual: its largest value over the last 10 s is 0.91 cm at 100 Hz,
+      0.46 cm at 200 Hz and 0.23 cm at 400 Hz, proportional to the control period. It is the
+      floor of the zero-order hold (the continuous-time law of Chapter 4 applied with commands
+      held for one period), not a steady error of the law; the limit leaves 1.6x margin at
+      100 Hz.
 outputs:
   figures: [snapshots, quad_errors, distance, velocity]
   snapshots: [1.0, 3.0, 8.0, 25.0]
