@@ -18,8 +18,8 @@ from vfnav import scenarios
 from vfnav.cli import main
 
 #: Shortened durations (s) for the end-to-end runs: long enough for each scenario to converge
-#: and show its claim; the checks that need the full run carry ``min_duration`` and are skipped
-#: (the report says so). The full durations are in the catalogue.
+#: and show its claim, so every check is evaluated (``check_shortened``) except those that
+#: carry a larger ``min_duration``. The full durations are in the catalogue.
 TEST_DURATIONS = {
     "quad-knot": 6.0,
     "quad-obstacles": 32.0,
@@ -56,7 +56,8 @@ def test_catalogue_has_every_row_of_the_design() -> None:
 def test_builtin_scenario_meets_its_claim(name: str, tmp_path: Path) -> None:
     scn = scenarios.load(name)
     out = tmp_path / name
-    outcome = scenarios.run_scenario(scn, out, duration=TEST_DURATIONS[name], animation=False)
+    outcome = scenarios.run_scenario(scn, out, duration=TEST_DURATIONS[name], animation=False,
+                                     check_shortened=True)
     m = json.loads((out / "metrics.json").read_text())
     for key in REQUIRED_KEYS:
         assert key in m, key

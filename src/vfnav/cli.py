@@ -306,8 +306,11 @@ def _cmd_show(source: str) -> int:
 
 def _summary(outcome: object, out: Path) -> None:
     m = outcome.metrics  # type: ignore[attr-defined]
+    compiled = m.get("compile_time") or 0.0
+    extra = (f", + {compiled:.1f} s compiling numba kernels (cached for later runs)"
+             if compiled >= 0.05 else "")
     print(f"scenario {m['scenario']}: {m['status']}  ({m['duration']:g} s simulated in "
-          f"{m['wall_time']:.1f} s)")
+          f"{m['wall_time']:.1f} s{extra})")
     for key in ("distance_final", "distance_max_after_convergence", "distance_bound",
                 "time_to_converge", "speed_error_rms", "obstacle_clearance_min",
                 "distance_rms_after_transient", "distance_max_after_transient"):

@@ -238,7 +238,7 @@ def _fmt(v: Any) -> str:
 _TOP_KEYS = ("distance_final", "distance_max", "distance_max_after_convergence",
              "distance_bound", "converged", "time_to_converge", "speed_error_rms",
              "speed_error_max_after_convergence", "obstacle_clearance_min", "v_m",
-             "feedforward_max", "wall_time")
+             "feedforward_max", "wall_time", "compile_time")
 #: Metrics shown only where they have a value (RotorPy scenarios, ``convergence.transient``).
 _TRANSIENT_KEYS = ("distance_rms_after_transient", "distance_max_after_transient", "finite")
 
@@ -274,7 +274,9 @@ def write_report(outcome: Any, folder: str | Path, *, figures: Sequence[Path] = 
              f"<header><h1>{html.escape(scn.title)}<span class='badge {'ok' if ok else 'bad'}'>"
              f"{html.escape(m['status'])}</span></h1><p>scenario <b>{html.escape(scn.name)}</b>"
              f" &middot; thesis {html.escape(scn.thesis)} &middot; {scn.time.duration:g} s "
-             f"simulated in {m.get('wall_time', 0):.1f} s</p></header><main>"]
+             f"simulated in {m.get('wall_time', 0):.1f} s"
+             + (f" (+ {m['compile_time']:.1f} s compiling numba kernels, a first run only)"
+                if m.get("compile_time", 0) >= 0.05 else "") + "</p></header><main>"]
     if scn.description:
         parts.append(f"<section><p>{html.escape(scn.description)}</p></section>")
     if m.get("rotorpy"):

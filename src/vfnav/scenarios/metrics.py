@@ -113,8 +113,11 @@ METRICS: dict[str, MetricDef] = {
     "tool_error_max_after_convergence": _M(
         "max", "m", "max distance of the tool point from its target circle for t_k >= t_c",
         "how far the arm's tool drew from the circle", full_run=True),
-    "wall_time": _M("const", "s", "wall-clock time of the simulations",
+    "wall_time": _M("const", "s", "wall-clock time of the simulations, less compile_time",
                     "how long simulating took on this machine (not the figures)"),
+    "compile_time": _M("const", "s", "wall-clock time numba spent compiling during the run",
+                       "vfnav's kernels compiled on a first run (0 when loaded from the "
+                       "cache)"),
 }
 
 #: |D_v - D| under which the field's own distance agrees with the true distance, m.
@@ -538,7 +541,8 @@ def _rotorpy_settings(scn: S.Scenario, built: list[BuiltRun]) -> dict[str, Any] 
 
 
 def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace],
-                     wall: float, full_duration: float | None = None) -> dict[str, Any]:
+                     wall: float, full_duration: float | None = None, *,
+                     compile_time: float = 0.0) -> dict[str, Any]:
     """The content of ``metrics.json``: metrics per run and overall, the checks, the status.
 
     Parameters
@@ -550,10 +554,12 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
     traces : list of Trace
         Every simulated start.
     wall : float
-        Seconds the simulations took.
+        Seconds the simulations took, compilation excluded.
     full_duration : float, optional
         The scenario's own duration, s, when the run was shortened (see
         :func:`evaluate_checks`).
+    compile_time : float
+        Seconds numba spent compiling during the simulations.
 
     Returns
     -------
@@ -592,6 +598,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
     top["distance_bound"] = primary.bound
     top["v_m"] = primary.v_m
     top["wall_time"] = round(wall, 3)
+    top["compile_time"] = round(compile_time, 3)
     for k in ("stop_reasons", "starts", "role", "title"):
         top.pop(k, None)
     checks = evaluate_checks(scn.checks, top, per_run, scn.time.duration, full_duration)

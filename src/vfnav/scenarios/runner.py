@@ -48,7 +48,7 @@ from .errors import ScenarioError
 from .geometry import field_data, sample_curve, scenario_geometry
 from .loader import expand_runs
 from .metrics import contour_directions, global_distance, obstacle_distance, scenario_metrics
-from .progress import Progress
+from .progress import CompileWatch, Progress
 from .records import Outcome, Trace
 from .run_folder import RunFolder, write_run_folder
 
@@ -132,7 +132,7 @@ def _check_log_size(scn: S.Scenario, built: list[BuiltRun]) -> None:
 
 
 def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
-                      progress: bool = False) -> Outcome:
+                      progress: bool = False, check_shortened: bool = False) -> Outcome:
     """Build and simulate every run of a scenario and compute its metrics and checks.
 
     Parameters
@@ -143,6 +143,10 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
         Override ``time.duration``, s.
     progress : bool
         Show a progress bar on stderr.
+    check_shortened : bool
+        In a run shortened by ``duration``, evaluate the checks that need the full run
+        (:attr:`~vfnav.scenarios.metrics.MetricDef.full_run`) instead of skipping them: for a
+        duration known to be long enough (the test suite's).
 
     Returns
     -------
@@ -155,33 +159,40 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
     T = scn.time.duration
     runs = expand_runs(scn)
     cache: dict[str, Any] = {}
-    try:
-        built = [build_run(rc, scn, cache) for rc in runs]
-    except (TypeError, ValueError) as exc:
-        if isinstance(exc, ScenarioError):
-            raise
-        raise ScenarioError([("", f"cannot build the scenario: {exc}")], scn.name) from exc
-    _check_log_size(scn, built)
-    total = sum(T * len(b.states) for b in built)
-    bar = Progress(total, progress, scn.name)
+    bar = Progress(0.0, progress, scn.name)
     traces: list[Trace] = []
-    t0 = time.perf_counter()
-    try:
-        for b in built:
-            traces += _simulate_run(b, scn, T, bar)
-    finally:
-        bar.close()
-    wall = time.perf_counter() - t0
+    # numba compiles on first use, while building (curve indexes, singular sets) and at the
+    # first control steps: its time is measured apart from the simulation's
+    with CompileWatch(bar.compile_changed) as compiling:
+        try:
+            try:
+                built = [build_run(rc, scn, cache) for rc in runs]
+            except (TypeError, ValueError) as exc:
+                if isinstance(exc, ScenarioError):
+                    raise
+                raise ScenarioError([("", f"cannot build the scenario: {exc}")],
+                                    scn.name) from exc
+            _check_log_size(scn, built)
+            bar.total = round(sum(T * len(b.states) for b in built), 3)
+            t0, c0 = time.perf_counter(), compiling.seconds
+            for b in built:
+                traces += _simulate_run(b, scn, T, bar)
+            wall = time.perf_counter() - t0 - (compiling.seconds - c0)
+        finally:
+            bar.close()
     return Outcome(scenario=scn, runs=runs, traces=traces,
-                   metrics=scenario_metrics(scn, built, traces, wall,
-                                            full if scn.time.duration < full else None),
+                   metrics=scenario_metrics(
+                       scn, built, traces, wall,
+                       full if scn.time.duration < full and not check_shortened else None,
+                       compile_time=compiling.seconds),
                    geometry=scenario_geometry(scn, built, traces))
 
 
 def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
                  duration: float | None = None,
                  progress: bool = False, animation: bool | None = None, mcap: bool = True,
-                 force: bool = False, create_parents: bool = False) -> Outcome:
+                 force: bool = False, create_parents: bool = False,
+                 check_shortened: bool = False) -> Outcome:
     """Check the run folder, simulate a scenario and write its run folder.
 
     Parameters
@@ -203,6 +214,9 @@ def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
         Write into a non-empty folder that vfnav did not write (when ``out`` is a path).
     create_parents : bool
         Create the folder's missing parents too (when ``out`` is a path).
+    check_shortened : bool
+        Evaluate the checks that need the full run in a shortened run (see
+        :func:`simulate_scenario`).
 
     Returns
     -------
@@ -212,7 +226,8 @@ def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
     folder = out if isinstance(out, RunFolder) else RunFolder(
         out, force=force, create_parents=create_parents)
     try:
-        outcome = simulate_scenario(scn, duration=duration, progress=progress)
+        outcome = simulate_scenario(scn, duration=duration, progress=progress,
+                                    check_shortened=check_shortened)
     except BaseException:
         folder.discard()
         raise
