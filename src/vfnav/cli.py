@@ -141,8 +141,28 @@ def build_parser() -> argparse.ArgumentParser:
                         "a row per trace and step")
     e.add_argument("--out", metavar="PATH", default=None,
                    help="output file (default: RUN_DIR/run.mcap or RUN_DIR/timeseries.csv)")
+    n = sub.add_parser("new", help="write a commented scenario template that runs",
+                       formatter_class=fmt, epilog=_NEW_EPILOG,
+                       description="Write a scenario file to start from: a robot, a curve "
+                                   "(formulas, points or a curve of the thesis), the field, "
+                                   "the controller, checks and figures, each commented.")
+    n.add_argument("name", metavar="NAME", help="the scenario's name (also the file's)")
+    n.add_argument("--robot", default="single_integrator", metavar="TYPE",
+                   help="single_integrator (default), unicycle, skid_steer or quadcopter")
+    n.add_argument("--curve", default="expression", metavar="KIND",
+                   help="expression (formulas in s, default), points or named")
+    n.add_argument("--out", metavar="FILE", default=None, help="the file (default NAME.yaml)")
+    n.add_argument("--force", action="store_true", help="replace an existing file")
     _add_ros_parser(sub, fmt)
     return p
+
+
+_NEW_EPILOG = """\
+examples:
+  vfnav new my-drone --robot quadcopter --curve expression && vfnav run my-drone.yaml
+  vfnav new lab-loop --robot skid_steer --curve points --out scenarios/lab-loop.yaml
+exit codes: 0 written, 2 bad input (or the file exists: --force replaces it)
+"""
 
 
 #: Resolutions ``vfnav field --dpi`` accepts (above it, a 7x6 inch image passes 100 Mpixel).
@@ -354,6 +374,31 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK if outcome.passed else EXIT_FAILED
 
 
+def _cmd_new(args: argparse.Namespace) -> int:
+    from . import scenarios
+    from .scenarios import template as T
+
+    if args.robot not in T.ROBOTS:
+        return _error(f"--robot: expected one of {', '.join(T.ROBOTS)}, got {args.robot!r}")
+    if args.curve not in T.CURVES:
+        return _error(f"--curve: expected one of {', '.join(T.CURVES)}, got {args.curve!r}")
+    out = Path(args.out) if args.out else Path(f"{args.name}.yaml")
+    if out.exists() and not args.force:
+        return _error(f"--out: {out} exists (--force replaces it)")
+    if not out.parent.is_dir():
+        return _error(f"--out: no such folder {out.parent}")
+    try:
+        text = T.template(args.name, args.robot, args.curve, file=str(out))
+    except scenarios.ScenarioError as exc:
+        return _error(str(exc))
+    try:
+        out.write_text(text, "utf-8")
+    except OSError as exc:
+        return _error(f"--out: cannot write {out} ({exc.strerror or exc})")
+    print(f"wrote {out}: run it with `vfnav run {out}`")
+    return EXIT_OK
+
+
 def _cmd_export(args: argparse.Namespace) -> int:
     import importlib.util
 
@@ -453,6 +498,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_field(args)
         if args.command == "export":
             return _cmd_export(args)
+        if args.command == "new":
+            return _cmd_new(args)
         if args.command == "ros":
             return _cmd_ros(args, remaps)
         return _cmd_run(args)

@@ -29,7 +29,7 @@ __all__ = [
     "Avoidance",
     "InitialSpec", "TimeSpec",
     "ConvergenceSpec", "BoundSpec", "CheckSpec", "OutputSpec", "Gate", "ScannerSpec",
-    "SECTION_OVERRIDES", "ExpressionCurve",
+    "SECTION_OVERRIDES", "ExpressionCurve", "DEFAULT_FIGURES", "DEFAULT_CHECKS",
 ]
 
 _TWO_PI = 2.0 * math.pi
@@ -521,6 +521,23 @@ FIGURE_KINDS: dict[str, str] = {
 }
 
 
+#: Figures of a scenario that lists none, by robot type.
+DEFAULT_FIGURES: dict[str, tuple[str, ...]] = {
+    "single_integrator": ("path", "distance"),
+    "double_integrator": ("path", "distance", "velocity"),
+    "quadcopter": ("path", "quad_errors", "distance", "velocity"),
+    "rotorpy": ("path", "distance_comparison", "quad_errors"),
+    "unicycle": ("path", "distance"),
+    "skid_steer": ("path", "distance"),
+    "joint_arm": ("tool_path", "distance"),
+}
+#: Checks of a scenario that lists none: the run stays finite and reaches its end.
+DEFAULT_CHECKS: tuple[dict[str, Any], ...] = (
+    {"metric": "finite", "equals": True, "note": "default check: no NaN or infinity"},
+    {"metric": "finished", "equals": True, "note": "default check: the run did not diverge"},
+)
+
+
 class OutputSpec(_Model):
     """What the run folder gets besides metrics and time series."""
 
@@ -589,6 +606,23 @@ class Scenario(_Model):
         if isinstance(data, dict) and not data.get("title") and isinstance(data.get("name"), str):
             data = {**data, "title": data["name"]}
         return data
+
+    @model_validator(mode="after")
+    def _defaults_for_the_robot(self) -> Scenario:
+        """A file without figures gets :data:`DEFAULT_FIGURES` of its robot type (and the
+        obstacle distance with obstacles); a file without checks gets :data:`DEFAULT_CHECKS`."""
+        update: dict[str, Any] = {}
+        if not self.outputs.figures:
+            figs = list(DEFAULT_FIGURES[self.robot.type])
+            if self.obstacles or any(r.obstacles for r in self.runs):
+                figs.append("obstacle_distance")
+            update["outputs"] = self.outputs.model_copy(update={"figures": figs})
+        if not self.checks:
+            update["checks"] = [CheckSpec(**c) for c in DEFAULT_CHECKS]
+        # frozen model: set the defaults on this instance once, while it is being validated
+        for key, value in update.items():
+            object.__setattr__(self, key, value)
+        return self
 
     def with_duration(self, duration: float) -> Scenario:
         """A copy with another ``time.duration`` (the ``--duration`` option).
