@@ -392,7 +392,7 @@ def query_cases(label: str, curve: curves.Curve, field: VectorField, sets: dict[
                                                           ("evaluate", field.evaluate),
                                                           ("velocity", field.velocity)]
     if isinstance(curve, curves.Polyline):
-        index, atol = curve._index, curve._atol
+        index, atol = curve.geometry.index, curve.geometry.atol
 
         def kernel(x: np.ndarray) -> Any:
             return _segments.closest(index, x, rtol=1e-6, atol=atol, max_candidates=4)

@@ -17,8 +17,6 @@ from vfnav import VectorField, curves, gains
 from vfnav.field import _fast
 from vfnav.field._kernels import gain_slope, gain_value
 
-pytestmark = pytest.mark.skipif(not _fast.HAVE_NUMBA, reason="the compiled path needs numba")
-
 #: The kernel does the numpy path's operations in the same order; they differ only where
 #: the C library's atan and numpy's arctan round differently (an ulp of G), and in the
 #: remaining arc length of the stop ramp (the kernel takes it exact, numpy integrates the
@@ -81,7 +79,7 @@ FIELDS = [
 def test_the_long_knot_has_no_grid():
     # What the "long knot without a grid" case above is for.
     curve = FIELDS[-1][1]()
-    assert curve._index.grid_i.size == 0 and curve.vertices.shape[0] > 32_768
+    assert curve.geometry.index.grid_i.size == 0 and curve.vertices.shape[0] > 32_768
 
 
 @pytest.mark.parametrize("name,make,gain,reverse,stop", FIELDS, ids=[f[0] for f in FIELDS])
@@ -288,13 +286,6 @@ def test_fields_the_kernel_does_not_cover_use_numpy():
     assert VectorField(poly, speed=1.0, gain=gains.singular_aware(),
                        singular_set=np.zeros((1, 3)))._fast is None
 
-
-def test_without_numba_the_numpy_path_serves(monkeypatch):
-    monkeypatch.setattr(_fast, "HAVE_NUMBA", False)
-    field = VectorField(curves.Polyline.from_points(_knot(50), closed=True), speed=SPEED)
-    assert field._fast is None
-    x = np.array([0.5, -1.0, 0.3])
-    np.testing.assert_array_equal(field.velocity(x), field.evaluate(x).velocity)
 
 
 @pytest.mark.parametrize("gain", [gains.atan(0.7), gains.rational(2.0),

@@ -12,12 +12,9 @@ import numpy as np
 import pytest
 
 from vfnav import VectorField, curves, gains, sim
-from vfnav._jit import HAVE_NUMBA
-from vfnav.control import Quadcopter, _quad_fast
+from vfnav.control import Quadcopter
 from vfnav.curves._library import CURVES
 from vfnav.rotations import exp_so3
-
-needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="the compiled step needs numba")
 
 # The knot experiment of 5.2.1 (the benchmark's "quadcopter step"): m = 0.5 kg,
 # k_d = 0.05 N s/m, v_r = 4 m/s, k_f = 1, k_v = 2, k_beta = 5.
@@ -108,7 +105,6 @@ def knot_states():
 # ---------------------------------------------------------------------------------------------
 
 
-@needs_numba
 @pytest.mark.parametrize("name", [n for n in sorted(CURVES) if CURVES[n].code is not None])
 def test_compiled_formulas_equal_numpy(name):
     from vfnav.curves._kernels import curve_derivatives
@@ -149,14 +145,12 @@ def test_formula_values_follow_the_defaults_order():
 # ---------------------------------------------------------------------------------------------
 
 
-@needs_numba
 def test_knot_benchmark_configuration_is_compiled():
     fast, slow = pair(knot_field())
     assert fast.compiled
     assert not slow.compiled
 
 
-@needs_numba
 def test_step_equals_numpy_on_a_knot_run(knot_states):
     fast, slow = pair(knot_field())
     assert fast.compiled
@@ -164,7 +158,6 @@ def test_step_equals_numpy_on_a_knot_run(knot_states):
         assert_same_command(fast(*state), slow(*state))
 
 
-@needs_numba
 @pytest.mark.parametrize("name", ["knot", "eight", "ripple_circle", "espcopter"])
 def test_step_equals_numpy_on_random_states(name):
     curve = curves.named(name)
@@ -174,7 +167,6 @@ def test_step_equals_numpy_on_random_states(name):
         assert_same_command(fast(*state), slow(*state))
 
 
-@needs_numba
 @pytest.mark.parametrize("fkw, ckw", [
     ({"reverse": True, "gain": gains.rational(0.5)}, {"heading": "field", "thrust_max": 8.0}),
     ({"gain": gains.reach_quadratic(0.3)}, {"heading": 0.7}),
@@ -188,7 +180,6 @@ def test_step_equals_numpy_in_other_covered_configurations(fkw, ckw):
         assert_same_command(fast(*state), slow(*state))
 
 
-@needs_numba
 @pytest.mark.parametrize("z", [0.0, 0.5, 1.5])
 def test_step_on_the_knot_axis_with_three_closest_points(z):
     """On the z axis the knot's three-fold symmetry gives three closest points (outside U).
@@ -247,20 +238,12 @@ def test_uncovered_configurations_take_the_numpy_path(label, field, kw):
     assert np.all(np.isfinite(a.body_rates)) and np.isfinite(a.thrust)
 
 
-def test_without_numba_the_numpy_path_is_used(monkeypatch):
-    monkeypatch.setattr(_quad_fast, "HAVE_NUMBA", False)
-    ctrl = Quadcopter(knot_field(), mass=0.5, k_v=2.0, k_beta=5.0, drag=0.05)
-    assert not ctrl.compiled
-    cmd = ctrl(0.0, [2.0, 2.0, 1.5], [0.0, 0.0, 0.0], np.eye(3))
-    assert np.isfinite(cmd.thrust) and cmd.thrust > 0
-
 
 # ---------------------------------------------------------------------------------------------
 # closed loop
 # ---------------------------------------------------------------------------------------------
 
 
-@needs_numba
 def test_closed_loop_knot_run_matches_numpy_and_converges():
     """The knot run of test_quadcopter.knot_run (7 s at 200 Hz) with both steps."""
     model = sim.Quadcopter(mass=KNOT["mass"], drag=KNOT["drag"])
@@ -281,7 +264,6 @@ def test_closed_loop_knot_run_matches_numpy_and_converges():
     assert D[0] > 0.5
 
 
-@needs_numba
 @pytest.mark.parametrize("position, velocity, rotation, match", [
     ([np.nan, 0.0, 1.0], [0.0, 0.0, 0.0], np.eye(3), "position"),
     ([0.0, 0.0, 1.0], [0.0, np.inf, 0.0], np.eye(3), "velocity"),

@@ -420,7 +420,8 @@ def test_tree_invariants():
 
 
 def test_pure_python_kernel_matches_compiled():
-    # The kernel source runs unchanged without numba (the optional "fast" extra).
+    # The kernel source runs unchanged as plain Python (numba's py_func): the compiled code is
+    # the source's arithmetic.
     rng = np.random.default_rng(9)
     v = make_curve("walk", 40, 3, rng)
     index = S.build_index(v, True, 4)

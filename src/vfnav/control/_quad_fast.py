@@ -1,10 +1,10 @@
 """The quadcopter controller step (thesis Section 4.2.2) as one compiled kernel.
 
-:class:`vfnav.control.Quadcopter` uses this path when numba is installed and the configuration
-is one the kernel covers (see :func:`quad_kernel`): a :class:`vfnav.VectorField` of a static
-named curve with a compiled formula (:mod:`vfnav.curves._kernels`), a built-in gain, linear
-drag, a fixed or ``"field"`` heading, and the global closest point. The kernel does what the
-numpy path does, in the same order of operations:
+:class:`vfnav.control.Quadcopter` uses this path when the configuration is one the kernel
+covers (see :func:`quad_kernel`): a :class:`vfnav.VectorField` of a static named curve with a
+compiled formula (:mod:`vfnav.curves._kernels`), a built-in gain, linear drag, a fixed or
+``"field"`` heading, and the global closest point. The kernel does what the numpy path does, in
+the same order of operations:
 
 1. the global closest point (3.1) on the curve (dense-polyline candidates, safeguarded Newton);
 2. the field (3.30) (:func:`vfnav.field._kernels.static_phi`) and its closed-form Jacobian
@@ -23,11 +23,12 @@ The parameters travel in one ``float64`` and one ``int64`` array and the state i
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .._jit import HAVE_NUMBA, njit
+from .._jit import njit
 from ..curves._kernels import (
     closest_global,
     closest_near,
@@ -53,6 +54,62 @@ _I_CURVE, _I_GAIN, _I_HEADING, _I_TMAX, _I_DEPTH, _I_NCAND, _I_SIZE = range(7)
 (_O_THRUST, _O_RATES, _O_AD, _O_AR, _O_RR, _O_OMEGA, _O_BETA, _O_PSI, _O_VEL, _O_D, _O_VEC,
  _O_S, _O_POINT, _O_TAN, _O_CONV, _O_TRAV, _O_G, _O_UNIQUE, _O_SIZE) = (
     0, 1, 4, 7, 10, 19, 22, 23, 24, 27, 28, 31, 32, 35, 38, 41, 44, 45, 46)
+
+
+
+@dataclass(frozen=True, slots=True)
+class StepLayout:
+    """Where each output of :func:`quad_step` lies in its output array: an index for a scalar
+    (read it as ``out[..., index]`` for a 0-d view), a slice for a vector or matrix.
+
+    Attributes
+    ----------
+    thrust : int
+        Thrust, N.
+    body_rates, a_d, a_r, omega_r : slice
+        Body rates (rad/s, body frame), desired and reference accelerations (m/s^2, world
+        frame), reference rate (rad/s, body frame), 3 entries each.
+    R_r : slice
+        Reference attitude, 9 entries in row-major order.
+    beta, heading : int
+        Attitude error angle and heading, rad.
+    velocity, vector, point, tangent, convergent, traversal : slice
+        The field record's vectors (3 entries each).
+    distance, s, G, unique : int
+        The field record's scalars (``unique`` is 1.0 or 0.0).
+    """
+
+    thrust: int
+    body_rates: slice
+    a_d: slice
+    a_r: slice
+    R_r: slice
+    omega_r: slice
+    beta: int
+    heading: int
+    velocity: slice
+    distance: int
+    vector: slice
+    s: int
+    point: slice
+    tangent: slice
+    convergent: slice
+    traversal: slice
+    G: int
+    unique: int
+
+
+def _vec(start: int, size: int = 3) -> slice:
+    return slice(start, start + size)
+
+
+#: The layout of the step's output.
+LAYOUT = StepLayout(
+    thrust=_O_THRUST, body_rates=_vec(_O_RATES), a_d=_vec(_O_AD), a_r=_vec(_O_AR),
+    R_r=_vec(_O_RR, 9), omega_r=_vec(_O_OMEGA), beta=_O_BETA, heading=_O_PSI,
+    velocity=_vec(_O_VEL), distance=_O_D, vector=_vec(_O_VEC), s=_O_S, point=_vec(_O_POINT),
+    tangent=_vec(_O_TAN), convergent=_vec(_O_CONV), traversal=_vec(_O_TRAV), G=_O_G,
+    unique=_O_UNIQUE)
 
 _DIM_TAG = (0, 0, 0)
 
@@ -319,8 +376,8 @@ class QuadKernel:
         values, index = setup.values, setup.index
         fpar = np.zeros(_F_CURVE + len(values))
         fpar[_F_S0:_F_DATOL + 1] = setup.floats()
-        fpar[_F_WINDOW] = 2.0 * curve._grid_step(curve.samples)   # closest_near's default
-        fpar[_F_SIGN] = field._sign
+        fpar[_F_WINDOW] = 2.0 * curve.grid_step(curve.samples)   # closest_near's default
+        fpar[_F_SIGN] = -1.0 if field.reverse else 1.0
         fpar[_F_GAIN] = field.gain.kernel[1]
         fpar[_F_SPEED] = field.speed
         fpar[_F_MASS] = ctrl.mass
@@ -353,6 +410,9 @@ class QuadKernel:
                        index.node_box, index.node_right, index.node_segments, index.node_capsule,
                        index.grid_f, index.grid_i)
 
+    #: Where each output lies in the array that :meth:`step` returns.
+    layout = LAYOUT
+
     def step(self, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray) -> np.ndarray:
         """Run :func:`quad_step` on one checked state.
 
@@ -368,8 +428,8 @@ class QuadKernel:
         Returns
         -------
         numpy.ndarray, shape (46,) or None
-            The command and the field record (layout ``_O_*``); None when the state is not
-            finite.
+            The command and the field record (layout :data:`LAYOUT`); None when the state is
+            not finite.
         """
         state = np.empty(16)
         state[0] = t
@@ -385,7 +445,7 @@ class QuadKernel:
 def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     """The compiled step of ``ctrl`` when the kernel covers its configuration, else None.
 
-    Covered: numba installed; ``ctrl.field`` a :class:`vfnav.VectorField` (not a subclass) of a
+    Covered: ``ctrl.field`` a :class:`vfnav.VectorField` (not a subclass) of a
     static, closed named curve of dimension 3 with a compiled formula
     (:func:`vfnav.curves.named`), a built-in gain (:attr:`vfnav.gains.Gain.kernel`); linear
     drag ``k_d``; a fixed heading or ``"field"``; the global closest point (no
@@ -409,8 +469,6 @@ def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     from ..field import VectorField
     from ..field.gains import Gain
 
-    if not HAVE_NUMBA:
-        return None
     field = ctrl.field
     if type(field) is not VectorField or ctrl.guidance.local_search or ctrl._k_d is None:
         return None

@@ -16,7 +16,7 @@ from .._validation import (
     expected,
 )
 from ..field import FieldRecord, VectorField
-from ..rotations import _log_so3
+from ..rotations import _log_so3, _vee
 from ._guidance import Guidance, acceleration_reference, check_field
 
 __all__ = ["Quadcopter", "QuadcopterCommand", "heading_along_field", "reference_attitude"]
@@ -146,19 +146,7 @@ def reference_attitude(a_r: Any, psi: Any, z_fallback: Any = None) -> np.ndarray
         x_r = np.where(nx < _DEGENERATE_HEADING, alt, x_r)
         nx = np.linalg.norm(x_r, axis=-1, keepdims=True)
     x_r = x_r / nx
-    return np.stack([x_r, _cross(z_r, x_r), z_r], axis=-1)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.cross(a, b)`` of (..., 3) arrays, the same products and differences, less overhead."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _vee_skew(W: np.ndarray) -> np.ndarray:
-    """Vector of the skew part of a 3x3 matrix."""
-    return 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+    return np.stack([x_r, np.cross(z_r, x_r), z_r], axis=-1)
 
 
 def _static_field(field: Any) -> bool:
@@ -386,7 +374,7 @@ class Quadcopter:
         R_r_dot = self._reference_rate(t, p, v, acc, rec, z_b)
         # (4.15): S(omega_r) = R^T dR_r/dt R_e^T = R^T (dR_r/dt R_r^T) R, i.e. the world-frame
         # rate of R_r, vee(dR_r/dt R_r^T), seen in the body frame.
-        omega_r = R.T @ _vee_skew(R_r_dot @ R_r.T)
+        omega_r = R.T @ _vee(R_r_dot @ R_r.T)
         rotvec = _log_so3(R.T @ R_r)          # (4.16): n beta (log_so3 without its checks)
         beta = float(np.linalg.norm(rotvec))
         # k_beta sin(beta) n, written with the rotation vector so it is exact near beta = 0
@@ -418,16 +406,17 @@ class Quadcopter:
         # The record's constant parts (a static curve: no feed-forward, eta = v_r, the global
         # query's minimizer) are shared read-only arrays; the rest are views of the output.
         c = self._kernel.constants
+        L = self._kernel.layout
         rec = FieldRecord(
-            velocity=o[24:27], distance=o[..., 27], vector=o[28:31], s=o[..., 31],
-            point=o[32:35], tangent=o[35:38], convergent=o[38:41], traversal=o[41:44],
-            feedforward=c["feedforward"], eta=c["eta"], G=o[..., 44],
-            unique=c["true"] if o[45] != 0.0 else c["false"], choice=c["choice"],
-            speed_ok=c["true"])
+            velocity=o[L.velocity], distance=o[..., L.distance], vector=o[L.vector],
+            s=o[..., L.s], point=o[L.point], tangent=o[L.tangent], convergent=o[L.convergent],
+            traversal=o[L.traversal], feedforward=c["feedforward"], eta=c["eta"],
+            G=o[..., L.G], unique=c["true"] if o[L.unique] != 0.0 else c["false"],
+            choice=c["choice"], speed_ok=c["true"])
         return QuadcopterCommand(
-            thrust=float(o[0]), body_rates=o[1:4], a_d=o[4:7], a_r=o[7:10],
-            R_r=o[10:19].reshape(3, 3), omega_r=o[19:22], beta=float(o[22]),
-            heading=float(o[23]), field=rec, memory=None)
+            thrust=float(o[L.thrust]), body_rates=o[L.body_rates], a_d=o[L.a_d], a_r=o[L.a_r],
+            R_r=o[L.R_r].reshape(3, 3), omega_r=o[L.omega_r], beta=float(o[L.beta]),
+            heading=float(o[L.heading]), field=rec, memory=None)
 
     # ------------------------------------------------------------------ simulation
     def policy(self) -> Callable[[float, np.ndarray, Any], Any]:

@@ -12,13 +12,14 @@ from __future__ import annotations
 from typing import Any
 
 from ._base import ClosestPoint, Curve
+from ._named import NamedCurve
 from ._parametric import Parametric
-from ._polyline import Polyline
+from ._polyline import Polyline, PolylineGeometry
 from ._spline import Spline
 from ._torus import Torus
 
-__all__ = ["Curve", "ClosestPoint", "Parametric", "Polyline", "Spline", "Torus", "describe",
-           "named", "names"]
+__all__ = ["Curve", "ClosestPoint", "NamedCurve", "Parametric", "Polyline", "PolylineGeometry",
+           "Spline", "Torus", "describe", "named", "names"]
 
 _LETTER_PREFIX = "letter_"
 
@@ -84,8 +85,8 @@ def named(name: str, **params: Any) -> Curve:
     Returns
     -------
     Curve
-        A :class:`Parametric` curve with analytic derivatives, or a :class:`Polyline` for the
-        letters.
+        A :class:`NamedCurve` (a :class:`Parametric` curve with analytic derivatives that
+        carries its spec and parameters), or a :class:`Polyline` for the letters.
 
     Raises
     ------
@@ -104,28 +105,4 @@ def named(name: str, **params: Any) -> Curve:
                             f"got unknown key `{unknown[0]}`")
         pts = letter(name[len(_LETTER_PREFIX):], **params)
         return Polyline.from_points(pts, closed=True)
-    spec = CURVES[name]
-    p = spec.values(params)  # TypeError naming an unknown key, ValueError for a bad value
-    # The unchecked formulas: the parameters are checked above, and the curve's queries check
-    # their points and times at their own boundary.
-    k = spec.kernels
-    r, dr, d2r, d3r, every = k["r"], k["dr"], k["d2r"], k["d3r"], k["derivatives"]
-    if spec.time_varying:
-        dr_dt = k["dr_dt"]
-        curve = Parametric(
-            lambda s, t: r(s, t, p), spec.interval, spec.closed,
-            dr=lambda s, t: dr(s, t, p), d2r=lambda s, t: d2r(s, t, p),
-            d3r=lambda s, t: d3r(s, t, p), dr_dt=lambda s, t: dr_dt(s, t, p),
-            time_varying=True)
-        curve._all_derivatives = lambda s, t, order: every(s, t, p, order)
-        return curve
-    curve = Parametric(
-        lambda s: r(s, 0.0, p), spec.interval, spec.closed,
-        dr=lambda s: dr(s, 0.0, p), d2r=lambda s: d2r(s, 0.0, p),
-        d3r=lambda s: d3r(s, 0.0, p), time_varying=False)
-    curve._all_derivatives = lambda s, t, order: every(s, 0.0, p, order)
-    # The compiled form of the same formula (``vfnav.curves._kernels``), for the compiled
-    # controller step: its code and parameter values.
-    curve._formula = None if spec.code is None else (spec.code, p)
-    return curve
-
+    return NamedCurve(CURVES[name], params)

@@ -296,7 +296,28 @@ class Curve(ABC):
         """Whether ``r`` is at least C2 in ``s``, so the field has an analytic Jacobian."""
         return True
 
-    def _eval(self, s: Any, t: float, order: int) -> tuple[np.ndarray, ...]:
+    def evaluate(self, s: Any, t: float = 0.0, order: int = 2) -> tuple[np.ndarray, ...]:
+        """``r`` and its derivatives in ``s`` for parameters of any shape, wrapped first.
+
+        The entry the field and the controllers use: :meth:`derivatives` on the flattened,
+        wrapped parameters (:meth:`wrap`), reshaped to the shape of ``s``. It trusts its input
+        (finite parameters, a finite time, ``order`` in 0..3), which the public queries check.
+
+        Parameters
+        ----------
+        s : array_like, shape (...)
+            Parameters (closed curves: any value; open curves: clipped to the interval).
+        t : float
+            Time, s.
+        order : int
+            Highest derivative wanted (0 to 3).
+
+        Returns
+        -------
+        tuple of numpy.ndarray, each shape (..., n)
+            ``(r, dr/ds, d2r/ds2, ...)`` up to ``order``, in the units of the curve (per unit
+            of parameter for the derivatives).
+        """
         s = np.asarray(s, dtype=np.float64)
         flat = self.wrap(s.reshape(-1))
         out = self.derivatives(flat, t, order)
@@ -319,7 +340,7 @@ class Curve(ABC):
         numpy.ndarray, shape (..., n)
             Points on the curve.
         """
-        return self._eval(s, t, 0)[0]
+        return self.evaluate(s, t, 0)[0]
 
     def tangent(self, s: Any, t: float = 0.0) -> np.ndarray:
         """Unit tangent ``T`` (3.5) normalized, since ``s`` need not be the arc length.
@@ -336,7 +357,7 @@ class Curve(ABC):
         numpy.ndarray, shape (..., n)
             Unit tangent in the direction of increasing ``s``.
         """
-        d1 = self._eval(s, t, 1)[1]
+        d1 = self.evaluate(s, t, 1)[1]
         return d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
 
     def frenet(self, s: Any, t: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -364,7 +385,7 @@ class Curve(ABC):
         kappa : numpy.ndarray, shape (...)
             Curvature, 1/units.
         """
-        _, d1, d2 = self._eval(s, t, 2)
+        _, d1, d2 = self.evaluate(s, t, 2)
         speed = np.linalg.norm(d1, axis=-1)
         T = d1 / speed[..., None]
         perp = d2 - np.sum(d2 * T, axis=-1, keepdims=True) * T
@@ -534,7 +555,7 @@ class Curve(ABC):
                            (float(ell.min()), float(ell.max())))
         s = np.interp(ell, cum, nodes)
         for _ in range(4):  # Newton on arc_length(s) - ell; arc length is smooth and monotone
-            speed = np.linalg.norm(self._eval(s, t, 1)[1], axis=-1)
+            speed = np.linalg.norm(self.evaluate(s, t, 1)[1], axis=-1)
             s = np.clip(s - (self.arc_length(s, t) - ell) / speed, nodes[0], nodes[-1])
         return s
 
@@ -583,8 +604,20 @@ class Curve(ABC):
         width = (s1 - s0) / 20.0 if window is None else as_positive(window, "window")
         return q, s_prev, t, width, unique_rtol, lead
 
-    def _grid_step(self, n_grid: int) -> float:
-        """Parameter step of a grid of ``n_grid`` samples from :meth:`parameter_grid`."""
+    def grid_step(self, n_grid: int) -> float:
+        """Parameter step of a grid of ``n_grid`` samples from :meth:`parameter_grid`.
+
+        Parameters
+        ----------
+        n_grid : int
+            Number of samples.
+
+        Returns
+        -------
+        float
+            ``(s1 - s0) / n_grid`` on a closed curve, ``(s1 - s0) / (n_grid - 1)`` on an open
+            one, in units of the parameter.
+        """
         s0, s1 = self._interval
         return (s1 - s0) / (n_grid if self._closed else n_grid - 1)
 
@@ -619,7 +652,7 @@ class Curve(ABC):
         q = np.ascontiguousarray(p.reshape(-1, self._dim))
         s_grid, index, sagitta = self._index_at(t)
         res = _segments.closest(index, q, rtol=_CANDIDATE_RTOL,
-                                atol=_candidate_atol(sagitta, self._scale),
+                                atol=_candidate_atol(sagitta, self.extent),
                                 max_candidates=_KERNEL_CANDIDATES)
         lim_lo, lim_hi = _global_limits(self, q.shape[0])
         return self._refine(q, t, s_grid, res, unique_rtol, lim_lo, lim_hi).reshape(lead)
@@ -667,12 +700,12 @@ class Curve(ABC):
             p, s_previous, t, window, unique_rtol)
         s0 = self.interval[0]
         s_grid, index, sagitta = self._index_at(t)
-        ds = self._grid_step(len(s_grid))
+        ds = self.grid_step(len(s_grid))
         nseg = index.n_segments
         center = np.clip(np.floor((self.wrap(s_prev) - s0) / ds).astype(np.int64), 0, nseg - 1)
         half = max(1, int(np.ceil(width / ds)))
         res = _segments.closest_window(index, q, center, half, rtol=_CANDIDATE_RTOL,
-                                       atol=_candidate_atol(sagitta, self._scale),
+                                       atol=_candidate_atol(sagitta, self.extent),
                                        max_candidates=_KERNEL_CANDIDATES)
         lim_lo, lim_hi = _window_limits(self, s_grid, center, half, ds)
         return self._refine(q, t, s_grid, res, unique_rtol, lim_lo, lim_hi).reshape(lead)
@@ -708,7 +741,7 @@ class Curve(ABC):
         q = p.reshape(-1, self._dim)
         s_g = _broadcast_parameter(s_guess, lead, "s_guess")
         s0, s1 = self._interval
-        ds = self._grid_step(self._samples)
+        ds = self.grid_step(self._samples)
         w = 2.0 * ds if window is None else as_positive(window, "window")
         lo, hi = s_g - w, s_g + w
         if not self._closed:
@@ -731,7 +764,7 @@ class Curve(ABC):
         seg = np.where(valid, res.cand_seg[:, :k_used], 0)
         u = np.where(valid, res.cand_u[:, :k_used], 0.0)
         s_c = np.where(valid, self._segment_parameters(s_grid, seg, u), np.nan)
-        ds = self._grid_step(len(s_grid))
+        ds = self.grid_step(len(s_grid))
         base = s_grid[seg]
         if self._closed:  # express the candidates in the frame of the limits (local windows)
             span = self._interval[1] - self._interval[0]
@@ -753,7 +786,9 @@ class Curve(ABC):
         return r
 
     @cached_property
-    def _scale(self) -> float:
+    def extent(self) -> float:
+        """Diagonal of the bounding box of the curve at ``t = 0`` (256 samples), in the units
+        of the points: the length scale that the queries' absolute tolerances are relative to."""
         pts = self.sample(256, 0.0)[1]
         return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
 
@@ -786,7 +821,7 @@ class Curve(ABC):
     def _reach_frame(self, m: int, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Samples ``(s, r(s), T(s))`` on which the pair grid of :meth:`reach` is built."""
         s = self.parameter_grid(m)
-        pts, d1 = self._eval(s, t, 1)
+        pts, d1 = self.evaluate(s, t, 1)
         return s, pts, d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
 
     def max_curvature(self, t: float = 0.0) -> float:
@@ -806,7 +841,7 @@ class Curve(ABC):
         s = self.parameter_grid()
         k = self.curvature(s, t)
         i = int(np.argmax(k))
-        ds = self._grid_step(len(s))
+        ds = self.grid_step(len(s))
         from scipy.optimize import minimize_scalar
 
         lo, hi = s[i] - ds, s[i] + ds
@@ -823,11 +858,11 @@ class _FlatClosest:
 
     def __init__(self, curve: Curve, q, t, s, unique, cand, r_d1=None) -> None:
         self.curve, self.q, self.t, self.s, self.unique, self.cand = curve, q, t, s, unique, cand
-        # ``(r, dr/ds)`` at ``s`` when already evaluated (the same values ``_eval`` gives).
+        # ``(r, dr/ds)`` at ``s`` when already evaluated (the same values ``evaluate`` gives).
         self.r_d1 = r_d1
 
     def reshape(self, lead: tuple[int, ...]) -> ClosestPoint:
-        r, d1 = self.curve._eval(self.s, self.t, 1) if self.r_d1 is None else self.r_d1
+        r, d1 = self.curve.evaluate(self.s, self.t, 1) if self.r_d1 is None else self.r_d1
         vec = self.curve.difference(self.q, r)
         tan = d1 / _row_norm(d1, keepdims=True)
         n = self.curve.dim
@@ -910,7 +945,7 @@ def _refine_candidates(curve: Curve, q, t, s_c, lo, hi, lim_lo, lim_hi, ds,
         s_one = _follow_branch(curve, q[qi], s_c[qi, ki], lo[qi, ki], hi[qi, ki], lim_lo[qi],
                                lim_hi[qi], t, ds)
         s_ref[qi, ki] = curve.wrap(s_one)
-        r_one, d1_one = curve._eval(s_one, t, 1)
+        r_one, d1_one = curve.evaluate(s_one, t, 1)
         d_ref[qi, ki] = _row_norm(curve.difference(q[qi], r_one))
     order = np.argsort(d_ref, axis=1, kind="stable")
     rows = np.arange(m)[:, None]  # (indexing by rows and order: np.take_along_axis's result)
@@ -918,7 +953,7 @@ def _refine_candidates(curve: Curve, q, t, s_c, lo, hi, lim_lo, lim_hi, ds,
     s_sorted = s_ref[rows, order]
     best_s = s_sorted[:, 0]
     best_d = d_sorted[:, 0]
-    tol = unique_rtol * best_d + _DISTANCE_ATOL * max(1.0, curve._scale)
+    tol = unique_rtol * best_d + _DISTANCE_ATOL * max(1.0, curve.extent)
     # Keep the minimizers within the tolerance that are apart from every better one.
     keep = np.zeros((m, K), dtype=bool)
     keep[:, 0] = True
@@ -956,7 +991,7 @@ def _slope(curve: Curve, q, s, t, want_f: bool = True
            ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
     """``f = |e|^2 / 2`` (None unless ``want_f``), ``f'`` and ``f''`` in ``s``, with
     ``e = difference(q, r(s))``."""
-    r, d1, d2 = curve._eval(s, t, 2)
+    r, d1, d2 = curve.evaluate(s, t, 2)
     e = curve.difference(q, r)
     f = 0.5 * _row_sum(e * e) if want_f else None
     g = -_row_sum(d1 * e)
@@ -1062,14 +1097,14 @@ def _follow_branch(curve: Curve, q, s, lo, hi, lim_lo, lim_hi, t, ds) -> np.ndar
 
 def _half_square(curve: Curve, q, s, t) -> np.ndarray:
     """``|difference(q, r(s))|^2 / 2``."""
-    e = curve.difference(q, curve._eval(s, t, 0)[0])
+    e = curve.difference(q, curve.evaluate(s, t, 0)[0])
     return 0.5 * np.sum(e * e, axis=-1)
 
 
 def _pair_ratio(curve: Curve, sa: np.ndarray, sb: np.ndarray, t: float) -> np.ndarray:
     """Federer's ratio ``|y - x|^2 / (2 dist(y - x, T_x))`` for ``x = r(sa)``, ``y = r(sb)``."""
     m = sa.shape[0]
-    pts, d1 = curve._eval(np.concatenate([sa, sb]), t, 1)
+    pts, d1 = curve.evaluate(np.concatenate([sa, sb]), t, 1)
     x, y = pts[:m], pts[m:]
     v = curve.difference(y, x)
     T = d1[:m] / np.linalg.norm(d1[:m], axis=-1, keepdims=True)
@@ -1123,10 +1158,10 @@ def _reach(curve: Curve, t: float) -> float:
     order = np.argsort(ratio[ii, jj], kind="stable")[:_REACH_REFINE]
     from scipy.optimize import minimize
 
-    ds = curve._grid_step(m)
+    ds = curve.grid_step(m)
     s0, s1 = curve.interval
     span = s1 - s0
-    fatol = _DISTANCE_ATOL * max(1.0, curve._scale)
+    fatol = _DISTANCE_ATOL * max(1.0, curve.extent)
 
     def f(x: np.ndarray) -> float:
         # Pairs stay at least a sample apart (closer, the ratio is the curvature term's, and
@@ -1148,4 +1183,4 @@ def _reach(curve: Curve, t: float) -> float:
         if np.isfinite(sol.fun):
             best = min(best, float(sol.fun))
     reach = min(local, best)
-    return 0.0 if reach <= _REACH_ZERO_RTOL * curve._scale else float(reach)
+    return 0.0 if reach <= _REACH_ZERO_RTOL * curve.extent else float(reach)

@@ -12,9 +12,6 @@ of :mod:`vfnav.curves._segments`, then the safeguarded Newton iteration on the e
 of ``_newton_minimize``/``_follow_branch``) for one point of a closed static curve, in the same
 order of operations, so the two paths agree to rounding (numba's ``sin`` and ``cos`` are the C
 library's, numpy's its own; they differ by an ulp at times).
-
-Without numba the functions run as plain Python (the ``_jit`` stand-ins); callers use them
-only when :data:`vfnav._jit.HAVE_NUMBA` is true.
 """
 
 from __future__ import annotations
@@ -61,6 +58,7 @@ from ._library import (
     ripple_columns,
     trefoil_columns,
 )
+from ._named import NamedCurve
 
 __all__ = ["curve_derivatives", "closest_global", "closest_near", "wrap_closed", "MAX_CURVE_CODE"]
 
@@ -444,19 +442,19 @@ class SearchSetup:
 def covers(curve: Any) -> bool:
     """Whether :func:`closest_global` covers ``curve``: a static closed named curve with a
     compiled formula."""
-    formula = getattr(curve, "_formula", None)
-    return (formula is not None and 0 <= formula[0] <= MAX_CURVE_CODE
-            and not curve.time_varying and curve.closed)
+    if not isinstance(curve, NamedCurve) or curve.formula is None:
+        return False
+    return 0 <= curve.formula[0] <= MAX_CURVE_CODE and not curve.time_varying and curve.closed
 
 
 def search_setup(curve: Any) -> SearchSetup:
     """The arguments of :func:`closest_global` for a static closed named curve, as
     :meth:`vfnav.curves.Curve.closest` sets them."""
-    code, values = curve._formula
+    code, values = curve.formula
     s_grid, index, sagitta = curve._static_index
     s0, s1 = curve.interval
     return SearchSetup(int(code), np.ascontiguousarray(values, dtype=np.float64), float(s0),
-                       float(s1 - s0), float(curve._grid_step(len(s_grid))), _CANDIDATE_RTOL,
-                       float(_candidate_atol(sagitta, curve._scale)), DEFAULT_UNIQUE_RTOL,
-                       float(_DISTANCE_ATOL * max(1.0, curve._scale)), _KERNEL_CANDIDATES,
+                       float(s1 - s0), float(curve.grid_step(len(s_grid))), _CANDIDATE_RTOL,
+                       float(_candidate_atol(sagitta, curve.extent)), DEFAULT_UNIQUE_RTOL,
+                       float(_DISTANCE_ATOL * max(1.0, curve.extent)), _KERNEL_CANDIDATES,
                        np.ascontiguousarray(s_grid, dtype=np.float64), index)

@@ -116,6 +116,10 @@ class CurveSpec:
     #: time-varying ``saddle``).
     code: int | None = None
 
+    def __reduce__(self) -> tuple[Any, tuple[str]]:
+        """Copies and pickles of a spec are the one spec of its name (:data:`CURVES`)."""
+        return _spec_of, (self.name,)
+
     def resolve(self, params: Mapping[str, Any] | None = None) -> dict[str, float]:
         """Merge ``params`` into the defaults after checking them.
 
@@ -157,6 +161,11 @@ class CurveSpec:
         """
         p = self.resolve(params)
         return tuple(p[k] for k in self.defaults)
+
+
+def _spec_of(name: str) -> CurveSpec:
+    """The spec of a named curve, for :meth:`CurveSpec.__reduce__`."""
+    return CURVES[name]
 
 
 def _resolve(

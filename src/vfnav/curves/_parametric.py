@@ -127,9 +127,6 @@ class Parametric(Curve):
         tv = _accepts_time(r) if time_varying is None else bool(time_varying)
         self._fns = {0: r, 1: dr, 2: d2r, 3: d3r}
         self._dr_dt_fn = dr_dt
-        # Optional ``(s, t, order) -> (r, dr, ...)`` giving the same values as the callables
-        # in one evaluation (set by :func:`vfnav.curves.named` from the curve's formulas).
-        self._all_derivatives: Callable[..., tuple] | None = None
         probe_s = np.linspace(interval[0], interval[1], _PROBE_POINTS)
         out = self._probe(r, "r", probe_s, tv, None)
         if out.shape[1] < 2:
@@ -207,8 +204,6 @@ class Parametric(Curve):
         if order not in (0, 1, 2, 3):
             raise expected("order", "be 0, 1, 2 or 3", order)
         s = np.asarray(s, dtype=np.float64)
-        if self._all_derivatives is not None:
-            return self._all_derivatives(s, t, order)
         tv = self.time_varying
         missing = [k for k in range(1, order + 1) if self._fns[k] is None]
         if not missing:  # all analytic: one call each

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -18,7 +19,7 @@ from ._base import (
     _row_sum,
 )
 
-__all__ = ["Polyline"]
+__all__ = ["Polyline", "PolylineGeometry"]
 
 #: Two consecutive points closer than this fraction of the curve's extent are one point.
 _REPEAT_RTOL = 1e-12
@@ -69,6 +70,38 @@ def _densify(points: np.ndarray, closed: bool, max_length: float) -> np.ndarray:
     return np.concatenate(out)
 
 
+@dataclass(frozen=True, eq=False)
+class PolylineGeometry:
+    """The arrays a polyline is made of, for compiled kernels that take them as they are.
+
+    The arrays are the polyline's own (not copies): read them, never write them.
+
+    Attributes
+    ----------
+    vertices : numpy.ndarray, shape (N, n)
+        Vertices, in the units of the points.
+    lengths : numpy.ndarray, shape (N_seg,)
+        Segment lengths (``N_seg = N`` closed, ``N - 1`` open).
+    cumulative : numpy.ndarray, shape (N_seg + 1,)
+        Arc length at the start of each segment, then the total length: the parameter ``s``
+        of the vertices.
+    directions : numpy.ndarray, shape (N_seg, n)
+        Unit direction of each segment.
+    index : vfnav.curves._segments.SegmentIndex
+        The segment index (bounding-volume tree and grid) of the exact closest-point search.
+    atol : float
+        Absolute distance slack under which two minimizers are one distance (rounding,
+        relative to the length), in the units of the points.
+    """
+
+    vertices: np.ndarray
+    lengths: np.ndarray
+    cumulative: np.ndarray
+    directions: np.ndarray
+    index: _segments.SegmentIndex
+    atol: float
+
+
 class Polyline(Curve):
     """A closed or open polyline in ``R^n``, parametrized by arc length.
 
@@ -96,8 +129,11 @@ class Polyline(Curve):
         self._lengths = np.linalg.norm(edges, axis=-1)
         self._directions = edges / self._lengths[:, None]
         self._cum = np.concatenate([[0.0], np.cumsum(self._lengths)])
+        self._atol = _DISTANCE_ATOL * max(1.0, float(self._cum[-1]))
         super().__init__(self._vertices.shape[1], (0.0, float(self._cum[-1])), closed, False,
                          samples=max(8, len(self._lengths)))
+        self._geometry = PolylineGeometry(self._vertices, self._lengths, self._cum,
+                                          self._directions, self._index, self._atol)
 
     @classmethod
     def from_points(
@@ -176,9 +212,9 @@ class Polyline(Curve):
         return self._vertices
 
     @property
-    def _atol(self) -> float:
-        """Absolute distance slack of the kernel's minimizers (rounding, relative to length)."""
-        return _DISTANCE_ATOL * max(1.0, float(self._cum[-1]))
+    def geometry(self) -> PolylineGeometry:
+        """The polyline's arrays and segment index (:class:`PolylineGeometry`)."""
+        return self._geometry
 
     # ------------------------------------------------------------------ evaluation
     def _locate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

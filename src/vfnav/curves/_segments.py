@@ -46,8 +46,7 @@ its vertex only one.
 
 All kernels are compiled with numba with ``fastmath`` off (plain IEEE arithmetic, nothing
 reassociated), so a distance is the one of its formula to the last rounding; they trust their
-input, which is checked once at the public boundary. Without numba the same code runs as plain
-Python: correct, but about a thousand times slower.
+input, which is checked once at the public boundary.
 """
 
 from __future__ import annotations

@@ -126,7 +126,7 @@ class Torus(Curve):
         s0, s1 = curve.interval
         ends = curve.derivatives(np.array([s0, s1]), 0.0, 0)[0]
         gap = float(np.linalg.norm(torus_difference(ends[1], ends[0], T)))
-        comes_back = curve.closed or gap <= _CLOSURE_RTOL * max(curve._scale, float(T.max()))
+        comes_back = curve.closed or gap <= _CLOSURE_RTOL * max(curve.extent, float(T.max()))
         if closed is None:
             closed = comes_back
         elif bool(closed) and not comes_back:
@@ -254,7 +254,7 @@ class Torus(Curve):
         s, pts, T = self._base._reach_frame(m, t)
         if self.closed and not self._base.closed:  # the last vertex is the first one again
             d = np.linalg.norm(self.difference(pts[-1], pts[0]))
-            if d <= _CLOSURE_RTOL * max(self._scale, float(self._periods.max())):
+            if d <= _CLOSURE_RTOL * max(self.extent, float(self._periods.max())):
                 s, pts, T = s[:-1], pts[:-1], T[:-1]
         return s, pts, T
 
@@ -271,7 +271,7 @@ class Torus(Curve):
         else:
             chords = self.difference(pts[1:], pts[:-1])
         step = float(np.max(np.linalg.norm(chords, axis=-1)))
-        slack = _SAMPLE_SLACK * step + _DISTANCE_ATOL * max(1.0, self._scale)
+        slack = _SAMPLE_SLACK * step + _DISTANCE_ATOL * max(1.0, self.extent)
         return s, pts, slack
 
     def _grid_at(self, t: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -403,7 +403,7 @@ class Torus(Curve):
             return self._polyline_local(q, s_prev, width, unique_rtol, lead)
         s_grid, pts, slack = self._grid_at(t)
         n_grid = len(s_grid)
-        ds = self._grid_step(n_grid)
+        ds = self.grid_step(n_grid)
         n_seg = n_grid if self.closed else n_grid - 1
         center = np.clip(np.floor((self.wrap(s_prev) - s0) / ds).astype(np.int64), 0, n_seg - 1)
         half = max(1, int(np.ceil(width / ds)))
@@ -579,12 +579,12 @@ class Torus(Curve):
 
     def _finish(self, q, t, s_c, lim_lo, lim_hi, unique_rtol, n_grid) -> _FlatClosest:
         """Refine the candidates and add the ties between copies to the uniqueness test."""
-        ds = self._grid_step(n_grid)
+        ds = self.grid_step(n_grid)
         lo = np.maximum(s_c - ds, lim_lo[:, None])
         hi = np.minimum(s_c + ds, lim_hi[:, None])
         flat = _refine_candidates(self, q, t, s_c, lo, hi, lim_lo, lim_hi, ds, unique_rtol)
-        vec = self.difference(q, self._eval(flat.s, t, 0)[0])
-        flat.unique = flat.unique & ~_copy_tie(vec, self._periods, unique_rtol, self._scale)
+        vec = self.difference(q, self.evaluate(flat.s, t, 0)[0])
+        flat.unique = flat.unique & ~_copy_tie(vec, self._periods, unique_rtol, self.extent)
         return flat
 
 

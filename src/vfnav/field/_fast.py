@@ -1,8 +1,8 @@
 """The field (3.30) of a polyline from query point to velocity in one compiled kernel.
 
-:meth:`vfnav.VectorField.velocity` uses this path for a static polyline with a built-in gain
-when numba is installed: the exact global closest point (the nearest-only search over the grid
-of :mod:`vfnav.curves._segments`, its bounding-volume tree outside the grid), the tangent of
+:meth:`vfnav.VectorField.velocity` uses this path for a static polyline with a built-in gain:
+the exact global closest point (the nearest-only search over the grid of
+:mod:`vfnav.curves._segments`, its bounding-volume tree outside the grid), the tangent of
 the rounded corner at a vertex (3.13), and the field (3.30) with the stop ramp of an open
 polyline, all in compiled code, for one point or a batch (in parallel from
 :data:`_PARALLEL_MIN_QUERIES` points). It computes what the numpy path
@@ -27,8 +27,10 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import carray, types
+from numba.extending import intrinsic
 
-from .._jit import HAVE_NUMBA, njit, prange, run_parallel
+from .._jit import njit, prange, run_parallel
 from ..curves import _segments
 from ..curves._base import DEFAULT_UNIQUE_RTOL
 from ..curves._kernels import closest_global, covers, search_setup
@@ -67,36 +69,33 @@ _OK, _NOT_FINITE = 0, 1
 (_A_TABLE, _A_TABLE_ROWS, _A_TABLE_COLS, _A_FLOATS, _A_FLOATS_LEN, _A_INTS, _A_INTS_LEN,
  _A_PAIRS, _A_PAIRS_ROWS, _A_PAIRS_COLS) = range(10)
 
-if HAVE_NUMBA:
-    from numba import carray, types
-    from numba.extending import intrinsic
 
-    def _pointer_to(dtype: Any) -> Any:
-        """An intrinsic that reads an int64 address as a pointer to ``dtype``."""
-        pointer = types.CPointer(dtype)
+def _pointer_to(dtype: Any) -> Any:
+    """An intrinsic that reads an int64 address as a pointer to ``dtype``."""
+    pointer = types.CPointer(dtype)
 
-        @intrinsic
-        def as_pointer(typingctx: Any, address: Any) -> Any:
-            def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-                return builder.inttoptr(args[0], context.get_value_type(pointer))
+    @intrinsic
+    def as_pointer(typingctx: Any, address: Any) -> Any:
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            return builder.inttoptr(args[0], context.get_value_type(pointer))
 
-            return pointer(types.int64), codegen
+        return pointer(types.int64), codegen
 
-        return as_pointer
+    return as_pointer
 
-    _float_pointer = _pointer_to(types.float64)
-    _int_pointer = _pointer_to(types.int64)
+_float_pointer = _pointer_to(types.float64)
+_int_pointer = _pointer_to(types.int64)
 
-    @njit(cache=True, inline="always")
-    def _arrays(handle):
-        """The four packed arrays of a kernel, from the addresses in its handle."""
-        table = carray(_float_pointer(handle[_A_TABLE]),
-                       (handle[_A_TABLE_ROWS], handle[_A_TABLE_COLS]))
-        floats = carray(_float_pointer(handle[_A_FLOATS]), (handle[_A_FLOATS_LEN],))
-        ints = carray(_int_pointer(handle[_A_INTS]), (handle[_A_INTS_LEN],))
-        pairs = carray(_int_pointer(handle[_A_PAIRS]),
-                       (handle[_A_PAIRS_ROWS], handle[_A_PAIRS_COLS]))
-        return table, floats, ints, pairs
+@njit(cache=True, inline="always")
+def _arrays(handle):
+    """The four packed arrays of a kernel, from the addresses in its handle."""
+    table = carray(_float_pointer(handle[_A_TABLE]),
+                   (handle[_A_TABLE_ROWS], handle[_A_TABLE_COLS]))
+    floats = carray(_float_pointer(handle[_A_FLOATS]), (handle[_A_FLOATS_LEN],))
+    ints = carray(_int_pointer(handle[_A_INTS]), (handle[_A_INTS_LEN],))
+    pairs = carray(_int_pointer(handle[_A_PAIRS]),
+                   (handle[_A_PAIRS_ROWS], handle[_A_PAIRS_COLS]))
+    return table, floats, ints, pairs
 
 
 class _Compiled:
@@ -218,7 +217,8 @@ class PolylineKernel(_Compiled):
 
     def __init__(self, curve: Polyline, gain: tuple[int, float], speed: float, reverse: bool,
                  stop_distance: float, s_final: float, s_ramp: float, end_tol: float) -> None:
-        index = curve._index
+        geometry = curve.geometry
+        index = geometry.index
         n = curve.dim
         nseg = index.n_segments
         n_node = index.node_right.shape[0]
@@ -237,17 +237,17 @@ class PolylineKernel(_Compiled):
         nf, ni, n_rows = _segments._work_sizes(index.depth, _PAIRS, n)
         seg = np.zeros((nseg + 1, _WIDTH))
         seg[:, :2 * n + 1] = index.seg_data
-        seg[:nseg, 2 * n + 1] = curve._lengths
-        seg[:, 2 * n + 2] = curve._cum
+        seg[:nseg, 2 * n + 1] = geometry.lengths
+        seg[:, 2 * n + 2] = geometry.cumulative
         box = np.zeros((n_node, _WIDTH))
         box[:, :2 * n] = index.node_box
         capsule = np.zeros((n_node, _WIDTH))
         capsule[:, :2 * n + 2] = index.node_capsule
         dirs = np.zeros((nseg, _WIDTH))
-        dirs[:, :n] = curve._directions
+        dirs[:, :n] = geometry.directions
         params = np.zeros((1, _WIDTH))
         params[0, :_P_END_TOL + 1] = [gain[1], speed, -1.0 if reverse else 1.0,
-                                      DEFAULT_UNIQUE_RTOL, curve._atol, stop_distance, s_final,
+                                      DEFAULT_UNIQUE_RTOL, geometry.atol, stop_distance, s_final,
                                       s_ramp, end_tol]
         self.table = self._pack(header, [(_R_SEG, seg), (_R_BOX, box), (_R_CAPSULE, capsule),
                                          (_R_DIRS, dirs), (_R_PARAMS, params),
@@ -380,7 +380,7 @@ class NamedKernel(_Compiled):
 def fast_kernel(field: Any, end_tol: float) -> PolylineKernel | NamedKernel | None:
     """The compiled kernel of a field, or None when the field is not one they cover.
 
-    Covered: numba installed, a built-in gain of the form ``G(D)`` (atan, rational,
+    Covered: a built-in gain of the form ``G(D)`` (atan, rational,
     reach_quadratic), a curve in 2 or 3 dimensions that is a static
     :class:`~vfnav.curves.Polyline` (:class:`PolylineKernel`) or a static closed named curve
     with a compiled formula (:class:`NamedKernel`).
@@ -400,7 +400,7 @@ def fast_kernel(field: Any, end_tol: float) -> PolylineKernel | NamedKernel | No
     """
     curve = field.curve
     gain = getattr(field.gain, "kernel", None)
-    if not HAVE_NUMBA or gain is None or curve.dim not in _DIMS:
+    if gain is None or curve.dim not in _DIMS:
         return None
     if type(curve) is Polyline:
         s_ramp = field._s_ramp if field._s_ramp is not None else 0.0

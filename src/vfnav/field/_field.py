@@ -127,6 +127,43 @@ class FieldRecord:
 _FIELDS = tuple(FieldRecord.__dataclass_fields__)
 
 
+@dataclass(frozen=True, slots=True)
+class _Forward:
+    """Intermediate results of the field (3.24)-(3.30) on a flat batch of ``m`` points, which
+    the record, the tie-break and the derivatives share. Vectors have shape ``(m, n)``,
+    scalars ``(m,)``; a field is None where it does not apply (an open curve's ends for a
+    closed curve, the feed-forward terms of a static curve, the stop ramp without a ramp)."""
+
+    D: np.ndarray            # distance ||D||
+    Dsafe: np.ndarray        # D, 1 where D = 0
+    pos: np.ndarray          # D > 0
+    nhat: np.ndarray         # grad D (3.19), 0 at D = 0
+    T: np.ndarray            # unit tangent in the direction of travel
+    s: np.ndarray            # closest parameter
+    G: np.ndarray            # G(D) (or G(D, E) of the singular-aware gain)
+    H: np.ndarray            # sqrt(1 - G^2)
+    nrm: np.ndarray          # norm of Phi_S before normalization
+    phi_s: np.ndarray        # Phi_S normalized
+    eta: np.ndarray          # eta (3.29)
+    speed_ok: np.ndarray     # Assumption 3 holds
+    phi_t_used: np.ndarray   # feed-forward in the field (scaled down where speed_ok fails)
+    conv: np.ndarray         # convergent part
+    trav: np.ndarray         # traversal part
+    vel: np.ndarray          # Phi (3.30)
+    E: np.ndarray | None = None         # distance to the singular set
+    E_idx: np.ndarray | None = None     # nearest singular point
+    at_final: np.ndarray | None = None  # closest point at the final end (open curves)
+    at_first: np.ndarray | None = None  # closest point at the first end (open curves)
+    w: np.ndarray | None = None         # stop-ramp weight x (2 - x)
+    ramp_x: np.ndarray | None = None    # remaining arc length / stop_distance, in [0, 1]
+    ramp_idx: np.ndarray | None = None  # rows near the final end
+    rt: np.ndarray | None = None        # dr/dt at the closest point
+    phi_t: np.ndarray | None = None     # Pi_T dr/dt (3.26)
+    b: np.ndarray | None = None         # Phi_S . Phi_T
+    sq: np.ndarray | None = None        # sqrt(b^2 + v^2 - ||Phi_T||^2)
+    ft: np.ndarray | None = None        # ||Phi_T||
+
+
 class VectorField:
     """The Euclidean distance vector field ``Phi(x, t)`` of (3.30) for a curve.
 
@@ -342,7 +379,7 @@ class VectorField:
         Notes
         -----
         For a static polyline or a static closed named curve (:func:`vfnav.curves.named`)
-        with a built-in gain (and numba installed) and no ``previous``, the whole computation,
+        with a built-in gain and no ``previous``, the whole computation,
         closest point included, runs in one compiled kernel (:mod:`vfnav.field._fast`): about
         a microsecond per call for one point of a polyline, a few for a named curve, batches
         in parallel. It gives what :meth:`evaluate` gives, to rounding.
@@ -395,40 +432,38 @@ class VectorField:
         f = self._forward(np.reshape(p, (-1, n)), t, np.reshape(cp.s, -1),
                           np.reshape(cp.vector, (-1, n)), np.reshape(cp.tangent, (-1, n)))
         return FieldRecord(
-            velocity=f["vel"].reshape(lead + (n,)), distance=np.asarray(cp.distance),
+            velocity=f.vel.reshape(lead + (n,)), distance=np.asarray(cp.distance),
             vector=np.asarray(cp.vector), s=np.asarray(cp.s), point=np.asarray(cp.point),
-            tangent=f["T"].reshape(lead + (n,)), convergent=f["conv"].reshape(lead + (n,)),
-            traversal=f["trav"].reshape(lead + (n,)),
-            feedforward=f["phi_t_used"].reshape(lead + (n,)), eta=f["eta"].reshape(lead),
-            G=f["G"].reshape(lead), unique=np.asarray(cp.unique),
-            choice=np.zeros(lead, dtype=np.int64), speed_ok=f["speed_ok"].reshape(lead))
+            tangent=f.T.reshape(lead + (n,)), convergent=f.conv.reshape(lead + (n,)),
+            traversal=f.trav.reshape(lead + (n,)),
+            feedforward=f.phi_t_used.reshape(lead + (n,)), eta=f.eta.reshape(lead),
+            G=f.G.reshape(lead), unique=np.asarray(cp.unique),
+            choice=np.zeros(lead, dtype=np.int64), speed_ok=f.speed_ok.reshape(lead))
 
     # ------------------------------------------------------------------ the formula
     def _forward(self, q: np.ndarray, t: float, s: np.ndarray, Dv: np.ndarray,
-                 T0: np.ndarray) -> dict[str, np.ndarray]:
+                 T0: np.ndarray) -> _Forward:
         """Field (3.24)-(3.30) on a flat batch; returns the intermediates the derivatives use."""
         D = _row_norm(Dv)
         pos = D > 0
         Dsafe = np.where(pos, D, 1.0)
         nhat = Dv / Dsafe[:, None]                      # grad D = D / ||D|| (3.19); 0 at D = 0
         T = self._sign * T0
-        out: dict[str, Any] = {"D": D, "Dsafe": Dsafe, "pos": pos, "nhat": nhat, "T": T, "s": s}
+        E = E_idx = None
         if self._singular_tree is not None:
-            E, idx = self._singular_tree.query(q)
-            out["E"], out["E_idx"] = E, idx
+            E, E_idx = self._singular_tree.query(q)
             G = self.gain(D, E)
         else:
             G = self.gain(D)
         H = np.sqrt(np.maximum(1.0 - G * G, 0.0))
-        out["G"], out["H"] = G, H
         at_final = at_first = None
         if not self.curve.closed:
             tol = _END_RTOL * self._span
             at_final = np.abs(s - self._s_final) <= tol
             at_first = np.abs(s - self._s_first) <= tol
-        out["at_final"], out["at_first"] = at_final, at_first
-        w = self._ramp_weight(q, t, s, out) if self._ramp else None
-        out["w"] = w
+        w = ramp_x = ramp_idx = None
+        if self._ramp:
+            w, ramp_x, ramp_idx = self._ramp_weight(t, s, at_final)
         # Phi_S normalized (Lemma 7 makes it unit in exact arithmetic); past the final end it
         # is left as it is (the stop, or the plain formula with stop_distance = 0).
         raw = -G[:, None] * nhat + H[:, None] * T
@@ -437,14 +472,12 @@ class VectorField:
             nrm = np.where(at_final, 1.0, nrm)
         nrm = np.where(nrm > 0, nrm, 1.0)
         Hw = H if w is None else H * w
-        out["nrm"] = nrm
         phi_s = (raw if w is None else -G[:, None] * nhat + Hw[:, None] * T) / nrm[:, None]
-        out["phi_s"] = phi_s
         v = self.speed
+        rt = phi_t = b = sq = ft = None
         if self.curve.time_varying:
             rt = self.curve.dr_dt(self.curve.wrap(s), t)
             phi_t = rt - np.sum(rt * T, axis=-1, keepdims=True) * T     # Pi_T dr/dt (3.26)
-            out["rt"] = rt
             b = np.sum(phi_s * phi_t, axis=-1)
             c = np.sum(phi_t * phi_t, axis=-1)
             ft = np.sqrt(c)
@@ -461,16 +494,17 @@ class VectorField:
             eta = np.where(speed_ok, eta, 0.0)
             ft_safe = np.where(ft > 0, ft, 1.0)
             phi_t_used = np.where(speed_ok[:, None], phi_t, phi_t * (v / ft_safe)[:, None])
-            out.update(phi_t=phi_t, b=b, sq=sq, ft=ft)
         else:
             eta = np.full(D.shape, v)
             speed_ok = np.ones(D.shape, dtype=bool)
             phi_t_used = np.zeros_like(Dv)
         conv = -((eta * G) / nrm)[:, None] * nhat
         trav = ((eta * Hw) / nrm)[:, None] * T
-        out.update(eta=eta, speed_ok=speed_ok, phi_t_used=phi_t_used, conv=conv, trav=trav,
-                   vel=conv + trav + phi_t_used)
-        return out
+        return _Forward(D=D, Dsafe=Dsafe, pos=pos, nhat=nhat, T=T, s=s, G=G, H=H, nrm=nrm,
+                        phi_s=phi_s, eta=eta, speed_ok=speed_ok, phi_t_used=phi_t_used,
+                        conv=conv, trav=trav, vel=conv + trav + phi_t_used, E=E, E_idx=E_idx,
+                        at_final=at_final, at_first=at_first, w=w, ramp_x=ramp_x,
+                        ramp_idx=ramp_idx, rt=rt, phi_t=phi_t, b=b, sq=sq, ft=ft)
 
     def _remaining(self, s: np.ndarray, t: float) -> np.ndarray:
         """Arc length from ``s`` to the final end, composite Gauss-Legendre (flat ``s``)."""
@@ -478,28 +512,28 @@ class VectorField:
         b = self._s_final
         k = np.arange(_RAMP_PANELS)[None, :, None]
         u = a + (b - a) * (k + 0.5 * (1.0 + _GL_X[None, None, :])) / _RAMP_PANELS
-        d1 = self.curve._eval(u.reshape(-1), t, 1)[1]
+        d1 = self.curve.evaluate(u.reshape(-1), t, 1)[1]
         sp = np.linalg.norm(d1, axis=-1).reshape(u.shape)
         return np.abs(b - s) / (2 * _RAMP_PANELS) * np.sum(sp * _GL_W, axis=(1, 2))
 
-    def _ramp_weight(self, q: np.ndarray, t: float, s: np.ndarray,
-                     out: dict[str, Any]) -> np.ndarray:
-        """Stop ramp ``w = x (2 - x)`` of an open curve, ``x = remaining / stop_distance``."""
+    def _ramp_weight(self, t: float, s: np.ndarray, at_final: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stop ramp ``w = x (2 - x)`` of an open curve, ``x = remaining / stop_distance``:
+        returns ``w``, ``x`` and the rows near the final end."""
         m = len(s)
         x = np.ones(m)
         if self._s_ramp is not None:
             near = (s > self._s_ramp) if not self.reverse else (s < self._s_ramp)
         else:
             # Time-varying: the arc is at least the chord, so only short chords can be near.
-            end = self.curve._eval(np.array([self._s_final]), t, 0)[0][0]
-            pts = self.curve._eval(s, t, 0)[0]
+            end = self.curve.evaluate(np.array([self._s_final]), t, 0)[0][0]
+            pts = self.curve.evaluate(s, t, 0)[0]
             near = np.linalg.norm(self.curve.difference(pts, end), axis=-1) < self.stop_distance
         idx = np.nonzero(near)[0]
         if len(idx):
             x[idx] = np.clip(self._remaining(s[idx], t) / self.stop_distance, 0.0, 1.0)
-        x = np.where(out["at_final"], 0.0, x)
-        out["ramp_x"], out["ramp_idx"] = x, idx
-        return x * (2.0 - x)
+        x = np.where(at_final, 0.0, x)
+        return x * (2.0 - x), x, idx
 
     # ------------------------------------------------------------------ tie-break
     def _tie_break(self, p: np.ndarray, t: float, rec: FieldRecord,
@@ -515,7 +549,7 @@ class VectorField:
         pv = prev.reshape(-1, n)
         rows = np.nonzero(~flat["unique"])[0]
         s_grid = self.curve.parameter_grid(max(self.curve.samples, 512))
-        pts = self.curve._eval(s_grid, t, 0)[0]
+        pts = self.curve.evaluate(s_grid, t, 0)[0]
         steps = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]) if self.curve.closed else pts,
                                        axis=0), axis=-1)
         band = float(steps.max())
@@ -524,16 +558,16 @@ class VectorField:
         ri, ki = np.nonzero(d <= D0[:, None] + band)
         alt_cp = self.curve.closest_near(q[rows[ri]], s_grid[ki], t)
         alt = self._forward(q[rows[ri]], t, alt_cp.s, alt_cp.vector, alt_cp.tangent)
-        tol = _TIE_RTOL * D0[ri] + _TIE_ATOL * max(1.0, self.curve._scale)
+        tol = _TIE_RTOL * D0[ri] + _TIE_ATOL * max(1.0, self.curve.extent)
         # A minimizer: as close as the best, and a foot of a perpendicular (D . T* = 0, (3.13))
         # or an end of an open curve (a refinement stopped short of its minimizer is neither).
         foot = np.abs(np.sum(alt_cp.vector * alt_cp.tangent, axis=-1)) <= _TIE_FOOT_RTOL * (
-            alt_cp.distance + _TIE_ATOL * max(1.0, self.curve._scale))
+            alt_cp.distance + _TIE_ATOL * max(1.0, self.curve.extent))
         if not self.curve.closed:
             foot |= (np.abs(alt_cp.s - self._s_final) <= _END_RTOL * self._span) | (
                 np.abs(alt_cp.s - self._s_first) <= _END_RTOL * self._span)
         is_min = (alt_cp.distance <= D0[ri] + tol) & foot
-        err = np.linalg.norm(alt["vel"] - pv[rows[ri]], axis=-1)
+        err = np.linalg.norm(alt.vel - pv[rows[ri]], axis=-1)
         err = np.where(is_min, err, np.inf)
         table = np.full(d.shape, np.inf)
         table[ri, ki] = err
@@ -545,14 +579,14 @@ class VectorField:
         j_all = pick[np.arange(len(rows)), k_best]
         # Another minimizer only: a refinement of the default's own branch is no choice.
         gap = np.linalg.norm(alt_cp.point[np.maximum(j_all, 0)] - flat["point"][rows], axis=-1)
-        better = (e_best < e_default) & (gap > _TIE_DISTINCT_RTOL * max(1.0, self.curve._scale))
+        better = (e_best < e_default) & (gap > _TIE_DISTINCT_RTOL * max(1.0, self.curve.extent))
         j = j_all[better]
         r = rows[better]
-        vals = {"velocity": alt["vel"], "distance": alt_cp.distance, "vector": alt_cp.vector,
-                "s": alt_cp.s, "point": alt_cp.point, "tangent": alt["T"],
-                "convergent": alt["conv"], "traversal": alt["trav"],
-                "feedforward": alt["phi_t_used"], "eta": alt["eta"], "G": alt["G"],
-                "speed_ok": alt["speed_ok"]}
+        vals = {"velocity": alt.vel, "distance": alt_cp.distance, "vector": alt_cp.vector,
+                "s": alt_cp.s, "point": alt_cp.point, "tangent": alt.T,
+                "convergent": alt.conv, "traversal": alt.trav,
+                "feedforward": alt.phi_t_used, "eta": alt.eta, "G": alt.G,
+                "speed_ok": alt.speed_ok}
         for key, val in vals.items():
             flat[key][r] = val[j]
         flat["choice"][r] = 1
@@ -713,7 +747,7 @@ class VectorField:
         m, n = q.shape
         J = dt = None
         if want_x:
-            h = _FD_SPACE * max(1.0, self.curve._scale)
+            h = _FD_SPACE * max(1.0, self.curve.extent)
             E = h * np.eye(n)
             pts = np.concatenate([q[None, :, :] + E[:, None, :],
                                   q[None, :, :] - E[:, None, :]]).reshape(-1, n)
@@ -726,7 +760,7 @@ class VectorField:
 
     def _branch_velocity(self, q: np.ndarray, t: float, s_star: np.ndarray) -> np.ndarray:
         cp = self.curve.closest_near(q, s_star, t)
-        return self._forward(q, t, cp.s, cp.vector, cp.tangent)["vel"]
+        return self._forward(q, t, cp.s, cp.vector, cp.tangent).vel
 
     def _analytic(self, q: np.ndarray, t: float, s: np.ndarray, Dv: np.ndarray, want_x: bool,
                   want_t: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -738,11 +772,11 @@ class VectorField:
         m, n = q.shape
         curve = self.curve
         tv = curve.time_varying
-        _, d1, d2 = curve._eval(s, t, 2)
+        _, d1, d2 = curve.evaluate(s, t, 2)
         sp = _row_norm(d1)
         T0 = d1 / sp[:, None]
         f = self._forward(q, t, s, Dv, T0)
-        D, nhat, T, G, H = f["D"], f["nhat"], f["T"], f["G"], f["H"]
+        D, nhat, T, G, H = f.D, f.nhat, f.T, f.G, f.H
         omega = sp**2 - np.sum(d2 * Dv, axis=-1)             # |r'|^2 Omega (3.16)
         ds_dx = d1 / omega[:, None]                            # (3.15) in any parameter
         k = (n if want_x else 0) + (1 if want_t else 0)
@@ -753,7 +787,7 @@ class VectorField:
             ds[:, :n] = ds_dx
             dDv[:, :, :n] = np.eye(n)[None]
         if tv:
-            rt = f["rt"]
+            rt = f.rt
             hs = _FD_PARAM * self._span
             both = curve.dr_dt(curve.wrap(np.concatenate([s + hs, s - hs])), t)
             m1 = (both[:m] - both[m:]) / (2 * hs)              # d(dr/dt)/ds
@@ -769,36 +803,36 @@ class VectorField:
         dT = dT_ds[:, :, None] * ds[:, None, :] + dT_extra
         # Gain and its variation.
         if self._singular_tree is not None:
-            E, idx = f["E"], f["E_idx"]
+            E, idx = f.E, f.E_idx
             G_D, G_E = self.gain.partials(D, E)
             dG = G_D[:, None] * dD
             if want_x:
                 Esafe = np.where(E > 0, E, 1.0)
                 grad_E = (q - self._singular_tree.data[idx]) / Esafe[:, None]
                 dG[:, :n] += G_E[:, None] * grad_E
-            g_over_d = np.where(f["pos"], G / f["Dsafe"], G_D)
+            g_over_d = np.where(f.pos, G / f.Dsafe, G_D)
         else:
             G_D = self.gain.dG(D)
             dG = G_D[:, None] * dD
-            g_over_d = np.where(f["pos"], G / f["Dsafe"], self.gain.dG(np.zeros_like(D)))
+            g_over_d = np.where(f.pos, G / f.Dsafe, self.gain.dG(np.zeros_like(D)))
         Hsafe = np.where(H > 0, H, 1.0)
         dH = np.where((H > 0)[:, None], -(G / Hsafe)[:, None] * dG, 0.0)
         # Convergent part -G nhat = -(G/D) D, finite at D = 0.
         dC = -(g_over_d[:, None, None] * dDv
                + nhat[:, :, None] * (dG - g_over_d[:, None] * dD)[:, None, :])
         # Traversal part w H T.
-        w = f["w"]
+        w = f.w
         if w is None:
             dHw = dH
             Hw = H
         else:
-            x = f["ramp_x"]
+            x = f.ramp_x
             inside = (x > 0) & (x < 1)
             dw_dx = np.where(inside, 2.0 - 2.0 * x, 0.0)
             drem = np.zeros((m, k))
             drem[:] = (-self._sign * sp)[:, None] * ds
-            if want_t and len(f["ramp_idx"]):
-                idx = f["ramp_idx"]
+            if want_t and len(f.ramp_idx):
+                idx = f.ramp_idx
                 h = _FD_TIME * max(1.0, abs(t))
                 drem[idx, -1] += (self._remaining(s[idx], t + h)
                                   - self._remaining(s[idx], t - h)) / (2 * h)
@@ -806,10 +840,10 @@ class VectorField:
             Hw = H * w
             dHw = dH * w[:, None] + H[:, None] * dw
         dTr = T[:, :, None] * dHw[:, None, :] + Hw[:, None, None] * dT
-        nrm = f["nrm"]
+        nrm = f.nrm
         dphi_s = (dC + dTr) / nrm[:, None, None]
-        phi_s = f["phi_s"]
-        eta = f["eta"]
+        phi_s = f.phi_s
+        eta = f.eta
         if tv:
             drt = m1[:, :, None] * ds[:, None, :]
             if want_t:
@@ -820,18 +854,18 @@ class VectorField:
             dphi_t = (drt - T[:, :, None] * np.einsum("mi,mik->mk", T, drt)[:, None, :]
                       - T[:, :, None] * np.einsum("mi,mik->mk", rt, dT)[:, None, :]
                       - rtT[:, None, None] * dT)
-            phi_t = f["phi_t"]
-            b, sq = f["b"], f["sq"]
+            phi_t = f.phi_t
+            b, sq = f.b, f.sq
             db = (np.einsum("mik,mi->mk", dphi_s, phi_t) + np.einsum("mi,mik->mk", phi_s,
                                                                     dphi_t))
             dc = 2.0 * np.einsum("mi,mik->mk", phi_t, dphi_t)
             sqs = np.where(sq > 0, sq, 1.0)
             deta = -db + (b[:, None] * db - 0.5 * dc) / sqs[:, None]
             dvel = (phi_s[:, :, None] * deta[:, None, :] + eta[:, None, None] * dphi_s + dphi_t)
-            bad = ~f["speed_ok"]
+            bad = ~f.speed_ok
             if np.any(bad):
                 # Best effort: Phi = v_r Phi_T / ||Phi_T||.
-                ft = np.where(f["ft"] > 0, f["ft"], 1.0)
+                ft = np.where(f.ft > 0, f.ft, 1.0)
                 u = phi_t / ft[:, None]
                 proj = dphi_t - u[:, :, None] * np.einsum("mi,mik->mk", u, dphi_t)[:, None, :]
                 dvel = np.where(bad[:, None, None], (self.speed / ft)[:, None, None] * proj,
@@ -942,7 +976,7 @@ def _singular_set_2d(curve: Curve, resolution: int, margin: float) -> np.ndarray
     grid = np.stack(np.meshgrid(xs, ys), axis=-1)
     cp = curve.closest(grid)
     pt = cp.point
-    jump_tol = _SINGULAR_JUMP_RTOL * max(1.0, curve._scale)
+    jump_tol = _SINGULAR_JUMP_RTOL * max(1.0, curve.extent)
     out = [grid[~cp.unique]]
     # Edges: bisect onto the largest jump of the closest point, keep real discontinuities.
     for axis in (0, 1):

@@ -261,7 +261,7 @@ class AugmentedField:
         s_q = c.wrap(s_v) if not c.closed else s_v
         # One evaluation of r, r', r'' gives everything; T, N, kappa as in Curve.frenet
         # ((3.5)-(3.8) for any regular parameter), N = 0 where kappa = 0 (Remark 6).
-        r, d1, d2 = c._eval(s_q, 0.0, 2)
+        r, d1, d2 = c.evaluate(s_q, 0.0, 2)
         speed1 = np.linalg.norm(d1, axis=-1)                        # ||r'(s_v)||
         T = d1 / speed1[..., None]
         perp = d2 - np.sum(d2 * T, axis=-1, keepdims=True) * T

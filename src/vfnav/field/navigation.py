@@ -673,7 +673,7 @@ class NavigationField:
         s = np.reshape(phi.s, -1)
         Dv = np.reshape(phi.vector, (-1, n))
         T_travel = np.reshape(phi.tangent, (-1, n))
-        _, d1, d2 = c._eval(s, t, 2)
+        _, d1, d2 = c.evaluate(s, t, 2)
         sp = np.linalg.norm(d1, axis=-1)
         T0 = d1 / sp[:, None]
         sign = np.sign(np.sum(T_travel * T0, axis=-1))
