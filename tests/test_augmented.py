@@ -58,7 +58,7 @@ def test_norm_and_orthogonality_at_the_closest_parameter():
     rng = np.random.default_rng(RNG_SEED)
     P = rng.uniform(-3.0, 3.0, size=(50, 2))
     s_star = f.initial_parameter(P)                         # (3.54)
-    rec = f.evaluate(s_star, P)
+    rec = f.evaluate(P, s_star)
     np.testing.assert_allclose(np.linalg.norm(rec.velocity, axis=-1), TREFOIL_SPEED,
                                rtol=NORM_RTOL)
     np.testing.assert_allclose(rec.orthogonality, 0.0, atol=ORTHO_ATOL)
@@ -70,7 +70,7 @@ def test_norm_and_orthogonality_at_the_closest_parameter():
     # Any s_v: (3.53) is not normalized, its components are orthogonal only at a local
     # optimum: ||Phi_v||^2 = v_r^2 (1 - 2 G H grad D_v . T) (exact identity, roundings only).
     s_any = rng.uniform(0.0, 2 * np.pi, size=50)
-    rec = f.evaluate(s_any, P)
+    rec = f.evaluate(P, s_any)
     cos = np.sum(rec.vector / rec.distance[:, None] * rec.tangent, axis=-1)
     H = np.sqrt(1 - rec.G**2)
     np.testing.assert_allclose(np.sum(rec.velocity**2, axis=-1),
@@ -79,7 +79,7 @@ def test_norm_and_orthogonality_at_the_closest_parameter():
 
 def test_field_signals_accept_the_augmented_record():
     f = _trefoil_field()
-    rec = f.evaluate(1.0, TREFOIL_X0)
+    rec = f.evaluate(TREFOIL_X0, 1.0)
     sig = field_signals(rec)
     assert sig["s"] == 1.0 and sig["eta"] == TREFOIL_SPEED and sig["Phi_T_norm"] == 0.0
 
@@ -88,13 +88,13 @@ def test_reverse_flips_the_traversal_only():
     c = curves.named("trefoil")
     fwd = AugmentedField(c, 1.0, gains.atan(0.5), 1.0)
     rev = AugmentedField(c, 1.0, gains.atan(0.5), 1.0, reverse=True)
-    a, b = fwd.evaluate(2.0, TREFOIL_X0), rev.evaluate(2.0, TREFOIL_X0)
+    a, b = fwd.evaluate(TREFOIL_X0, 2.0), rev.evaluate(TREFOIL_X0, 2.0)
     # Exact: the same arithmetic, with the sign of T flipped.
     np.testing.assert_allclose(a.convergent, b.convergent, atol=0)
     np.testing.assert_allclose(a.traversal, -b.traversal, atol=0)
     # (3.56) follows the local closest point whatever the direction of travel.
     xd = np.array([0.3, -0.2])
-    assert fwd.s_v_rate(2.0, TREFOIL_X0, xd) == rev.s_v_rate(2.0, TREFOIL_X0, xd)
+    assert fwd.s_v_rate(TREFOIL_X0, 2.0, xd) == rev.s_v_rate(TREFOIL_X0, 2.0, xd)
 
 
 # ------------------------------------------------------------------ the law (3.56)
@@ -106,7 +106,7 @@ def test_feedforward_of_3_56_is_the_rate_of_the_closest_parameter():
         P = c.point(rng.uniform(0, 2 * np.pi, 20)) + 0.05 * rng.normal(size=(20, c.dim))
         V = rng.normal(size=(20, c.dim))
         s_star = f.initial_parameter(P)
-        rate = f.s_v_rate(s_star, P, V)
+        rate = f.s_v_rate(P, s_star, V)
         sp = f.initial_parameter(P + FD_H * V)
         sm = f.initial_parameter(P - FD_H * V)
         fd = (sp - sm) / (2 * FD_H)
@@ -119,8 +119,8 @@ def test_corrective_term_sign_pulls_s_v_to_the_local_optimum():
     f = AugmentedField(c, 1.0, gains.atan(1.0), k_s=2.0)
     p = np.array([1.2, 0.0])                        # s* = 0
     zero = np.zeros(2)
-    assert f.s_v_rate(0.3, p, zero) < 0 < f.s_v_rate(-0.3, p, zero)   # signs only
-    assert f.s_v_rate(0.0, p, zero) == pytest.approx(0.0, abs=1e-15)   # D_v . T = 0 exactly
+    assert f.s_v_rate(p, 0.3, zero) < 0 < f.s_v_rate(p, -0.3, zero)   # signs only
+    assert f.s_v_rate(p, 0.0, zero) == pytest.approx(0.0, abs=1e-15)   # D_v . T = 0 exactly
 
 
 def test_omega_zero_at_the_centre_of_curvature_is_clamped_and_finite():
@@ -128,15 +128,15 @@ def test_omega_zero_at_the_centre_of_curvature_is_clamped_and_finite():
     c = curves.named("circle", radius=1.0)
     f = AugmentedField(c, 1.0, gains.atan(1.0), k_s=1.0)
     s_v = np.linspace(0.0, 2 * np.pi, 7)
-    rec = f.evaluate(s_v, np.zeros(2), x_dot=[1.0, 0.5])
+    rec = f.evaluate(np.zeros(2), s_v, x_dot=[1.0, 0.5])
     np.testing.assert_allclose(rec.omega, 0.0, atol=1e-12)   # 1 - 1 * 1, roundings only
     assert np.all(rec.omega_clamped)
     assert np.all(np.isfinite(rec.s_v_dot))
     # The floor bounds the feed-forward: |T . x_dot| / OMEGA_FLOOR (+ k_s D_v . T = 0 here).
     assert np.all(np.abs(rec.s_v_dot) <= np.hypot(1.0, 0.5) / OMEGA_FLOOR * (1 + 1e-12))
     # Beyond the centre Omega_v < 0 is clamped too, and inside the safe set it is not.
-    assert f.evaluate(0.0, [-0.5, 0.0]).omega_clamped
-    assert not f.evaluate(0.0, [0.5, 0.0]).omega_clamped
+    assert f.evaluate([-0.5, 0.0], 0.0).omega_clamped
+    assert not f.evaluate([0.5, 0.0], 0.0).omega_clamped
 
 
 def test_safe_initial_set_3_60():
@@ -181,7 +181,7 @@ def test_measured_velocity_stops_s_v_with_the_robot_and_the_field_option_does_no
     # feed-forward T^T Phi_v / Omega_v grows without bound as x_v nears the focal point.)
     stiff = AugmentedField(c, 1.0, gains.atan(1.0), k_s=20.0)
     far = float(stiff.propagate(s0, p, p, 5.0, x_dot="field", substeps=400))
-    settled = stiff.evaluate(far, p)
+    settled = stiff.evaluate(p, far)
     assert abs(float(settled.s_v_dot)) < 1e-6       # at rest (decay exp(-20 t) over 5 s)
     assert 0.0 < far - float(s0) < 0.1              # ahead, by about 0.04 rad
 
@@ -253,7 +253,7 @@ def test_trefoil_from_elsewhere_meets_the_closest_point():
     """Figures 5.21-5.22: s_v(0) not a local optimum; D_v meets D within seconds."""
     f = _trefoil_field()
     s0 = 0.5
-    rec0 = f.evaluate(s0, TREFOIL_X0)
+    rec0 = f.evaluate(TREFOIL_X0, s0)
     assert abs(float(rec0.orthogonality)) > 1.0     # far from D_v^T T = 0
     ctrl = AugmentedSingleIntegrator(f)  # logs the global D and s* as signals
     res = sim.simulate(sim.SingleIntegrator(2), ctrl.policy(), TREFOIL_X0, 6.0, dt=DT,

@@ -91,7 +91,8 @@ def _cases():
             if dataclasses.is_dataclass(obj):
                 target = obj
         else:
-            target, doc = obj, obj.__doc__ or ""
+            # An override without a docstring inherits its protocol's (inspect.getdoc).
+            target, doc = obj, inspect.getdoc(obj) or ""
         try:
             sig = inspect.signature(target)
         except (TypeError, ValueError):

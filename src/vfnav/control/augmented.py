@@ -160,7 +160,7 @@ class AugmentedSingleIntegrator:
         """
         s_v = self.advance(t, position, memory)
         p = np.asarray(position, dtype=np.float64).reshape(self.field.dim)
-        rec = self.field.evaluate(s_v, p)
+        rec = self.field.evaluate(p, s_v)
         u = np.array(rec.velocity, dtype=np.float64)
         return u, rec, AugmentedMemory(t=float(t), s_v=s_v, position=p.copy(), command=u)
 

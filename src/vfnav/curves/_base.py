@@ -645,9 +645,34 @@ class Curve(ABC):
         ClosestPoint
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self._dim, "p")
-        t = as_finite_scalar(t, "t")
-        unique_rtol = as_positive(unique_rtol, "unique_rtol")
+        return self.closest_unchecked(as_points(p, self._dim, "p"), as_finite_scalar(t, "t"),
+                                      as_positive(unique_rtol, "unique_rtol"))
+
+    def closest_unchecked(self, p: np.ndarray, t: float,
+                          unique_rtol: float = DEFAULT_UNIQUE_RTOL) -> ClosestPoint:
+        """:meth:`closest` on input checked by the caller's own public boundary.
+
+        For the library's queries built on the closest point (the field's :meth:`evaluate
+        <vfnav.VectorField.evaluate>` and its derivatives), which check their point and time
+        once; nothing is checked again here. Subclasses override this method, not
+        :meth:`closest`.
+
+        Parameters
+        ----------
+        p : numpy.ndarray, shape (..., n)
+            Query points: a ``float64`` array of finite values with ``n`` the curve's
+            dimension (as :func:`vfnav._validation.as_points` returns it).
+        t : float
+            Time, s, finite.
+        unique_rtol : float
+            Relative tolerance under which a second minimizer makes the point non-unique,
+            positive.
+
+        Returns
+        -------
+        ClosestPoint
+            Record with the leading shape of ``p``.
+        """
         lead = p.shape[:-1]
         q = np.ascontiguousarray(p.reshape(-1, self._dim))
         s_grid, index, sagitta = self._index_at(t)

@@ -404,9 +404,10 @@ class Polyline(Curve):
         ClosestPoint
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self.dim, "p")
-        as_finite_scalar(t, "t")
-        unique_rtol = as_positive(unique_rtol, "unique_rtol")
+        return Curve.closest(self, p, t, unique_rtol=unique_rtol)
+
+    def closest_unchecked(self, p: np.ndarray, t: float,
+                          unique_rtol: float = DEFAULT_UNIQUE_RTOL) -> ClosestPoint:
         q = np.ascontiguousarray(p.reshape(-1, self.dim))
         res = _segments.closest(self._index, q, rtol=unique_rtol, atol=self._atol,
                                 max_candidates=MAX_CANDIDATES)

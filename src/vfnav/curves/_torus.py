@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_array, as_finite_scalar, as_points, as_positive, expected
+from .._validation import as_finite_array, as_points, expected
 from ..kinematics.torus import torus_difference
 from ._base import (
     _DISTANCE_ATOL,
@@ -350,9 +350,10 @@ class Torus(Curve):
             Record with the leading shape of ``p``; ``vector`` is the wrapped ``D`` and
             ``point = p - vector`` (B.6).
         """
-        p = as_points(p, self.dim, "p")
-        t = as_finite_scalar(t, "t")
-        unique_rtol = as_positive(unique_rtol, "unique_rtol")
+        return Curve.closest(self, p, t, unique_rtol=unique_rtol)
+
+    def closest_unchecked(self, p: np.ndarray, t: float,
+                          unique_rtol: float = DEFAULT_UNIQUE_RTOL) -> ClosestPoint:
         lead = p.shape[:-1]
         q = np.ascontiguousarray(p.reshape(-1, self.dim))
         if isinstance(self._base, Polyline):

@@ -326,7 +326,11 @@ class VectorField:
             except ValueError as exc:
                 raise expected("previous", f"broadcast to the shape of `p` {p.shape}",
                                prev.shape) from exc
-        cp = self.curve.closest(p, t)
+        return self._evaluate(p, t, prev)
+
+    def _evaluate(self, p: np.ndarray, t: float, prev: np.ndarray | None) -> FieldRecord:
+        """:meth:`evaluate` on checked input (``prev`` broadcast to ``p``'s shape, or None)."""
+        cp = self.curve.closest_unchecked(p, t)
         rec = self.from_closest(p, t, cp)
         if prev is None or np.all(cp.unique):
             return rec
@@ -355,9 +359,9 @@ class VectorField:
         FieldRecord
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self.dim, "p")
-        t = as_finite_scalar(t, "t")
-        return self.from_closest(p, t, self.curve.closest_local(p, s_previous, t, window=window))
+        # The curve's query checks p, s_previous, t and window (its public boundary).
+        cp = self.curve.closest_local(p, s_previous, t, window=window)
+        return self.from_closest(np.asarray(p, dtype=np.float64), float(t), cp)
 
     def velocity(self, p: Any, t: float = 0.0, previous: Any = None) -> np.ndarray:
         """The field ``Phi(x, t)`` (3.30).
@@ -617,7 +621,7 @@ class VectorField:
         """
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
-        rec = self.evaluate(p, t)
+        rec = self._evaluate(p, t, None)
         return self._derivs(p, t, rec, want_t=False)[0]
 
     def time_derivative(self, p: Any, t: float = 0.0) -> np.ndarray:
@@ -643,7 +647,7 @@ class VectorField:
         t = as_finite_scalar(t, "t")
         if not self.curve.time_varying:
             return np.zeros_like(p)
-        rec = self.evaluate(p, t)
+        rec = self._evaluate(p, t, None)
         return self._derivs(p, t, rec, want_x=False)[1]
 
     def derivatives(self, p: Any, t: float = 0.0) -> tuple[FieldRecord, np.ndarray, np.ndarray]:
@@ -669,7 +673,7 @@ class VectorField:
         """
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
-        rec = self.evaluate(p, t)
+        rec = self._evaluate(p, t, None)
         J, dt = self._derivs(p, t, rec)
         return rec, J, dt
 

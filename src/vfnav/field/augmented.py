@@ -174,7 +174,7 @@ class AugmentedField:
     >>> from vfnav.field import AugmentedField
     >>> f = AugmentedField(curves.named("trefoil"), speed=1.0, gain=gains.atan(0.5), k_s=1.0)
     >>> s_v = f.initial_parameter([-3.0, -1.0])
-    >>> rec = f.evaluate(s_v, [-3.0, -1.0])
+    >>> rec = f.evaluate([-3.0, -1.0], s_v)
     >>> round(float(np.linalg.norm(rec.velocity)), 12), bool(abs(rec.orthogonality) < 1e-9)
     (1.0, True)
     """
@@ -233,16 +233,19 @@ class AugmentedField:
             raise expected("x_dot", f"broadcast with shape {shape}", x_dot.shape) from exc
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, s_v: Any, p: Any, x_dot: Any = None) -> AugmentedRecord:
-        """The field (3.53), ``Omega_v`` and ``ds_v/dt`` (3.56) at ``(s_v, p)``.
+    def evaluate(self, p: Any, s_v: Any, x_dot: Any = None) -> AugmentedRecord:
+        """The field (3.53), ``Omega_v`` and ``ds_v/dt`` (3.56) at ``(p, s_v)``.
+
+        The point comes first, as in every query on space (``curve.closest_local(p,
+        s_previous)``); the field is static (the curve may not move), so there is no time.
 
         Parameters
         ----------
+        p : array_like, shape (..., n)
+            Positions, units; broadcast with ``s_v``.
         s_v : array_like, shape (...)
             Virtual parameters, in the curve's parameter (any real value for a closed curve;
             clipped to the interval of an open one).
-        p : array_like, shape (..., n)
-            Positions, units; broadcast with ``s_v``.
         x_dot : array_like, shape (..., n), optional
             Velocity of the robot used in (3.56), units/s: the measured one; ``Phi_v`` when
             omitted (the thesis' option when no measurement is available).
@@ -290,32 +293,32 @@ class AugmentedField:
             orthogonality=ortho, G=G, convergent=conv, traversal=trav,
             eta=np.full(D.shape, self.speed))
 
-    def velocity(self, s_v: Any, p: Any) -> np.ndarray:
+    def velocity(self, p: Any, s_v: Any) -> np.ndarray:
         """The field ``Phi_v(s_v, x)`` (3.53).
 
         Parameters
         ----------
-        s_v : array_like, shape (...)
-            Virtual parameters.
         p : array_like, shape (..., n)
             Positions, units.
+        s_v : array_like, shape (...)
+            Virtual parameters.
 
         Returns
         -------
         numpy.ndarray, shape (..., n)
             ``Phi_v``, units/s.
         """
-        return self.evaluate(s_v, p).velocity
+        return self.evaluate(p, s_v).velocity
 
-    def s_v_rate(self, s_v: Any, p: Any, x_dot: Any = None) -> np.ndarray:
+    def s_v_rate(self, p: Any, s_v: Any, x_dot: Any = None) -> np.ndarray:
         """The propagation law (3.56) ``ds_v/dt``.
 
         Parameters
         ----------
-        s_v : array_like, shape (...)
-            Virtual parameters.
         p : array_like, shape (..., n)
             Positions, units.
+        s_v : array_like, shape (...)
+            Virtual parameters.
         x_dot : array_like, shape (..., n), optional
             Measured velocity of the robot, units/s. When omitted, ``x_dot = Phi_v(s_v, p)``:
             then ``s_v`` advances even if the robot is stopped, and ``x_v`` settles ahead of it
@@ -326,7 +329,7 @@ class AugmentedField:
         numpy.ndarray, shape (...)
             ``ds_v/dt`` in the curve's parameter per second.
         """
-        return self.evaluate(s_v, p, x_dot).s_v_dot
+        return self.evaluate(p, s_v, x_dot).s_v_dot
 
     def initial_parameter(self, p: Any) -> np.ndarray:
         """The initial condition (3.54): ``s_v(0) = argmin_s ||x(0) - r(s)||^2``.
