@@ -47,8 +47,8 @@ def test_exp_matches_scipy_for_random_rotation_vectors():
         1e-14,
         1e-9,
         1e-4,
-        rot.SMALL_ANGLE * (1 - 1e-9),  # both sides of the Taylor switch
-        rot.SMALL_ANGLE * (1 + 1e-9),
+        1e-3 * (1 - 1e-9),  # both sides of the compiled log map's series switch
+        1e-3 * (1 + 1e-9),
         0.5,
         np.pi / 2 - 1e-9,  # both sides of the branch switch of log_so3 (cos = 0)
         np.pi / 2 + 1e-9,

@@ -5,21 +5,23 @@ a rotation matrix ``(..., 3, 3)``, a quaternion ``(..., 4)``. Conventions (docs/
 rotation matrices map body vectors to the world (``v_world = R @ v_body``), quaternions are
 scalar-last ``[x, y, z, w]`` like scipy's, angles are in radians.
 
-The quadcopter controller of Rezende (2022), Chapter 4, needs the axis-angle map (4.16) of the
-error matrix ``R_e`` for angles ``beta`` near 0 and near pi: :func:`log_so3` is accurate to
-rounding in both regions (the symmetric part of ``R`` gives the axis near pi, where the
-skew part vanishes).
+The maps between representations are scipy's :class:`scipy.spatial.transform.Rotation`
+(accurate to rounding at every angle, including the angles near 0 and near pi that the
+quadcopter's attitude error (4.16) reaches); this module gives them the library's array
+conventions and checks. ``hat`` and ``vee`` (the thesis' ``S(w)`` and its inverse) are
+written here.
 
 The public functions validate their inputs; the private ``_``-prefixed kernels trust them and
-are the ones the simulator calls in its inner loop.
+are the ones the simulator and the controller call in their inner loops.
 """
 
 from __future__ import annotations
 
-import math
+import warnings
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from vfnav._validation import as_finite_array, as_points, expected
 
@@ -39,20 +41,7 @@ __all__ = [
     "rotz",
 ]
 
-#: Below this angle (rad) the Rodrigues coefficients use their Taylor series; the series up to
-#: theta**4 has a relative error below theta**6 / 5040 ~ 2e-22 there, far below rounding.
-SMALL_ANGLE = 1e-3
-
-#: Cosine of the angle above which :func:`log_so3` takes the axis from the symmetric part of R
-#: (cos(theta) < 0, i.e. theta > pi/2), where sin(theta) is no longer a reliable divisor.
-_LOG_SWITCH_COS = 0.0
-
-#: Below this |cos(pitch)| (at pitch ~ +-pi/2), roll and yaw are not separable from rounded
-#: entries of R: :func:`as_roll_pitch_yaw` then sets roll = 0.
-GIMBAL_LOCK_COS = 1e-12
-
 _E_Z = np.array([0.0, 0.0, 1.0])
-_I3 = np.eye(3)
 _I3_1p5 = 1.5 * np.eye(3)
 
 
@@ -91,56 +80,14 @@ def _vee(W: np.ndarray) -> np.ndarray:
     )
 
 
-def _rodrigues_coefficients(theta2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A = sin(t)/t and B = (1 - cos(t))/t**2 for t = sqrt(theta2), stable at t -> 0."""
-    if theta2.ndim == 0:  # one rotation (the simulator's inner loop): same formulas, scalar math
-        t2 = float(theta2)
-        t = math.sqrt(t2)
-        if t < SMALL_ANGLE:
-            return (
-                np.float64(1.0 - t2 / 6.0 + t2 * t2 / 120.0),
-                np.float64(0.5 - t2 / 24.0 + t2 * t2 / 720.0),
-            )
-        half = math.sin(0.5 * t) / t
-        return np.float64(math.sin(t) / t), np.float64(2.0 * half * half)
-    theta = np.sqrt(theta2)
-    small = theta < SMALL_ANGLE
-    safe = np.where(small, 1.0, theta)
-    A = np.where(small, 1.0 - theta2 / 6.0 + theta2 * theta2 / 120.0, np.sin(safe) / safe)
-    half = np.sin(0.5 * safe) / safe  # (1 - cos t)/t^2 = 2 sin^2(t/2)/t^2, no cancellation
-    B = np.where(small, 0.5 - theta2 / 24.0 + theta2 * theta2 / 720.0, 2.0 * half * half)
-    return A, B
-
-
 def _exp_so3(w: np.ndarray) -> np.ndarray:
-    K = _hat(w)
-    A, B = _rodrigues_coefficients(np.sum(w * w, axis=-1))
-    return _I3 + A[..., None, None] * K + B[..., None, None] * (K @ K)
+    lead = w.shape[:-1]
+    return Rotation.from_rotvec(w.reshape(-1, 3)).as_matrix().reshape(lead + (3, 3))
 
 
 def _log_so3(R: np.ndarray) -> np.ndarray:
-    a = 2.0 * _vee(R)  # = 2 sin(theta) n
-    s = 0.5 * np.linalg.norm(a, axis=-1)  # sin(theta) >= 0
-    c = np.clip(0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
-    theta = np.arctan2(s, c)
-
-    # Branch 1 (theta <= pi/2): w = theta / sin(theta) * (a / 2), theta/sin -> 1 + theta^2/6.
-    small = theta < SMALL_ANGLE
-    safe_s = np.where(small, 1.0, s)
-    factor = np.where(small, 1.0 + theta * theta / 6.0, theta / safe_s)
-    w_skew = 0.5 * factor[..., None] * a
-
-    # Branch 2 (theta > pi/2): (R + R^T)/2 - cos(theta) I = (1 - cos(theta)) n n^T.
-    Bm = 0.5 * (R + np.swapaxes(R, -1, -2)) - c[..., None, None] * np.eye(3)
-    diag = np.diagonal(Bm, axis1=-2, axis2=-1)
-    i = np.argmax(diag, axis=-1)
-    col = np.take_along_axis(Bm, i[..., None, None], axis=-1)[..., 0]  # column i of Bm
-    norm = np.linalg.norm(col, axis=-1, keepdims=True)
-    n = col / np.where(norm == 0.0, 1.0, norm)  # zero only at theta = 0, where branch 1 is used
-    sign = np.where(np.sum(n * a, axis=-1) < 0.0, -1.0, 1.0)
-    w_sym = (sign * theta)[..., None] * n
-
-    return np.where((c < _LOG_SWITCH_COS)[..., None], w_sym, w_skew)
+    lead = R.shape[:-2]
+    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(lead + (3,))
 
 
 def _orthonormalize_newton(R: np.ndarray) -> np.ndarray:
@@ -148,16 +95,9 @@ def _orthonormalize_newton(R: np.ndarray) -> np.ndarray:
     return R @ (_I3_1p5 - 0.5 * (np.swapaxes(R, -1, -2) @ R))
 
 
-def _rot_axis(angle: np.ndarray, axis: int) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    o, one = np.zeros_like(c), np.ones_like(c)
-    if axis == 0:
-        rows = [[one, o, o], [o, c, -s], [o, s, c]]
-    elif axis == 1:
-        rows = [[c, o, s], [o, one, o], [-s, o, c]]
-    else:
-        rows = [[c, -s, o], [s, c, o], [o, o, one]]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+def _rot_axis(angle: np.ndarray, axis: str) -> np.ndarray:
+    lead = np.shape(angle)
+    return Rotation.from_euler(axis, np.reshape(angle, (-1, 1))).as_matrix().reshape(lead + (3, 3))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -208,8 +148,8 @@ def exp_so3(w: Any) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (..., 3, 3)
-        ``I + sin(t)/t hat(w) + (1 - cos(t))/t^2 hat(w)^2`` with ``t = |w|``, evaluated with
-        Taylor series below :data:`SMALL_ANGLE` so that it is accurate to rounding at ``t -> 0``.
+        ``I + sin(t)/t hat(w) + (1 - cos(t))/t^2 hat(w)^2`` with ``t = |w|``, accurate to
+        rounding at ``t -> 0`` (scipy's ``Rotation.from_rotvec(w).as_matrix()``).
     """
     return _exp_so3(as_points(w, 3, "w"))
 
@@ -217,9 +157,9 @@ def exp_so3(w: Any) -> np.ndarray:
 def log_so3(R: Any) -> np.ndarray:
     """Rotation vector of a rotation matrix, the inverse of :func:`exp_so3` on angles in [0, pi].
 
-    Accurate to rounding for every angle: near 0 through a Taylor series of ``theta/sin(theta)``,
-    near pi from the symmetric part of ``R`` (the skew part vanishes there). At exactly pi both
-    ``w`` and ``-w`` are valid answers; one of them is returned.
+    Accurate to rounding for every angle, near 0 and near pi included (scipy's
+    ``Rotation.from_matrix(R).as_rotvec()``, through the quaternion). At exactly pi both ``w``
+    and ``-w`` are valid answers; one of them is returned.
 
     Parameters
     ----------
@@ -292,17 +232,9 @@ def from_quat(q: Any) -> np.ndarray:
         Rotation matrices, body to world.
     """
     a = as_points(q, 4, "q")
-    norm = np.linalg.norm(a, axis=-1)
-    if np.any(norm == 0.0):
+    if np.any(np.linalg.norm(a, axis=-1) == 0.0):
         raise expected("q", "have non-zero norm", "a zero quaternion")
-    a = a / norm[..., None]
-    x, y, z, w = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    rows = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    return Rotation.from_quat(a.reshape(-1, 4)).as_matrix().reshape(a.shape[:-1] + (3, 3))
 
 
 def as_quat(R: Any) -> np.ndarray:
@@ -317,27 +249,10 @@ def as_quat(R: Any) -> np.ndarray:
     -------
     numpy.ndarray, shape (..., 4)
         Unit quaternions, sign chosen so that ``w >= 0`` (``q`` and ``-q`` are the same rotation).
-        Computed with Shepperd's method (the largest of ``w, x, y, z`` first), stable everywhere.
     """
     a = _as_matrices(R)
-    r00, r01, r02 = a[..., 0, 0], a[..., 0, 1], a[..., 0, 2]
-    r10, r11, r12 = a[..., 1, 0], a[..., 1, 1], a[..., 1, 2]
-    r20, r21, r22 = a[..., 2, 0], a[..., 2, 1], a[..., 2, 2]
-    tr = r00 + r11 + r22
-    # candidates proportional to [x, y, z, w], each well conditioned when its pivot is largest
-    cands = np.stack(
-        [
-            np.stack([1 + 2 * r00 - tr, r10 + r01, r20 + r02, r21 - r12], -1),
-            np.stack([r10 + r01, 1 + 2 * r11 - tr, r21 + r12, r02 - r20], -1),
-            np.stack([r20 + r02, r21 + r12, 1 + 2 * r22 - tr, r10 - r01], -1),
-            np.stack([r21 - r12, r02 - r20, r10 - r01, 1 + tr], -1),
-        ],
-        axis=-2,
-    )
-    choice = np.argmax(np.stack([r00, r11, r22, tr], -1), axis=-1)
-    q = np.take_along_axis(cands, choice[..., None, None], axis=-2)[..., 0, :]
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., 3:4] < 0.0, -q, q)
+    q = Rotation.from_matrix(a.reshape(-1, 3, 3)).as_quat(canonical=True)
+    return q.reshape(a.shape[:-2] + (4,))
 
 
 def as_roll_pitch_yaw(R: Any) -> np.ndarray:
@@ -358,15 +273,11 @@ def as_roll_pitch_yaw(R: Any) -> np.ndarray:
         gimbal lock (pitch = +-pi/2) roll is set to 0 and yaw carries the whole rotation about z.
     """
     a = _as_matrices(R)
-    pitch = np.arctan2(-a[..., 2, 0], np.hypot(a[..., 0, 0], a[..., 1, 0]))
-    lock = np.hypot(a[..., 2, 1], a[..., 2, 2]) < GIMBAL_LOCK_COS
-    roll = np.where(lock, 0.0, np.arctan2(a[..., 2, 1], a[..., 2, 2]))
-    yaw = np.where(
-        lock,
-        np.arctan2(-a[..., 0, 1], a[..., 1, 1]),
-        np.arctan2(a[..., 1, 0], a[..., 0, 0]),
-    )
-    return np.stack([roll, pitch, yaw], axis=-1)
+    with warnings.catch_warnings():
+        # scipy warns at the gimbal lock, where it sets the third angle (roll) to 0.
+        warnings.simplefilter("ignore", UserWarning)
+        ypr = Rotation.from_matrix(a.reshape(-1, 3, 3)).as_euler("ZYX")
+    return ypr[:, ::-1].reshape(a.shape[:-2] + (3,))
 
 
 def from_roll_pitch_yaw(rpy: Any) -> np.ndarray:
@@ -383,7 +294,7 @@ def from_roll_pitch_yaw(rpy: Any) -> np.ndarray:
         Rotation matrices, body to world.
     """
     a = as_points(rpy, 3, "rpy")
-    return _rot_axis(a[..., 2], 2) @ _rot_axis(a[..., 1], 1) @ _rot_axis(a[..., 0], 0)
+    return _rot_axis(a[..., 2], "z") @ _rot_axis(a[..., 1], "y") @ _rot_axis(a[..., 0], "x")
 
 
 def rotx(angle: Any) -> np.ndarray:
@@ -399,7 +310,7 @@ def rotx(angle: Any) -> np.ndarray:
     numpy.ndarray, shape (..., 3, 3)
         ``[[1, 0, 0], [0, c, -s], [0, s, c]]``.
     """
-    return _rot_axis(as_finite_array(angle, "angle"), 0)
+    return _rot_axis(as_finite_array(angle, "angle"), "x")
 
 
 def roty(angle: Any) -> np.ndarray:
@@ -415,7 +326,7 @@ def roty(angle: Any) -> np.ndarray:
     numpy.ndarray, shape (..., 3, 3)
         ``[[c, 0, s], [0, 1, 0], [-s, 0, c]]``.
     """
-    return _rot_axis(as_finite_array(angle, "angle"), 1)
+    return _rot_axis(as_finite_array(angle, "angle"), "y")
 
 
 def rotz(angle: Any) -> np.ndarray:
@@ -431,4 +342,4 @@ def rotz(angle: Any) -> np.ndarray:
     numpy.ndarray, shape (..., 3, 3)
         ``[[c, -s, 0], [s, c, 0], [0, 0, 1]]``.
     """
-    return _rot_axis(as_finite_array(angle, "angle"), 2)
+    return _rot_axis(as_finite_array(angle, "angle"), "z")

@@ -36,7 +36,6 @@ from ..curves._kernels import (
     search_setup,
 )
 from ..field._kernels import named_field, static_jacobian, static_parts
-from ..rotations import _LOG_SWITCH_COS, SMALL_ANGLE
 
 __all__ = ["QuadKernel", "quad_kernel", "HEADING_FIXED", "HEADING_FIELD"]
 
@@ -180,9 +179,18 @@ def _attitude(v, vel, J, fpar, ihead, z_b, R_r):
     return psi, a_d, a_r
 
 
+#: Below this angle (rad) the log map uses the series theta / sin(theta) = 1 + theta^2 / 6
+#: (its next term, 7 theta^4 / 360 ~ 2e-14 there, is below rounding).
+_SMALL_ANGLE = 1e-3
+#: Above the angle of this cosine (pi/2) the log map takes the axis from the symmetric part of
+#: the matrix, where sin(theta) is no longer a reliable divisor.
+_LOG_SWITCH_COS = 0.0
+
+
 @njit(cache=True)
 def _log_so3(M, out):
-    """Rotation vector of a rotation matrix (:func:`vfnav.rotations._log_so3`, one matrix)."""
+    """Rotation vector of a rotation matrix (:func:`vfnav.rotations.log_so3` of one matrix,
+    accurate to rounding near 0 and near pi alike)."""
     a0 = 2.0 * (0.5 * (M[2, 1] - M[1, 2]))
     a1 = 2.0 * (0.5 * (M[0, 2] - M[2, 0]))
     a2 = 2.0 * (0.5 * (M[1, 0] - M[0, 1]))
@@ -209,7 +217,7 @@ def _log_so3(M, out):
         out[1] = (sgn * theta) * n1
         out[2] = (sgn * theta) * n2
     else:
-        factor = 1.0 + theta * theta / 6.0 if theta < SMALL_ANGLE else theta / s
+        factor = 1.0 + theta * theta / 6.0 if theta < _SMALL_ANGLE else theta / s
         out[0] = 0.5 * factor * a0
         out[1] = 0.5 * factor * a1
         out[2] = 0.5 * factor * a2
