@@ -701,3 +701,66 @@ def test_batch_rule(curve):
     np.testing.assert_allclose(near.distance, batch.distance, rtol=1e-12)  # same minimizer
     empty = curve.closest(np.zeros((0, 3)))
     assert empty.s.shape == (0,) and empty.point.shape == (0, 3)
+
+
+# ------------------------------------------------------------------ the public protocol
+def test_named_curves_carry_their_spec_and_parameters():
+    from vfnav.curves._library import CURVES
+
+    c = curves.named("knot", scale=2.0)
+    assert isinstance(c, curves.NamedCurve) and isinstance(c, Parametric)
+    assert c.name == "knot" and c.spec is CURVES["knot"]
+    assert dict(c.params) == {**CURVES["knot"].defaults, "scale": 2.0}
+    code, values = c.formula
+    assert code == CURVES["knot"].code and values == CURVES["knot"].values({"scale": 2.0})
+    # Its derivatives are the spec's formulas with these parameters (the same function: the
+    # same bits).
+    s = np.linspace(0.0, 2.0 * np.pi, 11)
+    for got, want in zip(c.derivatives(s, 0.0, 3), (CURVES["knot"].r(s, 0.0, c.params),
+                                                    CURVES["knot"].dr(s, 0.0, c.params),
+                                                    CURVES["knot"].d2r(s, 0.0, c.params),
+                                                    CURVES["knot"].d3r(s, 0.0, c.params)),
+                         strict=True):
+        np.testing.assert_array_equal(got, want)
+    with pytest.raises(TypeError, match="`radius`"):
+        curves.named("knot", radius=1.0)
+
+
+def test_evaluate_is_derivatives_on_wrapped_parameters_of_any_shape():
+    c = curves.named("knot")
+    s = np.array([[-1.0, 0.5, 7.0], [2.0, 3.0, 12.0]])
+    out = c.evaluate(s, 0.0, 2)
+    flat = c.derivatives(c.wrap(s.reshape(-1)), 0.0, 2)
+    assert len(out) == 3
+    for got, want in zip(out, flat, strict=True):
+        assert got.shape == (2, 3, 3)
+        np.testing.assert_array_equal(got.reshape(-1, 3), want)
+
+
+def test_polyline_geometry_is_a_frozen_record_of_its_arrays():
+    import dataclasses
+
+    pts = np.c_[np.cos(np.linspace(0, 6, 40)), np.sin(np.linspace(0, 6, 40))]
+    c = Polyline.from_points(pts, closed=False)
+    g = c.geometry
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        g.lengths = g.lengths
+    np.testing.assert_array_equal(g.vertices, c.vertices)
+    assert g.cumulative[0] == 0.0 and g.cumulative[-1] == c.length()
+    # The running sum rounds at the scale of the total length (a few ulps of it).
+    np.testing.assert_allclose(np.diff(g.cumulative), g.lengths, rtol=0,
+                               atol=4 * np.finfo(float).eps * g.cumulative[-1])
+    np.testing.assert_allclose(np.linalg.norm(g.directions, axis=-1), 1.0, rtol=4e-16)  # ulps
+    assert g.index.n_segments == len(g.lengths) and g.atol > 0
+
+
+@pytest.mark.parametrize("kind", ["named", "polyline"])
+def test_closest_unchecked_is_closest_on_checked_input(kind):
+    c = curves.named("knot")
+    if kind == "polyline":
+        c = Polyline.from_points(c.sample(300)[1], closed=True)
+    p = np.random.default_rng(3).normal(size=(4, 5, 3))
+    a, b = c.closest(p), c.closest_unchecked(p, 0.0)
+    for name in ("s", "point", "vector", "distance", "tangent", "unique"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.s.shape == (4, 5)

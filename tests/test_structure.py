@@ -20,7 +20,7 @@ Module attributes such as ``_segments.closest`` (a private module's function, ca
 compiled kernels of another package) are not object state and are not checked here.
 
 The oracle is the syntax tree itself; :func:`test_the_rule_catches_private_reads` shows that
-the check finds reads like the field's former ``curve._eval`` and ``curve._lengths``.
+the check finds reads such as ``curve._lengths`` of another package's object.
 """
 
 from __future__ import annotations

@@ -513,9 +513,8 @@ class NavigationField:
         NavigationRecord
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self.dim, "p")
-        t = as_finite_scalar(t, "t")
-        phi = self.field.evaluate(p, t, previous)
+        phi = self.field.evaluate(p, t, previous)       # checks p, t and previous
+        p, t = np.asarray(p, dtype=np.float64), float(t)
         return self._compose(p, t, phi, self.obstacles_at(p, t))
 
     def evaluate_local(self, p: Any, s_previous: Any, t: float = 0.0,
@@ -538,9 +537,8 @@ class NavigationField:
         NavigationRecord
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self.dim, "p")
-        t = as_finite_scalar(t, "t")
-        phi = self.field.evaluate_local(p, s_previous, t, window)
+        phi = self.field.evaluate_local(p, s_previous, t, window)  # checks its arguments
+        p, t = np.asarray(p, dtype=np.float64), float(t)
         return self._compose(p, t, phi, self.obstacles_at(p, t))
 
     def velocity(self, p: Any, t: float = 0.0) -> np.ndarray:
