@@ -513,9 +513,8 @@ class NavigationField:
         NavigationRecord
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self.dim, "p")
-        t = as_finite_scalar(t, "t")
-        phi = self.field.evaluate(p, t, previous)
+        phi = self.field.evaluate(p, t, previous)       # checks p, t and previous
+        p, t = np.asarray(p, dtype=np.float64), float(t)
         return self._compose(p, t, phi, self.obstacles_at(p, t))
 
     def evaluate_local(self, p: Any, s_previous: Any, t: float = 0.0,
@@ -538,9 +537,8 @@ class NavigationField:
         NavigationRecord
             Record with the leading shape of ``p``.
         """
-        p = as_points(p, self.dim, "p")
-        t = as_finite_scalar(t, "t")
-        phi = self.field.evaluate_local(p, s_previous, t, window)
+        phi = self.field.evaluate_local(p, s_previous, t, window)  # checks its arguments
+        p, t = np.asarray(p, dtype=np.float64), float(t)
         return self._compose(p, t, phi, self.obstacles_at(p, t))
 
     def velocity(self, p: Any, t: float = 0.0) -> np.ndarray:
@@ -673,7 +671,7 @@ class NavigationField:
         s = np.reshape(phi.s, -1)
         Dv = np.reshape(phi.vector, (-1, n))
         T_travel = np.reshape(phi.tangent, (-1, n))
-        _, d1, d2 = c._eval(s, t, 2)
+        _, d1, d2 = c.evaluate(s, t, 2)
         sp = np.linalg.norm(d1, axis=-1)
         T0 = d1 / sp[:, None]
         sign = np.sign(np.sum(T_travel * T0, axis=-1))
