@@ -734,7 +734,7 @@ class RotorPyQuadcopter(ModelBase):
             raise expected("rotor_speeds", f"have shape ({self.n_rotors},)", om.shape)
         return self.check_state(np.concatenate([p, v, R.ravel(), w, om]), "x")
 
-    def _pack(self, state: Mapping[str, np.ndarray]) -> np.ndarray:
+    def _state_vector(self, state: Mapping[str, np.ndarray]) -> np.ndarray:
         return np.concatenate([state["x"], state["v"], from_quat(state["q"]).ravel(),
                                state["w"], state["rotor_speeds"]])
 
@@ -799,7 +799,7 @@ class RotorPyQuadcopter(ModelBase):
         numpy.ndarray, shape (state_dim,)
             State at ``t + dt``.
         """
-        return self._pack(self.vehicle.step(self._with_wind(t, x), self._control(u), dt))
+        return self._state_vector(self.vehicle.step(self._with_wind(t, x), self._control(u), dt))
 
     def limit_input(self, u: np.ndarray) -> np.ndarray:
         """The rotors' range on a rotor-speed input; see :meth:`vfnav.sim.ModelBase.limit_input`.
