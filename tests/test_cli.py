@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -29,7 +30,7 @@ def test_list_prints_one_line_per_scenario(capsys: pytest.CaptureFixture) -> Non
     assert main(["list"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert [ln.split()[0] for ln in lines] == scenarios.names()
-    assert all("Fig" in ln for ln in lines)   # each names its thesis section and figures
+    assert all(re.search(r"\d\.\d", ln) for ln in lines)   # each names its thesis section
 
 
 def test_show_prints_yaml_that_parses_back(capsys: pytest.CaptureFixture) -> None:

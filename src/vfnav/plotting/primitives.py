@@ -108,7 +108,7 @@ def plot_obstacles(obstacles: Sequence[dict[str, Any]], ax: Any = None, *,
     ----------
     obstacles : sequence of dict
         Plain descriptions (``kind``, ``center``, ``radius``, ``half_extents``, ``vertices``,
-        ``appear_at``).
+        ``appear_at``; ``path``, shape (k, n), for a moving obstacle: drawn dotted).
     ax : Axes, optional
         Axes.
     t : float, optional
@@ -125,6 +125,11 @@ def plot_obstacles(obstacles: Sequence[dict[str, Any]], ax: Any = None, *,
         if t is not None and ob.get("appear_at", 0.0) > t:
             continue
         label = "obstacle" if i == 0 else None
+        if ob.get("path") is not None:
+            path = np.asarray(ob["path"])
+            out += ax.plot(*[path[:, k] for k in range(3 if _is3d(ax) else 2)], ":",
+                           color=OBST_COLOR, lw=1.2,
+                           label="obstacle's path" if i == 0 else None)
         if _is3d(ax):
             c = np.asarray(ob.get("center", np.mean(ob.get("vertices", [[0, 0, 0]]), axis=0)))
             if ob["kind"] == "sphere":

@@ -63,7 +63,7 @@ def scenario_geometry(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace
         if c.time_varying:
             times = sorted(set(_snapshot_times(scn)) | set(frame_times))
             curve_at[lab] = {float(t): sample_curve(c, float(t), 400) for t in times}
-        obst[lab] = [R.obstacle_geometry(o) for o in b.obstacle_specs]
+        obst[lab] = [R.obstacle_geometry(o, frame_times) for o in b.obstacle_specs]
         if b.singular is not None:
             sing[lab] = b.singular
         if c.dim == 2:

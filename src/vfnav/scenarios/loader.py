@@ -370,6 +370,20 @@ def _curve_problems(c: Any, cp: str = "curve") -> tuple[list[tuple[str, str]], A
     return [], built
 
 
+def _motion_problems(ob: Any, base: str) -> list[tuple[str, str]]:
+    """Problems of an obstacle's ``motion`` (formulas refused, shapes that do not fit)."""
+    from .. import curves
+    from .registry import build_obstacle
+
+    try:
+        build_obstacle(ob)
+    except curves.FormulaError as exc:
+        return [(f"{base}.motion.{exc.label}", str(exc).split(": ", 1)[1])]
+    except (TypeError, ValueError) as exc:
+        return [(f"{base}.motion", str(exc))]
+    return []
+
+
 def _dims_problems(rc: RunConfig, dim: int) -> list[tuple[str, str]]:
     from .registry import CONTROLLERS_FOR, ROBOT_INPUTS, robot_dim
 
@@ -424,6 +438,8 @@ def _dims_problems(rc: RunConfig, dim: int) -> list[tuple[str, str]]:
                                            f"input {d.input!r} is not a position-space input"))
     for i, ob in enumerate(rc.obstacles):
         base = f"{rp['obstacles']}[{i}]"
+        if ob.motion is not None:
+            probs += _motion_problems(ob, base)
         if ob.type == "polygon":
             if dim != 2:
                 probs.append((f"{base}.type", "a polygon obstacle needs a planar (2D) curve"))

@@ -457,18 +457,30 @@ def obstacle_distance(specs: list[Any], t: np.ndarray, pos: np.ndarray
     out = np.full(len(t), np.inf)
     ok = np.all(np.isfinite(pos), axis=-1)
     for spec in specs:
-        ob = R.build_obstacle(spec)
         sel = ok & (t >= spec.appear_at)
         if np.any(sel):
-            out[sel] = np.minimum(out[sel], ob.closest(pos[sel]).distance)
+            out[sel] = np.minimum(out[sel], _distances(spec, t, pos, sel))
     out[~np.isfinite(out)] = np.nan
     return out
 
 
-def _center(spec: Any) -> np.ndarray:
-    if spec.type == "polygon":
-        return np.mean(np.array(spec.vertices), axis=0)
-    return np.array(spec.center, dtype=np.float64)
+def _distances(spec: Any, t: np.ndarray, pos: np.ndarray, sel: np.ndarray) -> np.ndarray:
+    """Distance from ``pos[sel]`` to one obstacle at the times ``t[sel]``."""
+    ob = R.build_obstacle(spec)
+    if spec.motion is None:
+        return ob.closest(pos[sel]).distance
+    return np.array([float(ob.closest(p, float(tk)).distance)
+                     for p, tk in zip(pos[sel], t[sel], strict=True)])
+
+
+def _center(spec: Any, t: np.ndarray) -> np.ndarray:
+    """The obstacle's centre at the times ``t``, shape (len(t), n)."""
+    c = np.mean(np.array(spec.vertices), axis=0) if spec.type == "polygon" \
+        else np.array(spec.center, dtype=np.float64)
+    if spec.motion is None:
+        return np.broadcast_to(c, (len(t), len(c)))
+    moving = R.build_obstacle(spec)
+    return np.array([c + moving.center_position(float(tk)) for tk in t])
 
 
 def contour_directions(specs: list[Any], t: np.ndarray, pos: np.ndarray, zone: float
@@ -495,16 +507,15 @@ def contour_directions(specs: list[Any], t: np.ndarray, pos: np.ndarray, zone: f
     ok = np.all(np.isfinite(pos), axis=-1)
     vel = np.gradient(pos, t, axis=0) if len(t) > 2 else np.zeros_like(pos)
     for spec in specs:
-        ob = R.build_obstacle(spec)
         sel = ok & (t >= spec.appear_at)
         if not np.any(sel):
             continue
         d = np.full(len(t), np.inf)
-        d[sel] = ob.closest(pos[sel]).distance
+        d[sel] = _distances(spec, t, pos, sel)
         near = d < zone
         if not np.any(near):
             continue
-        rel = pos[near] - _center(spec)
+        rel = pos[near] - _center(spec, t[near])
         if pos.shape[1] == 2:
             cross = rel[:, 0] * vel[near, 1] - rel[:, 1] * vel[near, 0]
             out.append("ccw" if float(np.sum(cross)) > 0 else "cw")

@@ -447,8 +447,50 @@ OBSTACLES: dict[str, Callable[[Any], Any]] = {"sphere": _sphere, "box": _box,
                                               "polygon": _polygon}
 
 
+def _formula_motion(spec: S.FormulaMotion, dim: int) -> tuple[Callable, Callable]:
+    from ..curves._expression import CurveFormulas
+
+    if len(spec.coords) != dim:
+        raise ValueError(f"Expected `motion.coords` to have {dim} formulas like the obstacle's "
+                         f"coordinates, got {len(spec.coords)}")
+    f = CurveFormulas(spec.coords, spec.params, label="coords")
+    probe = f.evaluate(np.array([0.0, 1.0]), 0.5, kinds=(1,))[0]
+    if np.any(probe != 0.0):
+        raise ValueError("Expected `motion.coords` to be formulas in t only, got one in s")
+    zero = np.zeros(1)
+
+    def center(t: float) -> np.ndarray:
+        return f.evaluate(zero, float(t), kinds=(0,))[0][0]
+
+    def velocity(t: float) -> np.ndarray:
+        return f.evaluate(zero, float(t), kinds=(4,))[0][0]
+
+    return center, velocity
+
+
+def _waypoints_motion(spec: S.WaypointsMotion, dim: int) -> tuple[Callable, Callable]:
+    times = np.asarray(spec.times, dtype=np.float64)
+    points = np.asarray(spec.points, dtype=np.float64)
+    if points.shape != (len(times), dim):
+        raise ValueError(f"Expected `motion.points` to be {len(times)} points (one per time) "
+                         f"of {dim} coordinates, got shape {points.shape}")
+    if np.any(np.diff(times) <= 0):
+        raise ValueError(f"Expected `motion.times` to increase, got {spec.times}")
+    slopes = np.diff(points, axis=0) / np.diff(times)[:, None]
+
+    def center(t: float) -> np.ndarray:
+        return np.array([np.interp(t, times, points[:, i]) for i in range(dim)])
+
+    def velocity(t: float) -> np.ndarray:
+        k = int(np.searchsorted(times, t, side="right")) - 1
+        return slopes[k].copy() if 0 <= k < len(slopes) else np.zeros(dim)
+
+    return center, velocity
+
+
 def build_obstacle(spec: Any) -> Any:
-    """The obstacle of one ``obstacles:`` item.
+    """The obstacle of one ``obstacles:`` item (a :class:`vfnav.obstacles.Moving` one when
+    the item has a ``motion``: the shape as written, translated by the motion at time t).
 
     Parameters
     ----------
@@ -459,26 +501,49 @@ def build_obstacle(spec: Any) -> Any:
     -------
     vfnav.obstacles.Obstacle
         The obstacle.
+
+    Raises
+    ------
+    ValueError
+        For a motion that does not fit the obstacle (its message names the key).
     """
-    return OBSTACLES[spec.type](spec)
+    shape = OBSTACLES[spec.type](spec)
+    if spec.motion is None:
+        return shape
+    make = _formula_motion if spec.motion.type == "formula" else _waypoints_motion
+    center, velocity = make(spec.motion, shape.dim)
+    return _obstacles.Moving(shape, center, velocity)
 
 
-def obstacle_geometry(spec: Any) -> dict[str, Any]:
+def obstacle_geometry(spec: Any, times: Any = None) -> dict[str, Any]:
     """Plain description of an obstacle for the figures and the report.
 
     Parameters
     ----------
     spec : ObstacleSpec
         Parsed item.
+    times : array_like, optional
+        Times of the run, s: a moving obstacle is described where it is at the first, with
+        the ``path`` of its centre over all of them.
 
     Returns
     -------
     dict
         ``kind`` and its numbers (``center``, ``radius``, ``half_extents``, ``vertices``),
-        ``appear_at``.
+        ``appear_at``; ``path`` (k, n) for a moving obstacle.
     """
-    out = spec.model_dump(mode="json")
+    out = spec.model_dump(mode="json", exclude={"motion"})
     out["kind"] = out.pop("type")
+    if spec.motion is not None:
+        moving = build_obstacle(spec)
+        times = np.asarray([0.0] if times is None else times, dtype=np.float64)
+        shift = np.array([moving.center_position(float(t)) for t in times])
+        out["path"] = (np.asarray(spec.center if spec.type != "polygon" else
+                                  np.mean(spec.vertices, axis=0)) + shift).tolist()
+        if spec.type == "polygon":
+            out["vertices"] = (np.asarray(spec.vertices) + shift[0]).tolist()
+        else:
+            out["center"] = (np.asarray(spec.center) + shift[0]).tolist()
     return out
 
 

@@ -29,7 +29,8 @@ __all__ = [
     "Avoidance",
     "InitialSpec", "TimeSpec",
     "ConvergenceSpec", "BoundSpec", "CheckSpec", "OutputSpec", "Gate", "ScannerSpec",
-    "SECTION_OVERRIDES", "ExpressionCurve", "DEFAULT_FIGURES", "DEFAULT_CHECKS",
+    "SECTION_OVERRIDES", "ExpressionCurve", "FormulaMotion",
+    "WaypointsMotion", "DEFAULT_FIGURES", "DEFAULT_CHECKS",
 ]
 
 _TWO_PI = 2.0 * math.pi
@@ -378,30 +379,57 @@ DisturbanceSpec = Annotated[RandomDisturbance | ConstantDisturbance | SinusoidDi
 
 
 # ------------------------------------------------------------------------- obstacles
+class FormulaMotion(_Model):
+    """An obstacle's translation over time: one formula in ``t`` (s) per coordinate, m.
+
+    Read by the grammar of the formula curves (never executed); its exact derivative is the
+    obstacle's velocity, which the field feeds forward (3.72).
+    """
+
+    type: Literal["formula"]
+    coords: Annotated[list[str | Real], Field(min_length=2, max_length=3)]
+    params: dict[str, Real] = {}
+
+
+class WaypointsMotion(_Model):
+    """An obstacle's translation through ``points`` (m) at ``times`` (s): linear in between,
+    held before the first time and after the last."""
+
+    type: Literal["waypoints"]
+    times: Annotated[list[NonNeg], Field(min_length=2)]
+    points: Annotated[list[Vector], Field(min_length=2)]
+
+
+Motion = Annotated[FormulaMotion | WaypointsMotion, Field(discriminator="type")]
+
+
 class SphereObstacle(_Model):
-    """A ball (a disc in 2D: a cone seen from above)."""
+    """A ball (a disc in 2D: a cone seen from above); ``motion`` translates it over time."""
 
     type: Literal["sphere"]
     center: Vector
     radius: Pos
     appear_at: NonNeg = 0.0
+    motion: Motion | None = None
 
 
 class BoxObstacle(_Model):
-    """An axis-aligned box."""
+    """An axis-aligned box; ``motion`` translates it over time."""
 
     type: Literal["box"]
     center: Vector
     half_extents: Vector
     appear_at: NonNeg = 0.0
+    motion: Motion | None = None
 
 
 class PolygonObstacle(_Model):
-    """A simple planar polygon."""
+    """A simple planar polygon; ``motion`` translates it over time."""
 
     type: Literal["polygon"]
     vertices: Annotated[list[Vector], Field(min_length=3)]
     appear_at: NonNeg = 0.0
+    motion: Motion | None = None
 
 
 ObstacleSpec = Annotated[SphereObstacle | BoxObstacle | PolygonObstacle,
