@@ -34,6 +34,7 @@ examples:
   vfnav field skidsteer-lemniscate   plot the vector field of a scenario's curve
   vfnav run rotorpy-knot             fly RotorPy's hummingbird (pip install "vfnav[rotorpy]")
   vfnav export runs/quad-knot --format csv   a run's time series as one CSV table
+  vfnav sweep quad-eight --seeds 200 --duration 40   a campaign: 200 disturbed runs
 
 exit codes: 0 success, 1 a run diverged or failed its checks, 2 bad input,
             3 internal error (the message names the file with the details)
@@ -44,6 +45,7 @@ examples:
   vfnav run
   vfnav run quad-saddle --duration 40 --out runs/saddle-short
   vfnav run path/to/scenario.yaml --no-animation
+  vfnav run quad-eight --set field.gain.k_f=3 --set 'initial.position=[-8, -16, 5]'
 
 The run folder gets metrics.json (with the checks of the thesis section), timeseries.npz,
 the figures as PNG, animation.gif, report.html (open it in a browser; it works offline) and
@@ -69,7 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        Parser with the sub-commands ``run``, ``list``, ``show``, ``field`` and ``export``.
+        Parser with the sub-commands ``run``, ``list``, ``show``, ``field``, ``export`` and
+        ``sweep``.
     """
     fmt = argparse.RawDescriptionHelpFormatter
     p = argparse.ArgumentParser(
@@ -102,6 +105,52 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     r.add_argument("--no-mcap", action="store_true",
                    help="skip run.mcap, the MCAP log for Foxglove, Lichtblick and Rerun")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="sets",
+                   type=_key_value,
+                   help="replace one value of the scenario: a key path (field.gain.k_f, "
+                        "disturbances[0].seed) and a YAML value (3, true, [1, 2, 3], "
+                        "{type: constant, ...}); repeatable (a campaign run's replay line)")
+
+    w = sub.add_parser("sweep", help="run a campaign: a scenario over parameters and seeds",
+                       formatter_class=fmt, epilog=_SWEEP_EPILOG,
+                       description="Run a scenario many times over parameter values, random "
+                                   "draws and seeds (a grid times the seeds), on a process "
+                                   "pool or a Ray cluster, into one result table with a "
+                                   "summary and figures.")
+    w.add_argument("scenario", metavar="SCENARIO|FILE",
+                   help="built-in scenario name or a YAML file (its `sweep:` section, if any, "
+                        "is the campaign; the options below add to it)")
+    w.add_argument("--set", action="append", default=[], metavar="KEY=VALUES", dest="sets",
+                   type=_key_value,
+                   help="swept values of a key: lo:hi:n (linspace), a,b,c (list) or one YAML "
+                        "value; repeatable, the grid is the product")
+    w.add_argument("--draw", action="append", default=[], metavar="KEY=DIST", dest="draws",
+                   type=_key_value,
+                   help="a random value per run: box(lo,hi) (uniform per coordinate), "
+                        "normal(mu,sigma), choice(a,b,...), randint(lo,hi); repeatable")
+    w.add_argument("--seeds", type=_count, default=None, metavar="N",
+                   help="runs per grid point (seeds SEED, SEED+1, ...; default 1, or the "
+                        "scenario's sweep.seeds)")
+    w.add_argument("--seed", type=_count0, default=None, metavar="SEED",
+                   help="first seed (default 0)")
+    w.add_argument("--shapes", default=None, metavar="LIST", type=_shapes,
+                   help="disturbance shapes drawn per run within each item's bound: some of "
+                        "random, sphere, away, constant, sinusoid (comma-separated)")
+    w.add_argument("--duration", metavar="SECONDS", type=_positive_float, default=None,
+                   help="override the scenario's duration, s")
+    w.add_argument("--out", metavar="DIR", default=None,
+                   help="campaign folder (default sweeps/<scenario name>); started again with "
+                        "the same options, it skips the runs already done")
+    w.add_argument("--engine", choices=("local", "ray"), default="local",
+                   help="local: a process pool here (default); ray: a Ray cluster (pip "
+                        "install \"vfnav[ray]\")")
+    w.add_argument("--workers", type=_count, default=None, metavar="N",
+                   help="worker processes (local) or CPUs of the Ray cluster vfnav starts "
+                        "(default: this machine's CPUs); 1 runs in this process")
+    w.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="a running Ray cluster (ray start --head ...); default: start a "
+                        "local one on 127.0.0.1 and stop it at the end")
+    w.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
     sub.add_parser("list", help="list the built-in scenarios", formatter_class=fmt,
                    description="The built-in scenarios, one line each: name, thesis section "
@@ -140,6 +189,59 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", metavar="PATH", default=None,
                    help="output file (default: RUN_DIR/run.mcap or RUN_DIR/timeseries.csv)")
     return p
+
+
+_SWEEP_EPILOG = """\
+examples:
+  vfnav sweep quad-eight --seeds 200 --duration 40
+  vfnav sweep quad-knot --set field.gain.k_f=0.5:3:6 --set controller.k_v=1,2,4 --seeds 5
+  vfnav sweep quad-espcopter --shapes random,sphere,away,sinusoid --seeds 50
+  vfnav sweep ellipse-singular --draw initial.position='box(-3,3)' --seeds 100
+  vfnav sweep quad-eight --seeds 200 --engine ray --address 10.0.0.5:6379
+
+The campaign folder gets results.parquet (one row per run: parameters, seed, every metric,
+checks, status and the `vfnav run ... --set ...` line that replays the run alone; pandas:
+pd.read_parquet), parts/ (a file per finished run: an interrupted campaign started again
+skips them), runs/<run_id>.yaml (each run's scenario), summary.md and figures.
+exit codes: 0 done, 1 some run raised an error (see its `why`), 2 bad input
+"""
+
+
+def _key_value(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    return key.strip(), value
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def _count0(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+def _shapes(text: str) -> list[str]:
+    from .scenarios.sweep import SHAPES
+
+    out = [s.strip() for s in text.split(",") if s.strip()]
+    bad = [s for s in out if s not in SHAPES]
+    if bad or not out:
+        raise argparse.ArgumentTypeError(f"expected some of {', '.join(SHAPES)}, got {text!r}")
+    return out
 
 
 #: Resolutions ``vfnav field --dpi`` accepts (above it, a 7x6 inch image passes 100 Mpixel).
@@ -248,7 +350,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     source = args.scenario or scenarios.DEFAULT_SCENARIO
     try:
-        scn = scenarios.load(source)
+        if args.sets:
+            from .scenarios import sweep
+
+            data, label = sweep.load_mapping(source)
+            over = [(k, sweep.parse_single(k, v)) for k, v in args.sets]
+            scn = scenarios.parse(sweep.apply_overrides(data, over), label)
+        else:
+            scn = scenarios.load(source)
     except scenarios.ScenarioError as exc:
         return _error(str(exc))
     out = Path(args.out) if args.out else Path("runs") / scn.name
@@ -266,6 +375,37 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         _summary(outcome, out)
     return EXIT_OK if outcome.passed else EXIT_FAILED
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import importlib.util
+
+    from . import scenarios
+    from .scenarios import sweep
+
+    if importlib.util.find_spec("pyarrow") is None:
+        return _error('vfnav sweep writes Parquet and needs pyarrow: pip install "vfnav[cli]"')
+    if args.engine == "ray" and importlib.util.find_spec("ray") is None:
+        return _error('--engine ray needs Ray: pip install "vfnav[ray]"')
+    try:
+        data, label = sweep.load_mapping(args.scenario)
+        spec = sweep.SweepSpec.build(args.sets, args.draws, seeds=args.seeds, seed=args.seed,
+                                     shapes=args.shapes, section=data.get("sweep"))
+        tasks = sweep.plan(data, spec, source=args.scenario, duration=args.duration)
+        out = Path(args.out) if args.out else Path("sweeps") / str(data["name"])
+        if not args.quiet:
+            print(f"sweep {label}: {len(tasks)} runs into {out} ({args.engine} engine)",
+                  file=sys.stderr)
+        res = sweep.run_sweep(data, spec, out, source=args.scenario, duration=args.duration,
+                              engine=args.engine, workers=args.workers, address=args.address,
+                              progress=not args.quiet, tasks=tasks)
+    except scenarios.ScenarioError as exc:
+        return _error(str(exc))
+    if not args.quiet:
+        print(res.summary)
+        print(f"results: {out / 'results.parquet'}  ({len(res.executed)} run now, "
+              f"{res.skipped} done before)")
+    return EXIT_FAILED if res.errors else EXIT_OK
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -364,6 +504,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_field(args)
         if args.command == "export":
             return _cmd_export(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
         return _cmd_run(args)
     except KeyboardInterrupt:
         print("vfnav: interrupted", file=sys.stderr)

@@ -12,8 +12,8 @@ Top-level keys
 ``name``, ``title``, ``thesis``, ``description``, ``curve``, ``obstacles``, ``sensing``,
 ``gates``, ``robot``, ``field``, ``controller``, ``disturbances``, ``failures``,
 ``saturation``, ``initial``, ``time``, ``convergence``, ``bound``, ``runs``, ``checks``,
-``outputs``. Sections that take a ``type:`` pick their constructor from
-:mod:`vfnav.scenarios.registry`.
+``outputs``, ``sweep`` (a campaign, for ``vfnav sweep``). Sections that take a ``type:`` pick
+their constructor from :mod:`vfnav.scenarios.registry`.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ __all__ = [
     "Avoidance",
     "InitialSpec", "TimeSpec",
     "ConvergenceSpec", "BoundSpec", "CheckSpec", "OutputSpec", "Gate", "ScannerSpec",
+    "SweepSection",
     "SECTION_OVERRIDES",
 ]
 
@@ -518,6 +519,23 @@ class OutputSpec(_Model):
     animate_runs: list[str] | None = None
 
 
+# -------------------------------------------------------------------------- sweep
+class SweepSection(_Model):
+    """A campaign over this scenario (``vfnav sweep``; :mod:`vfnav.scenarios.sweep`).
+
+    ``set``: key path to its values (``"lo:hi:n"``, ``"a,b,c"`` or a list); ``draw``: key path
+    to a distribution (``"box(-1,1)"``, ``"normal(0,0.1)"``, ``"choice(a,b)"``,
+    ``"randint(0,9)"``); ``seeds``: runs per grid point, with seeds ``seed``, ``seed + 1``, ...;
+    ``shapes``: disturbance shapes to draw. A plain ``vfnav run`` ignores this section.
+    """
+
+    set: dict[str, str | int | float | list[Any]] = {}
+    draw: dict[str, str] = {}
+    seeds: Annotated[int, Field(ge=1, le=1_000_000)] = 1
+    seed: Annotated[int, Field(ge=0)] = 0
+    shapes: list[Literal["random", "sphere", "away", "constant", "sinusoid"]] = []
+
+
 # --------------------------------------------------------------------------- runs
 class RunCase(_Model):
     """One case of a scenario: a label and the sections it replaces (whole sections)."""
@@ -566,6 +584,7 @@ class Scenario(_Model):
     runs: list[RunCase] = []
     checks: list[CheckSpec] = []
     outputs: OutputSpec = OutputSpec()
+    sweep: SweepSection | None = None
 
     @model_validator(mode="before")
     @classmethod
