@@ -74,9 +74,10 @@ import yaml
 from .errors import ScenarioError
 from .loader import _UniqueKeyLoader, parse, resolve_source
 
-__all__ = ["SweepSpec", "SweepTask", "SweepResult", "parse_key", "parse_values", "parse_draw",
-           "apply_overrides", "parse_single", "load_mapping", "replay_command", "plan", "execute_run", "run_sweep",
-           "read_results", "wilson_interval", "SHAPES", "ENGINES", "RESULT_COLUMNS"]
+__all__ = ["SweepSpec", "SweepTask", "SweepResult", "Draw", "parse_key", "parse_values",
+           "parse_draw", "apply_overrides", "parse_single", "load_mapping", "replay_command",
+           "plan", "execute_run", "run_sweep", "read_results", "SHAPES", "ENGINES",
+           "RESULT_COLUMNS"]
 
 #: Disturbance shapes a campaign can draw (see the module notes).
 SHAPES = ("random", "sphere", "away", "constant", "sinusoid")
