@@ -1,0 +1,202 @@
+"""Campaigns (vfnav sweep): key paths, draws, engines, resume, replay, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vfnav import cli, scenarios
+from vfnav.scenarios import sweep
+from vfnav.scenarios.sweep_report import wilson_interval
+
+pytest.importorskip("pyarrow")
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+#: A single integrator on an ellipse with a bounded random velocity disturbance: a run takes
+#: milliseconds once the kernels are loaded, so a campaign's time is its workers' start-up.
+TINY = """\
+name: tiny
+curve: {type: named, name: ellipse, params: {a: 2.0, b: 1.2}}
+robot: {type: single_integrator, dim: 2}
+field: {speed: 1.0, gain: {type: atan, k_f: 1.0}}
+controller: {type: velocity}
+disturbances:
+  - {type: random_bounded, input: velocity, bound: 0.2, hold: 0.1, seed: 0}
+initial: {position: [3.0, 0.5]}
+time: {duration: 2.0, control_rate: 50, substeps: 1}
+bound: {type: velocity_tube, delta_v: 0.2}
+convergence: {distance: bound, settle: 0.2}
+checks:
+  - {metric: distance_max_after_convergence, max: distance_bound}
+outputs: {animation: false}
+"""
+
+ARGS = ["--set", "field.gain.k_f=0.5:2:2", "--draw", "initial.position=box(-3,3)",
+        "--seeds", "2"]
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    p = tmp_path_factory.mktemp("scn") / "tiny.yaml"
+    p.write_text(TINY)
+    return p
+
+
+@pytest.fixture(scope="module")
+def local_run(tiny: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("local") / "camp"
+    assert cli.main(["sweep", str(tiny), *ARGS, "--out", str(out), "--workers", "2",
+                     "--quiet"]) == 0
+    return out
+
+
+# ------------------------------------------------------------------------ parsing
+def test_values_ranges_lists_and_flow_values() -> None:
+    assert sweep.parse_values("k", "1:5:3") == [1.0, 3.0, 5.0]
+    assert sweep.parse_values("k", "0.5,1,2") == [0.5, 1, 2]
+    assert sweep.parse_values("k", "[1.0, 2.0]") == [[1.0, 2.0]]
+    assert sweep.parse_values("k", "1e-3") == [0.001]          # YAML 1.2 float
+    with pytest.raises(scenarios.ScenarioError, match="lo:hi:n"):
+        sweep.parse_values("k", "1:5")
+    assert sweep.parse_key("runs[1].field.gain.k_f") == ("runs", 1, "field", "gain", "k_f")
+
+
+def test_wilson_interval_known_values() -> None:
+    # Reference values of the Wilson score interval (z = 1.96), to the 4 digits printed in
+    # Brown, Cai and DasGupta (2001); tolerance 5e-5 is the rounding of those digits.
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=5e-5)
+    lo, hi = wilson_interval(5, 10)
+    assert (lo, hi) == pytest.approx((0.2366, 0.7634), abs=5e-5)
+
+
+def test_shapes_stay_within_the_bound(tiny: Path) -> None:
+    data, label = sweep.load_mapping(str(tiny))
+    spec = sweep.SweepSpec.build(seeds=40, shapes=list(sweep.SHAPES))
+    tasks = sweep.plan(data, spec, source=label)
+    kinds = set()
+    for t in tasks:
+        item = t.data["disturbances"][0]
+        kinds.add((item["type"], item.get("on_sphere", False)))
+        if item["type"] in ("random_bounded", "away_from_curve"):
+            assert item["bound"] == 0.2
+        else:   # the norm of a constant vector or a sinusoid's amplitude is the bound
+            vec = item.get("vector", item.get("amplitude"))
+            # 1e-12: rounding of a unit vector scaled by the bound
+            assert np.linalg.norm(vec) == pytest.approx(0.2, abs=1e-12)
+    assert len(kinds) == 5                        # every shape drawn in 40 runs
+    again = sweep.plan(data, spec, source=label)  # the same seeds give the same runs
+    assert [t.run_id for t in again] == [t.run_id for t in tasks]
+
+
+# ---------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(("args", "key"), [
+    (["--set", "field.gain.kq=1"], "field.gain.kq"),
+    (["--set", "field.speed=-1"], "field.speed"),
+    (["--set", "disturbances[3].bound=1"], "disturbances[3]"),
+    (["--draw", "initial.position=box(3,1)"], "initial.position"),
+    (["--set", "field..speed=1"], "--set"),
+])
+def test_bad_keys_and_values_exit_2_before_work(tiny: Path, tmp_path: Path, capsys,
+                                                args: list[str], key: str) -> None:
+    out = tmp_path / "camp"
+    assert cli.main(["sweep", str(tiny), *args, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert key in err and "Traceback" not in err
+    assert not out.exists()                       # refused before any work
+
+
+def test_run_set_refuses_an_unknown_key(tiny: Path, tmp_path: Path, capsys) -> None:
+    assert cli.main(["run", str(tiny), "--set", "controller.k_q=1", "--out",
+                     str(tmp_path / "r"), "--quiet"]) == 2
+    assert "controller.k_q" in capsys.readouterr().err
+
+
+# -------------------------------------------------------------------------- engines
+def test_ray_engine_gives_the_same_result_file(local_run: Path, tiny: Path, tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("ray")
+    import ray
+
+    # The local cluster vfnav starts (on 127.0.0.1, stopped at the end): its workers import
+    # vfnav from this checkout through PYTHONPATH, which they inherit.
+    monkeypatch.setenv("PYTHONPATH", SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
+    out = tmp_path / "camp"
+    assert cli.main(["sweep", str(tiny), *ARGS, "--out", str(out), "--engine", "ray",
+                     "--workers", "2", "--quiet"]) == 0
+    assert not ray.is_initialized()               # the cluster is stopped
+    a = (local_run / "results.parquet").read_bytes()
+    b = (out / "results.parquet").read_bytes()
+    assert a == b                                 # the same bytes: same rows, same order
+    import pandas as pd
+
+    assert len(pd.read_parquet(out / "results.parquet")) == 4
+
+
+def test_resume_after_a_killed_campaign_runs_only_what_is_left(tiny: Path,
+                                                               tmp_path: Path) -> None:
+    out = tmp_path / "camp"
+    n = 8
+    argv = [sys.executable, "-m", "vfnav.cli", "sweep", str(tiny), "--seeds", str(n),
+            "--duration", "30", "--workers", "1", "--out", str(out), "--quiet"]
+    env = {**os.environ, "PYTHONPATH": SRC}
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(list((out / "parts").glob("*.parquet"))) >= 2:
+                break
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    before = {p.stem for p in (out / "parts").glob("*.parquet")}
+    assert 2 <= len(before) < n, "the campaign ended before it could be interrupted"
+    data, label = sweep.load_mapping(str(tiny))
+    spec = sweep.SweepSpec.build(seeds=n)
+    res = sweep.run_sweep(data, spec, out, source=str(tiny), duration=30.0, workers=1)
+    assert res.skipped == len(before)
+    assert len(res.executed) == n - len(before)   # nothing run twice
+    assert not set(res.executed) & before
+    df = sweep.read_results(out)
+    assert len(df) == n and df["run_id"].is_unique and list(df["index"]) == list(range(n))
+
+
+def test_a_campaign_folder_is_not_mixed_with_another(local_run: Path, tiny: Path,
+                                                     capsys) -> None:
+    assert cli.main(["sweep", str(tiny), "--seeds", "3", "--out", str(local_run),
+                     "--quiet"]) == 2
+    assert "another campaign" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- replay
+def test_a_replayed_run_equals_its_row(local_run: Path, tmp_path: Path) -> None:
+    df = sweep.read_results(local_run)
+    row = df.iloc[3]
+    argv = shlex.split(row["replay"])
+    assert argv[:2] == ["vfnav", "run"]
+    out = tmp_path / "replay"
+    cli.main(argv[1:] + ["--out", str(out), "--no-animation", "--no-mcap", "--quiet"])
+    m = json.loads((out / "metrics.json").read_text())
+    # Exact equality: the replay is the same scenario through the same deterministic code.
+    for name in ("distance_final", "distance_max", "distance_max_after_convergence",
+                 "time_to_converge", "speed_error_rms", "distance_bound"):
+        v = row[name]
+        assert (m[name] is None and (v is None or np.isnan(v))) or m[name] == v, name
+    assert m["status"] == row["status"]
+    # The run's own scenario file replays it too.
+    scn = scenarios.load(local_run / "runs" / f"{row['run_id']}.yaml")
+    again = scenarios.simulate_scenario(scn).metrics
+    assert again["distance_final"] == row["distance_final"]
