@@ -295,6 +295,16 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
     return 0
 
 
+@njit(cache=True)
+def quad_steps(states, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
+               node_capsule, grid_f, grid_i, out, status):
+    """:func:`quad_step` for each row of ``states`` (K, 16) into ``out`` (K, 46); ``status``
+    (K,) gets each row's return value."""
+    for k in range(states.shape[0]):
+        status[k] = quad_step(states[k], fpar, ipar, s_grid, seg_data, node_box, node_right,
+                              node_segments, node_capsule, grid_f, grid_i, out[k])
+
+
 class QuadKernel:
     """A :class:`vfnav.control.Quadcopter` packed for :func:`quad_step`.
 
@@ -380,6 +390,33 @@ class QuadKernel:
         if quad_step(state, self.fpar, self.ipar, *self.arrays, out):
             return None
         return out
+
+
+    def step_batch(self, t: float, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Run :func:`quad_step` on K checked states at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        X : numpy.ndarray, shape (K, 15)
+            Quadcopter states ``[p, v, R row-major]``.
+
+        Returns
+        -------
+        out : numpy.ndarray, shape (K, 46)
+            Command and field record per state (layout ``_O_*``).
+        bad : numpy.ndarray of bool, shape (K,)
+            Rows the kernel refused (a NaN or an infinity in the state).
+        """
+        K = X.shape[0]
+        states = np.empty((K, 16))
+        states[:, 0] = t
+        states[:, 1:] = X
+        out = np.empty((K, _O_SIZE))
+        status = np.empty(K, dtype=np.int64)
+        quad_steps(states, self.fpar, self.ipar, *self.arrays, out, status)
+        return out, status != 0
 
 
 def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:

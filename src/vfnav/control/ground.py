@@ -23,20 +23,21 @@ def feedback_linearization(F: np.ndarray, heading: float, d: float) -> np.ndarra
 
     Parameters
     ----------
-    F : numpy.ndarray, shape (2,)
+    F : numpy.ndarray, shape (..., 2)
         Wanted velocity of the control point, m/s, world frame.
-    heading : float
+    heading : float or numpy.ndarray, shape (...)
         Robot yaw ``psi``, rad.
     d : float
         Distance of the control point ahead of the wheel axis, m (> 0).
 
     Returns
     -------
-    numpy.ndarray, shape (2,)
+    numpy.ndarray, shape (..., 2)
         ``[v (m/s), omega (rad/s)]``.
     """
     c, s = np.cos(heading), np.sin(heading)
-    return np.array([c * F[0] + s * F[1], (-s * F[0] + c * F[1]) / d])
+    f0, f1 = F[..., 0], F[..., 1]
+    return np.stack([c * f0 + s * f1, (-s * f0 + c * f1) / d], axis=-1)
 
 
 class DifferentialDrive:

@@ -429,6 +429,51 @@ class Quadcopter:
             R_r=o[10:19].reshape(3, 3), omega_r=o[19:22], beta=float(o[22]),
             heading=float(o[23]), field=rec, memory=None)
 
+    def commands(self, t: float, X: Any, memory: list[Any] | None = None
+                 ) -> tuple[np.ndarray, list[Any]]:
+        """Commands ``[tau, omega]`` for K vehicles at one time (:mod:`vfnav.sim.batch`).
+
+        The same law as :meth:`__call__`, row by row: the compiled step runs the K states in
+        one compiled loop; other configurations call :meth:`__call__` per vehicle.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        X : array_like, shape (K, 15)
+            States ``[p (m), v (m/s), R_world_body row-major]``.
+        memory : list, optional
+            Guidance memory per vehicle (local search), from the previous call.
+
+        Returns
+        -------
+        u : numpy.ndarray, shape (K, 4)
+            ``[tau (N), omega (rad/s, body frame)]`` per vehicle (NaN for a state that is not
+            finite).
+        memory : list
+            Memory per vehicle for the next call.
+        """
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != 15:
+            raise expected("X", "have shape (K, 15)", X.shape)
+        K = X.shape[0]
+        mem = [None] * K if memory is None else list(memory)
+        U = np.full((K, 4), np.nan)
+        if self._kernel is not None:
+            out, bad = self._kernel.step_batch(float(t), X)
+            U[:, 0] = out[:, 0]
+            U[:, 1:4] = out[:, 1:4]
+            U[bad] = np.nan
+            return U, mem
+        for k in range(K):
+            if not np.all(np.isfinite(X[k])):
+                continue
+            cmd = self(t, X[k, 0:3], X[k, 3:6], X[k, 6:15].reshape(3, 3), mem[k])
+            U[k, 0] = cmd.thrust
+            U[k, 1:4] = cmd.body_rates
+            mem[k] = cmd.memory
+        return U, mem
+
     # ------------------------------------------------------------------ simulation
     def policy(self) -> Callable[[float, np.ndarray, Any], Any]:
         """A policy for :func:`vfnav.sim.simulate` with the :class:`vfnav.sim.Quadcopter` model.

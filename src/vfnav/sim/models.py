@@ -429,47 +429,72 @@ class Quadcopter(ModelBase):
         numpy.ndarray, shape (15,)
             State at ``t + dt``.
         """
-        m = self.mass
-        p0 = x[0:3]
-        v0 = x[3:6]
-        R0 = x[6:15].reshape(3, 3)
-        tau = float(u[0])
-        omega = u[1:4]
-        f_ext = self._force(t, x)
-        E_half = _exp_so3(omega * (0.5 * dt))
-        R_half = R0 @ E_half
-        R1 = _orthonormalize_newton(R_half @ E_half)
-        drag = self._drag
-        out = np.empty(15)
-        out[6:15] = R1.ravel()
+        return quadcopter_step(x, u, dt, self._force(t, x), self)
 
-        if self.floor and p0[2] <= self.floor_height and v0[2] <= 0.0:
-            f_z = tau * R0[2, 2] - m * self.g + float(drag(v0)[2]) + f_ext[2]
-            if f_z <= 0.0:  # resting on the floor: the floor's reaction cancels the net force
-                out[0:3] = p0
-                out[2] = self.floor_height
-                out[3:6] = 0.0
-                return out
 
-        # v' = (tau/m) R e_z - g e_z + (f_d(v) + delta_tau)/m, with R exact at each substep
-        c = tau / m
-        g_vec = np.array([0.0, 0.0, self.g])
-        inv_m = 1.0 / m
-        h = 0.5 * dt
-        k1v = c * R0[:, 2] - g_vec + (drag(v0) + f_ext) * inv_m
-        v2 = v0 + h * k1v
-        k2v = c * R_half[:, 2] - g_vec + (drag(v2) + f_ext) * inv_m
-        v3 = v0 + h * k2v
-        k3v = c * R_half[:, 2] - g_vec + (drag(v3) + f_ext) * inv_m
-        v4 = v0 + dt * k3v
-        k4v = c * R1[:, 2] - g_vec + (drag(v4) + f_ext) * inv_m
-        out[0:3] = p0 + (dt / 6.0) * (v0 + 2.0 * v2 + 2.0 * v3 + v4)
-        out[3:6] = v0 + (dt / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+def quadcopter_step(x: np.ndarray, u: np.ndarray, dt: float, f_ext: np.ndarray,
+                    model: Quadcopter) -> np.ndarray:
+    """:meth:`Quadcopter.step` for one state or a batch of them (the one implementation).
 
-        if self.floor and out[2] < self.floor_height:  # inelastic touch-down
-            out[2] = self.floor_height
-            out[3:6] = 0.0
-        return out
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (..., 15)
+        States at the start of the step.
+    u : numpy.ndarray, shape (..., 4)
+        ``[tau, omega]``, held over the step.
+    dt : float
+        Step length, s.
+    f_ext : numpy.ndarray, shape (..., 3)
+        External force ``delta_tau`` (world frame, N), held over the step.
+    model : Quadcopter
+        Mass, gravity, drag (a callable drag must accept ``(..., 3)`` velocities for a batch)
+        and floor.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 15)
+        States at the end of the step.
+    """
+    m = model.mass
+    p0 = x[..., 0:3]
+    v0 = x[..., 3:6]
+    R0 = x[..., 6:15].reshape(x.shape[:-1] + (3, 3))
+    tau = u[..., 0:1]
+    omega = u[..., 1:4]
+    E_half = _exp_so3(omega * (0.5 * dt))
+    R_half = R0 @ E_half
+    R1 = _orthonormalize_newton(R_half @ E_half)
+    drag = model._drag
+    out = np.empty(x.shape)
+    out[..., 6:15] = R1.reshape(x.shape[:-1] + (9,))
+
+    # v' = (tau/m) R e_z - g e_z + (f_d(v) + delta_tau)/m, with R exact at each substep
+    c = tau / m
+    g_vec = np.array([0.0, 0.0, model.g])
+    inv_m = 1.0 / m
+    h = 0.5 * dt
+    k1v = c * R0[..., :, 2] - g_vec + (drag(v0) + f_ext) * inv_m
+    v2 = v0 + h * k1v
+    k2v = c * R_half[..., :, 2] - g_vec + (drag(v2) + f_ext) * inv_m
+    v3 = v0 + h * k2v
+    k3v = c * R_half[..., :, 2] - g_vec + (drag(v3) + f_ext) * inv_m
+    v4 = v0 + dt * k3v
+    k4v = c * R1[..., :, 2] - g_vec + (drag(v4) + f_ext) * inv_m
+    out[..., 0:3] = p0 + (dt / 6.0) * (v0 + 2.0 * v2 + 2.0 * v3 + v4)
+    out[..., 3:6] = v0 + (dt / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+
+    if model.floor:
+        fh = model.floor_height
+        # resting on the floor: the floor's reaction cancels a net force that points down
+        f_z = tau[..., 0] * R0[..., 2, 2] - m * model.g + drag(v0)[..., 2] + f_ext[..., 2]
+        rest = (p0[..., 2] <= fh) & (v0[..., 2] <= 0.0) & (f_z <= 0.0)
+        on_floor = np.concatenate([p0[..., 0:2], np.full(p0.shape[:-1] + (1,), fh)], axis=-1)
+        out[..., 0:3] = np.where(rest[..., None], on_floor, out[..., 0:3])
+        out[..., 3:6] = np.where(rest[..., None], 0.0, out[..., 3:6])
+        below = out[..., 2] < fh                       # inelastic touch-down
+        out[..., 2] = np.where(below, fh, out[..., 2])
+        out[..., 3:6] = np.where(below[..., None], 0.0, out[..., 3:6])
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -477,13 +502,17 @@ class Quadcopter(ModelBase):
 # ---------------------------------------------------------------------------------------------
 
 
-def _arc_step(x: np.ndarray, v: float, w: float, dt: float) -> np.ndarray:
-    """Exact unicycle motion over ``dt`` with constant ``(v, w)``: a chord of the arc."""
-    th = x[2]
+def _arc_step(x: np.ndarray, v: Any, w: Any, dt: float) -> np.ndarray:
+    """Exact unicycle motion over ``dt`` with constant ``(v, w)``: a chord of the arc.
+
+    ``x`` has shape (..., 3), ``v`` and ``w`` shape (...) (one robot or a batch).
+    """
+    th = x[..., 2]
     half = 0.5 * w * dt
     chord = v * dt * np.sinc(half / np.pi)  # np.sinc(z) = sin(pi z) / (pi z)
     th_mid = th + half
-    return np.array([x[0] + chord * np.cos(th_mid), x[1] + chord * np.sin(th_mid), th + w * dt])
+    return np.stack([x[..., 0] + chord * np.cos(th_mid), x[..., 1] + chord * np.sin(th_mid),
+                     th + w * dt], axis=-1)
 
 
 def _unicycle_rate(x: np.ndarray, v: float, w: float) -> np.ndarray:
@@ -576,7 +605,7 @@ class Unicycle(ModelBase):
         numpy.ndarray, shape (3,)
             State at ``t + dt``.
         """
-        return _arc_step(x, float(u[0]), float(u[1]), dt)
+        return _arc_step(x, u[..., 0], u[..., 1], dt)
 
     def position(self, x: np.ndarray) -> np.ndarray:
         """Control point at distance ``d`` ahead of the centre.
@@ -714,8 +743,8 @@ class SkidSteer(ModelBase):
         """
         return _in_intervals(t, self.slip)
 
-    def _body(self, u: np.ndarray) -> tuple[float, float]:
-        vl, vr = float(u[0]), float(u[1])
+    def _body(self, u: np.ndarray) -> tuple[Any, Any]:
+        vl, vr = u[..., 0], u[..., 1]
         return 0.5 * (vr + vl), (vr - vl) / (2.0 * self._c)
 
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
