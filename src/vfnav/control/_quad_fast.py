@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .._jit import HAVE_NUMBA, njit
+from .._jit import HAVE_NUMBA, njit, prange, run_parallel
 from ..curves._kernels import (
     closest_global,
     closest_near,
@@ -295,12 +295,12 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def quad_steps(states, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
                node_capsule, grid_f, grid_i, out, status):
     """:func:`quad_step` for each row of ``states`` (K, 16) into ``out`` (K, 46); ``status``
-    (K,) gets each row's return value."""
-    for k in range(states.shape[0]):
+    (K,) gets each row's return value. Rows are independent: the threads share them out."""
+    for k in prange(states.shape[0]):
         status[k] = quad_step(states[k], fpar, ipar, s_grid, seg_data, node_box, node_right,
                               node_segments, node_capsule, grid_f, grid_i, out[k])
 
@@ -415,7 +415,7 @@ class QuadKernel:
         states[:, 1:] = X
         out = np.empty((K, _O_SIZE))
         status = np.empty(K, dtype=np.int64)
-        quad_steps(states, self.fpar, self.ipar, *self.arrays, out, status)
+        run_parallel(quad_steps, states, self.fpar, self.ipar, *self.arrays, out, status)
         return out, status != 0
 
 

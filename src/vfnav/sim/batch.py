@@ -7,10 +7,10 @@ maths as :func:`simulate`, the same zero-order hold and the same model steps, an
 K single runs to rounding (the tests ask 1e-9):
 
 - the controller's law is the one of the single run, on arrays: the field is queried for the
-  K positions in one call (``field.evaluate`` on ``(K, n)``), the ground robots' feedback
-  linearization (2.1) and wheel map (5.9) take ``(K, 2)`` arrays, the quadcopter's thrust and
-  body rates come from :meth:`vfnav.control.Quadcopter.commands` (its compiled step for the
-  K vehicles in one compiled loop);
+  K positions in one call (``field.velocity`` or ``field.evaluate`` on ``(K, n)``), the
+  ground robots' feedback linearization (2.1) and wheel map (5.9) take ``(K, 2)`` arrays,
+  the quadcopter's thrust and body rates come from :meth:`vfnav.control.Quadcopter.commands`
+  (its compiled step for the K vehicles in one compiled loop, rows shared between threads);
 - the model's step is the single run's, on arrays (RK4 for the integrators, exact arcs for
   ground robots, :func:`vfnav.sim.models.quadcopter_step` for the quadcopter).
 
@@ -89,7 +89,7 @@ def _command_fn(model: Any, controller: Any) -> Callable[[float, np.ndarray], np
         return quad
     if isinstance(controller, control.SingleIntegrator):
         def velocity(t: float, X: np.ndarray) -> np.ndarray:
-            return np.asarray(field.evaluate(X, t).velocity, dtype=np.float64)
+            return np.asarray(field.velocity(X, t), dtype=np.float64)
 
         return velocity
     d = controller.d
