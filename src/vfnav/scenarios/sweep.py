@@ -201,7 +201,17 @@ def parse_single(key: str, text: str, option: str = "--set") -> Any:
 
 @dataclass(frozen=True)
 class Draw:
-    """One random draw: ``kind`` (``box``, ``normal``, ``choice``, ``randint``) and its args."""
+    """One random draw of a campaign.
+
+    Parameters
+    ----------
+    key : str
+        The key path drawn.
+    kind : str
+        ``box`` (uniform per coordinate), ``normal``, ``choice`` or ``randint``.
+    args : tuple
+        ``(lo, hi)``, ``(mu, sigma)`` or the choices.
+    """
 
     key: str
     kind: str
