@@ -402,8 +402,9 @@ def test_policy_can_stop_and_may_return_a_plain_array():
 
 def test_progress_reports_fractions():
     seen = []
-    simulate(SingleIntegrator(1), constant([0.0]), [0.0], 1.0, dt=0.001, progress=seen.append)
-    assert seen == sorted(seen) and seen[-1] == 1.0 and 90 <= len(seen) <= 101
+    simulate(SingleIntegrator(1), constant([0.0]), [0.0], 1.0, dt=1e-4, progress=seen.append)
+    # about once per thousandth of the 10 000 steps, not once per step
+    assert seen == sorted(seen) and seen[-1] == 1.0 and 900 <= len(seen) <= 1001
 
 
 # ---------------------------------------------------------------------------------------------
