@@ -1429,41 +1429,11 @@ class Expression(Parametric):
 
     # ------------------------------------------------------------------ evaluation
     def derivatives(self, s: np.ndarray, t: float = 0.0, order: int = 2) -> tuple[np.ndarray, ...]:
-        """Evaluate ``r`` and its exact derivatives in ``s`` with shared subexpressions.
-
-        Parameters
-        ----------
-        s : numpy.ndarray, shape (m,)
-            Parameters.
-        t : float
-            Time, s.
-        order : int
-            Highest derivative wanted (0 to 3).
-
-        Returns
-        -------
-        tuple of numpy.ndarray, each shape (m, n)
-            ``(r, dr/ds, ...)`` up to ``order``.
-        """
         if order not in (0, 1, 2, 3):
             raise expected("order", "be 0, 1, 2 or 3", order)
         return self._formulas.evaluate(s, float(t), range(order + 1))
 
     def dr_dt(self, s: np.ndarray, t: float = 0.0) -> np.ndarray:
-        """Exact partial time derivative ``dr/dt`` at fixed ``s``.
-
-        Parameters
-        ----------
-        s : numpy.ndarray, shape (m,)
-            Parameters.
-        t : float
-            Time, s.
-
-        Returns
-        -------
-        numpy.ndarray, shape (m, n)
-            Velocity of the curve's points, units per second (zero for a static curve).
-        """
         return self._formulas.evaluate(s, float(t), (4,))[0]
 
     def d2r_dsdt(self, s: np.ndarray, t: float = 0.0) -> np.ndarray:
