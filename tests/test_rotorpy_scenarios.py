@@ -57,7 +57,9 @@ def test_rotorpy_scenario_runs_through_the_cli(name: str, duration: float, gif: 
                                                tmp_path: Path,
                                                capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / name
-    argv = ["run", name, "--duration", str(duration), "--out", str(out), "--quiet"]
+    # the durations are long enough to converge: every check is evaluated
+    argv = ["run", name, "--duration", str(duration), "--out", str(out), "--quiet",
+            "--check-shortened"]
     code = main(argv + ([] if gif else ["--no-animation"]))
     m = json.loads((out / "metrics.json").read_text())
     print(f"{name} ({duration:g} s): RMS {m['distance_rms_after_transient'] * 1e3:.1f} mm, "

@@ -14,7 +14,7 @@ import pytest
 from vfnav.scenarios import MARKER, RunFolder, RunFolderError
 
 # A one-second run of a small scenario: enough to write a complete folder quickly.
-RUN = ["run", "integrator-letters", "--duration", "1", "--quiet", "--no-animation"]
+RUN = ["run", "diffdrive-ellipse", "--duration", "1", "--quiet", "--no-animation", "--no-mcap"]
 #: Exit code of a script whose simulation was reached although it must not have been.
 SIMULATED = 99
 # Runs the command with the simulation replaced by an exit: a refusal must come before it.
@@ -48,10 +48,10 @@ def test_rerun_keeps_the_users_files_and_replaces_only_its_own(tmp_path: Path) -
     out = tmp_path / "run"
     assert _vfnav(*RUN, "--out", str(out), cwd=tmp_path).returncode in (0, 1)
     first = json.loads((out / MARKER).read_text())
-    assert first["tool"] == "vfnav" and first["scenario"] == "integrator-letters"
+    assert first["tool"] == "vfnav" and first["scenario"] == "diffdrive-ellipse"
     assert "metrics.json" in first["files"] and "timeseries.npz" in first["files"]
     (out / "notes.txt").write_text("mine")
-    (out / "field_grid.png").unlink()          # the user removed a figure of the run
+    (out / "path.png").unlink()                # the user removed a figure of the run
     assert _vfnav(*RUN, "--out", str(out), cwd=tmp_path).returncode in (0, 1)
     assert (out / "notes.txt").read_text() == "mine"
     assert set(first["files"]) <= set(_listing(out))
@@ -67,7 +67,7 @@ def test_force_writes_into_a_foreign_folder_and_says_what_it_replaced(tmp_path: 
     assert r.returncode in (0, 1), r.stderr
     assert "replaced metrics.json" in r.stderr
     assert (out / "notes.txt").read_text() == "keep me"
-    assert json.loads((out / "metrics.json").read_text())["scenario"] == "integrator-letters"
+    assert json.loads((out / "metrics.json").read_text())["scenario"] == "diffdrive-ellipse"
 
 
 @pytest.mark.parametrize("out", ["/proc/x", "/sys/x", "/etc/hostname/sub",

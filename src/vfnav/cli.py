@@ -102,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "the same names are replaced (and listed), nothing else is deleted")
     r.add_argument("--duration", metavar="SECONDS", type=_positive_float, default=None,
                    help="override the scenario's duration, s")
+    r.add_argument("--check-shortened", action="store_true",
+                   help="with a --duration shorter than the scenario's, still evaluate the "
+                        "checks that need the whole run (skipped by default)")
     r.add_argument("--no-animation", action="store_true", help="skip the GIF (faster)")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     r.add_argument("--no-mcap", action="store_true",
@@ -471,7 +474,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         outcome = scenarios.run_scenario(scn, folder, duration=args.duration,
                                          progress=not args.quiet,
                                          animation=False if args.no_animation else None,
-                                         mcap=not args.no_mcap)
+                                         mcap=not args.no_mcap,
+                                         check_shortened=args.check_shortened)
     except (scenarios.ScenarioError, scenarios.RunFolderError) as exc:
         return _error(str(exc))
     if folder.replaced:
