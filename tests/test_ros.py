@@ -125,6 +125,12 @@ def test_navigator_mode_contouring_near_an_obstacle():
 
 
 # --------------------------------------------------------------------------- the master
+#: The tests against a real rosmaster need Debian's ROS 1 packages (.ci/run installs them):
+#: they are in the `slow` set, which CI runs, so the README's default test command works on a
+#: machine without ROS. Without rospy they fail, saying what to install.
+needs_ros = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def rospy():
     try:
@@ -293,6 +299,7 @@ def _wait_for(rospy, topic, cls, timeout=60.0):
 
 
 # ------------------------------------------------------------------------ end to end
+@needs_ros
 def test_generated_messages_have_the_real_checksums(rospy):
     from vfnav.adapters.ros_env import messages
 
@@ -301,6 +308,7 @@ def test_generated_messages_have_the_real_checksums(rospy):
         assert cls._md5sum == MD5[cls._type]
 
 
+@needs_ros
 def test_single_integrator_converges(master, rig):
     # ellipse a = 2, b = 1.2 with the reach gain (3.47); start 0.6 m outside the curve
     scn = _scenario_file(master["tmp"], "ellipse-singular",
@@ -317,6 +325,7 @@ def test_single_integrator_converges(master, rig):
     assert summary["counts"]["commands"] > 0 and summary["latency"]["median_ms"] > 0
 
 
+@needs_ros
 def test_skid_steer_converges(master, rig):
     scn = _scenario_file(master["tmp"], "skidsteer-lemniscate")
     r = rig(scn, duration=9.0)
@@ -328,6 +337,7 @@ def test_skid_steer_converges(master, rig):
     assert np.max(D[t > t[-1] - 3.0]) < scenarios.load(scn).convergence.distance
 
 
+@needs_ros
 def test_quadcopter_knot_converges_on_acrorate(master, rig):
     scn = _scenario_file(master["tmp"], "quad-knot")
     r = rig(scn, duration=6.0)
@@ -341,6 +351,7 @@ def test_quadcopter_knot_converges_on_acrorate(master, rig):
     assert len(rec["cmd_t"]) > 0.5 * 100 * 6.0   # commands came at (at least half) the rate
 
 
+@needs_ros
 def test_curve_replaced_by_path_equation(master, rig, rospy):
     from vfnav.adapters.ros_env import messages
 
@@ -369,6 +380,7 @@ def test_curve_replaced_by_path_equation(master, rig, rospy):
     assert ok, info
 
 
+@needs_ros
 def test_hostile_path_equation_is_refused(master, rig, rospy, tmp_path):
     from vfnav.adapters.ros_env import messages
 
@@ -398,6 +410,7 @@ def test_hostile_path_equation_is_refused(master, rig, rospy, tmp_path):
     assert ok, info
 
 
+@needs_ros
 def test_stale_odometry_stops_the_robot(master, rig):
     scn = _scenario_file(master["tmp"], "ellipse-singular",
                          runs=[{"label": "reach", "field": {"speed": 1.0, "gain": {
@@ -421,6 +434,7 @@ def test_stale_odometry_stops_the_robot(master, rig):
     assert summary["modes"].get("stale", 0) > 10
 
 
+@needs_ros
 def test_espcopter_rig_mocap(master, rig):
     # Fig. 5.11: poses at 180 Hz from motion capture, the node estimates the velocity and
     # commands at 90 Hz; the drone takes off from the floor under the scenario's disturbances
@@ -448,6 +462,7 @@ def test_espcopter_rig_mocap(master, rig):
     assert summary["rate_hz"] == 90.0
 
 
+@needs_ros
 def test_cli_refuses_an_unsupported_robot(master):
     out = subprocess.run([sys.executable, "-m", "vfnav.cli", "ros", "manipulator-circle",
                           "--duration", "5"], env=master["env"], capture_output=True,
