@@ -171,6 +171,8 @@ def test_step_equals_numpy_on_random_states(name):
     ({"reverse": True, "gain": gains.rational(0.5)}, {"heading": "field", "thrust_max": 8.0}),
     ({"gain": gains.reach_quadratic(0.3)}, {"heading": 0.7}),
     ({}, {"thrust_max": 4.0, "g": 3.0, "drag": 0.0}),
+    ({}, {"thrust_min": 1.0, "thrust_max": 9.0, "rate_max": [0.8, 1.5, 0.3]}),
+    ({}, {"rate_max": 0.5}),
 ])
 def test_step_equals_numpy_in_other_covered_configurations(fkw, ckw):
     curve = curves.named("knot", scale=1.5, offset_z=2.0)

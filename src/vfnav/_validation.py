@@ -19,6 +19,7 @@ __all__ = [
     "as_finite_scalar",
     "check_interval",
     "expected",
+    "as_bool",
 ]
 
 
@@ -181,3 +182,23 @@ def check_interval(interval: Any, name: str = "interval") -> tuple[float, float]
     if not s0 < s1:
         raise expected(name, "have start < end", (s0, s1))
     return s0, s1
+
+
+def as_bool(x: Any, name: str) -> bool:
+    """Check a flag: ``True`` or ``False`` (numpy's bool too), never a number or a string.
+
+    Parameters
+    ----------
+    x : bool
+        Candidate flag.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    bool
+        The flag.
+    """
+    if not isinstance(x, (bool, np.bool_)):
+        raise expected(name, "be True or False", repr(x))
+    return bool(x)

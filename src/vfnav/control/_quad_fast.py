@@ -42,17 +42,19 @@ __all__ = ["QuadKernel", "quad_kernel", "HEADING_FIXED", "HEADING_FIELD"]
 #: Heading modes of the kernel: a fixed angle, or along the field (:func:`heading_along_field`).
 HEADING_FIXED, HEADING_FIELD = 0, 1
 
-# Layout of the float parameters (the curve's own parameter values follow at _F_CURVE).
+# Layout of the float parameters (the curve's own parameter values follow at _F_CURVE);
+# _F_RMAX holds the three per-axis body-rate limits (inf when unbounded).
 (_F_S0, _F_SPAN, _F_DS, _F_RTOL, _F_ATOL, _F_URTOL, _F_DATOL, _F_WINDOW, _F_SIGN, _F_GAIN,
  _F_SPEED, _F_MASS, _F_KV, _F_KBETA, _F_KD, _F_G, _F_TMAX, _F_PSI, _F_STEP, _F_FREE_FALL,
- _F_DEGENERATE, _F_VERTICAL, _F_CURVE) = range(23)
+ _F_DEGENERATE, _F_VERTICAL, _F_TMIN, _F_RMAX) = range(24)
+_F_CURVE = _F_RMAX + 3
 # Layout of the int parameters.
-_I_CURVE, _I_GAIN, _I_HEADING, _I_TMAX, _I_DEPTH, _I_NCAND, _I_SIZE = range(7)
+_I_CURVE, _I_GAIN, _I_HEADING, _I_DEPTH, _I_NCAND, _I_SIZE = range(6)
 
 # Layout of the output.
 (_O_THRUST, _O_RATES, _O_AD, _O_AR, _O_RR, _O_OMEGA, _O_BETA, _O_PSI, _O_VEL, _O_D, _O_VEC,
- _O_S, _O_POINT, _O_TAN, _O_CONV, _O_TRAV, _O_G, _O_UNIQUE, _O_SIZE) = (
-    0, 1, 4, 7, 10, 19, 22, 23, 24, 27, 28, 31, 32, 35, 38, 41, 44, 45, 46)
+ _O_S, _O_POINT, _O_TAN, _O_CONV, _O_TRAV, _O_G, _O_UNIQUE, _O_TSAT, _O_RSAT, _O_SIZE) = (
+    0, 1, 4, 7, 10, 19, 22, 23, 24, 27, 28, 31, 32, 35, 38, 41, 44, 45, 46, 47, 48)
 
 
 
@@ -76,6 +78,8 @@ class StepLayout:
         The field record's vectors (3 entries each).
     distance, s, G, unique : int
         The field record's scalars (``unique`` is 1.0 or 0.0).
+    thrust_saturated, rates_saturated : int
+        1.0 where the thrust or some body rate was clipped to its limits, else 0.0.
     """
 
     thrust: int
@@ -96,6 +100,8 @@ class StepLayout:
     traversal: slice
     G: int
     unique: int
+    thrust_saturated: int
+    rates_saturated: int
 
 
 def _vec(start: int, size: int = 3) -> slice:
@@ -108,7 +114,7 @@ LAYOUT = StepLayout(
     R_r=_vec(_O_RR, 9), omega_r=_vec(_O_OMEGA), beta=_O_BETA, heading=_O_PSI,
     velocity=_vec(_O_VEL), distance=_O_D, vector=_vec(_O_VEC), s=_O_S, point=_vec(_O_POINT),
     tangent=_vec(_O_TAN), convergent=_vec(_O_CONV), traversal=_vec(_O_TRAV), G=_O_G,
-    unique=_O_UNIQUE)
+    unique=_O_UNIQUE, thrust_saturated=_O_TSAT, rates_saturated=_O_RSAT)
 
 _DIM_TAG = (0, 0, 0)
 
@@ -238,7 +244,7 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
         Parameters of the dense polyline's vertices.
     seg_data, node_box, node_right, node_segments, node_capsule, grid_f, grid_i : ndarray
         The dense polyline's segment index (:class:`vfnav.curves._segments.SegmentIndex`).
-    out : numpy.ndarray, shape (46,)
+    out : numpy.ndarray, shape (48,)
         The command and the field record (layout ``_O_*``).
 
     Returns
@@ -293,8 +299,10 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
     R_r = np.empty((3, 3))
     psi, a_d, a_r = _attitude(v, vel, J, fpar, ipar[_I_HEADING], z_b, R_r)
     thrust = m * (z_b[0] * a_r[0] + z_b[1] * a_r[1] + z_b[2] * a_r[2])       # (4.11)
-    if ipar[_I_TMAX]:
-        thrust = min(max(thrust, 0.0), fpar[_F_TMAX])
+    t_min = fpar[_F_TMIN]
+    t_max = fpar[_F_TMAX]
+    out[_O_TSAT] = 0.0 if (t_min <= thrust and thrust <= t_max) else 1.0
+    thrust = min(max(thrust, t_min), t_max)
     acc = np.empty(3)
     for i in range(3):
         acc[i] = ((thrust / m) * z_b[i] - g * (1.0 if i == 2 else 0.0)) + (-k_d * v[i]) / m
@@ -348,8 +356,13 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
         gain = 1.0
     k_beta = fpar[_F_KBETA]
     out[_O_THRUST] = thrust
+    out[_O_RSAT] = 0.0
     for i in range(3):
-        out[_O_RATES + i] = omega_r[i] + (k_beta * gain) * rotvec[i]
+        w = omega_r[i] + (k_beta * gain) * rotvec[i]
+        lim = fpar[_F_RMAX + i]
+        if abs(w) > lim:
+            out[_O_RSAT] = 1.0
+        out[_O_RATES + i] = min(max(w, -lim), lim)
         out[_O_AD + i] = a_d[i]
         out[_O_AR + i] = a_r[i]
         out[_O_OMEGA + i] = omega_r[i]
@@ -363,7 +376,7 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
 @njit(cache=True, parallel=True)
 def quad_steps(states, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
                node_capsule, grid_f, grid_i, out, status):
-    """:func:`quad_step` for each row of ``states`` (K, 16) into ``out`` (K, 46); ``status``
+    """:func:`quad_step` for each row of ``states`` (K, 16) into ``out`` (K, 48); ``status``
     (K,) gets each row's return value. Rows are independent: the threads share them out."""
     for k in prange(states.shape[0]):
         status[k] = quad_step(states[k], fpar, ipar, s_grid, seg_data, node_box, node_right,
@@ -403,7 +416,9 @@ class QuadKernel:
         fpar[_F_KBETA] = ctrl.k_beta
         fpar[_F_KD] = ctrl._k_d
         fpar[_F_G] = ctrl.g
-        fpar[_F_TMAX] = 0.0 if ctrl.thrust_max is None else ctrl.thrust_max
+        fpar[_F_TMAX] = np.inf if ctrl.thrust_max is None else ctrl.thrust_max
+        fpar[_F_TMIN] = ctrl.thrust_min
+        fpar[_F_RMAX:_F_RMAX + 3] = np.inf if ctrl.rate_max is None else ctrl.rate_max
         fpar[_F_PSI] = psi
         fpar[_F_STEP] = constants["step"]
         fpar[_F_FREE_FALL] = constants["free_fall"]
@@ -414,7 +429,6 @@ class QuadKernel:
         ipar[_I_CURVE] = setup.code
         ipar[_I_GAIN] = field.gain.kernel[0]
         ipar[_I_HEADING] = heading_mode
-        ipar[_I_TMAX] = ctrl.thrust_max is not None
         ipar[_I_DEPTH] = index.depth
         ipar[_I_NCAND] = setup.n_candidates
         self.fpar, self.ipar = fpar, ipar
@@ -445,7 +459,7 @@ class QuadKernel:
 
         Returns
         -------
-        numpy.ndarray, shape (46,) or None
+        numpy.ndarray, shape (48,) or None
             The command and the field record (layout :data:`LAYOUT`); None when the state is
             not finite.
         """
@@ -472,7 +486,7 @@ class QuadKernel:
 
         Returns
         -------
-        out : numpy.ndarray, shape (K, 46)
+        out : numpy.ndarray, shape (K, 48)
             Command and field record per state (layout ``_O_*``).
         bad : numpy.ndarray of bool, shape (K,)
             Rows the kernel refused (a NaN or an infinity in the state).

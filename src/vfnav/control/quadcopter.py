@@ -65,6 +65,10 @@ class QuadcopterCommand:
         The field at the vehicle's position (``D``, ``s*``, ``Phi`` ...).
     memory : Any
         Guidance memory to pass to the next call (the previous ``s*`` for local search).
+    thrust_saturated : bool
+        Whether the thrust (4.11) fell outside ``[thrust_min, thrust_max]`` and was clipped.
+    rates_saturated : bool
+        Whether some body rate of (4.18) exceeded ``rate_max`` and was clipped.
     """
 
     thrust: float
@@ -77,6 +81,8 @@ class QuadcopterCommand:
     heading: float
     field: FieldRecord
     memory: Any = None
+    thrust_saturated: bool = False
+    rates_saturated: bool = False
 
 
 def heading_along_field(t: float, p: np.ndarray, v: np.ndarray, phi: np.ndarray) -> float:
@@ -149,6 +155,19 @@ def reference_attitude(a_r: Any, psi: Any, z_fallback: Any = None) -> np.ndarray
     return np.stack([x_r, np.cross(z_r, x_r), z_r], axis=-1)
 
 
+def _rate_limits(rate_max: Any) -> np.ndarray:
+    """``rate_max`` as three positive per-axis limits, rad/s (a scalar applies to each axis)."""
+    r = as_finite_array(rate_max, "rate_max")
+    if r.ndim == 0:
+        r = np.full(3, float(r))
+    if r.shape != (3,):
+        raise expected("rate_max", "be a scalar or have shape (3,)", r.shape)
+    if np.any(r <= 0.0):
+        raise expected("rate_max", "be > 0", r.tolist())
+    r.flags.writeable = False
+    return r
+
+
 def _static_field(field: Any) -> bool:
     """Whether ``field`` is known not to depend on time (then t +- h need not be queried)."""
     declared = getattr(field, "time_varying", None)
@@ -199,7 +218,16 @@ class Quadcopter:
     g : float
         Gravity, m/s^2.
     thrust_max : float, optional
-        Largest thrust, N; commands are clipped to ``[0, thrust_max]``.
+        Largest thrust, N (default: unbounded above).
+    thrust_min : float
+        Smallest thrust, N (default 0, >= 0 and < ``thrust_max``). The thrust (4.11) is
+        clipped to ``[thrust_min, thrust_max]``. The thesis' projection gives a negative thrust
+        whenever ``z_b . a_r < 0`` (e.g. a vehicle upside down at rest, about ``-m g``); rotors
+        cannot push that way, so the command is never below ``thrust_min``.
+    rate_max : float or array_like, shape (3,), optional
+        Largest body rate magnitude per body axis, rad/s (> 0; a scalar applies to all three).
+        Each component of (4.18) is clipped to ``[-rate_max, rate_max]``, as the vehicle's rate
+        loop saturates; the thesis leaves the rates unbounded. Default: unbounded.
     local_search : bool
         Find the closest point near the previous one (Section 5.1), for self-intersecting
         curves; the previous ``s*`` is the explicit memory.
@@ -225,6 +253,8 @@ class Quadcopter:
         *,
         g: float = 9.81,
         thrust_max: float | None = None,
+        thrust_min: float = 0.0,
+        rate_max: float | Any | None = None,
         local_search: bool = False,
         window: float | None = None,
         compiled: bool = True,
@@ -260,6 +290,10 @@ class Quadcopter:
             psi = as_finite_scalar(heading, "heading")
             self._heading = lambda t, p, v, phi: psi
         self.thrust_max = None if thrust_max is None else as_positive(thrust_max, "thrust_max")
+        self.thrust_min = as_nonnegative(thrust_min, "thrust_min")
+        if self.thrust_max is not None and not self.thrust_min < self.thrust_max:
+            raise expected("thrust_min", f"be < thrust_max = {self.thrust_max}", self.thrust_min)
+        self.rate_max = None if rate_max is None else _rate_limits(rate_max)
         self._static = _static_field(field)
         self._kernel = None
         if compiled:
@@ -367,8 +401,9 @@ class Quadcopter:
             np.array([t]), p[None], v[None], rec.velocity[None], J[None], dphi[None], z_b)
         a_d, a_r, psi, R_r = a_d[0], a_r[0], float(psi[0]), R_r[0]
         thrust = self.mass * float(z_b @ a_r)                                  # (4.11)
-        if self.thrust_max is not None:
-            thrust = float(np.clip(thrust, 0.0, self.thrust_max))
+        t_max = np.inf if self.thrust_max is None else self.thrust_max
+        thrust_saturated = not self.thrust_min <= thrust <= t_max
+        thrust = float(min(max(thrust, self.thrust_min), t_max))
         # Acceleration this thrust gives: the motion along which R_r is differentiated.
         acc = thrust / self.mass * z_b - self.g * _E3 + self._drag(v[None])[0] / self.mass
         R_r_dot = self._reference_rate(t, p, v, acc, rec, z_b)
@@ -381,9 +416,14 @@ class Quadcopter:
         # (sin(beta)/beta -> 1) and vanishes at beta = pi whatever the axis (4.18).
         gain = np.sinc(beta / np.pi) if beta > 0 else 1.0
         body_rates = omega_r + self.k_beta * gain * rotvec
+        rates_saturated = False
+        if self.rate_max is not None:
+            rates_saturated = bool(np.any(np.abs(body_rates) > self.rate_max))
+            body_rates = np.minimum(np.maximum(body_rates, -self.rate_max), self.rate_max)
         return QuadcopterCommand(
             thrust=thrust, body_rates=body_rates, a_d=a_d, a_r=a_r, R_r=R_r, omega_r=omega_r,
-            beta=beta, heading=psi, field=rec, memory=new_memory)
+            beta=beta, heading=psi, field=rec, memory=new_memory,
+            thrust_saturated=thrust_saturated, rates_saturated=rates_saturated)
 
     def _compiled_call(self, t: float, position: Any, velocity: Any, rotation: Any
                        ) -> QuadcopterCommand | None:
@@ -416,7 +456,9 @@ class Quadcopter:
         return QuadcopterCommand(
             thrust=float(o[L.thrust]), body_rates=o[L.body_rates], a_d=o[L.a_d], a_r=o[L.a_r],
             R_r=o[L.R_r].reshape(3, 3), omega_r=o[L.omega_r], beta=float(o[L.beta]),
-            heading=float(o[L.heading]), field=rec, memory=None)
+            heading=float(o[L.heading]), field=rec, memory=None,
+            thrust_saturated=bool(o[L.thrust_saturated] != 0.0),
+            rates_saturated=bool(o[L.rates_saturated] != 0.0))
 
     def commands(self, t: float, X: Any, memory: list[Any] | None = None
                  ) -> tuple[np.ndarray, list[Any]]:
@@ -469,8 +511,8 @@ class Quadcopter:
 
         The state is ``[p, v, R (row-major)]``, the command ``[tau, omega]``; the logged signals
         are ``D``, ``s``, ``eta``, ``Phi``, ``speed_error`` (``||Phi - v||``), ``beta``,
-        ``thrust``, ``body_rates``, ``R_r``, ``a_d``, ``a_r``, ``omega_r``, ``heading`` and
-        ``Phi_T_norm``.
+        ``thrust``, ``body_rates``, ``R_r``, ``a_d``, ``a_r``, ``omega_r``, ``heading``,
+        ``Phi_T_norm``, ``thrust_saturated`` and ``rates_saturated`` (booleans).
 
         Returns
         -------
@@ -492,6 +534,8 @@ class Quadcopter:
                     "beta": cmd.beta, "thrust": cmd.thrust, "body_rates": cmd.body_rates,
                     "R_r": cmd.R_r, "a_d": cmd.a_d, "a_r": cmd.a_r, "omega_r": cmd.omega_r,
                     "heading": cmd.heading, "Phi_T_norm": float(np.linalg.norm(rec.feedforward)),
+                    "thrust_saturated": cmd.thrust_saturated,
+                    "rates_saturated": cmd.rates_saturated,
                 },
             )
 

@@ -612,7 +612,8 @@ def _quadcopter(c: S.QuadcopterController, robot: Any, fld: Any, fs: S.FieldSpec
     else:
         mass, g, drag, thrust_max = robot.mass, robot.g, robot.drag, c.thrust_max
     ctl = control.Quadcopter(fld, mass=mass, k_v=c.k_v, k_beta=c.k_beta, drag=drag,
-                             heading=c.heading, g=g, thrust_max=thrust_max, **_search(fs))
+                             heading=c.heading, g=g, thrust_max=thrust_max,
+                             thrust_min=c.thrust_min, rate_max=c.rate_max, **_search(fs))
     return Policy(ctl.policy())
 
 
@@ -625,10 +626,12 @@ def _se3(c: S.SE3Controller, robot: S.RotorPyRobot, fld: Any, fs: S.FieldSpec, c
 
 
 def _feedback(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any) -> Policy:
+    limits = {"v_max": c.v_max, "omega_max": c.omega_max, "accel_max": c.accel_max,
+              "alpha_max": c.alpha_max, "reverse": c.reverse}
     if robot.type == "skid_steer":
-        ctl: Any = control.SkidSteer(fld, robot.d, robot.a, robot.b, **_search(fs))
+        ctl: Any = control.SkidSteer(fld, robot.d, robot.a, robot.b, **_search(fs), **limits)
     else:
-        ctl = control.DifferentialDrive(fld, robot.d, **_search(fs))
+        ctl = control.DifferentialDrive(fld, robot.d, **_search(fs), **limits)
     return Policy(ctl.policy())
 
 

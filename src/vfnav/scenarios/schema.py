@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, model_validator
 
 __all__ = [
     "Scenario", "RunCase", "CurveSpec", "GainSpec", "RobotSpec", "ControllerSpec",
@@ -284,12 +284,20 @@ class QuadcopterController(_Model):
     k_beta: Pos
     heading: Real | Literal["field"] = 0.0
     thrust_max: Pos | None = None
+    thrust_min: NonNeg = 0.0
+    rate_max: Pos | Annotated[list[Pos], Field(min_length=3, max_length=3)] | None = None
 
 
 class FeedbackLinearizationController(_Model):
-    """Ground robots: (2.1), and the wheel map (5.9) for a skid steer."""
+    """Ground robots: (2.1), and the wheel map (5.9) for a skid steer; optional limits on
+    ``|v|`` (m/s), ``|omega|`` (rad/s), their accelerations (m/s^2, rad/s^2) and reversing."""
 
     type: Literal["feedback_linearization"]
+    v_max: Pos | None = None
+    omega_max: Pos | None = None
+    accel_max: Pos | None = None
+    alpha_max: Pos | None = None
+    reverse: StrictBool = True
 
 
 class JointVelocityController(_Model):

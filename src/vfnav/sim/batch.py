@@ -63,7 +63,7 @@ class BatchResult:
 def _command_fn(model: Any, controller: Any) -> Callable[[float, np.ndarray], np.ndarray]:
     """The controller's law on K states, ``(t, X (K, state_dim)) -> U (K, input_dim)``."""
     from vfnav import control
-    from vfnav.control.ground import feedback_linearization
+    from vfnav.control.ground import feedback_linearization, limit_body_command
     from vfnav.sim.models import control_point, skid_steer_wheel_speeds
 
     guidance = getattr(controller, "guidance", None)
@@ -94,10 +94,16 @@ def _command_fn(model: Any, controller: Any) -> Callable[[float, np.ndarray], np
         return velocity
     d = controller.d
     skid = isinstance(controller, control.SkidSteer)
+    if controller.rate_limited:
+        raise expected("controller", "have no acceleration limits (they keep the previous "
+                                     "command per robot: use vfnav.sim.simulate)",
+                       "accel_max or alpha_max")
 
     def ground(t: float, X: np.ndarray) -> np.ndarray:
         rec = field.evaluate(control_point(X, d), t)
-        body = feedback_linearization(np.asarray(rec.velocity), X[:, 2], d)       # (2.1)
+        F = np.asarray(rec.velocity)
+        body = limit_body_command(feedback_linearization(F, X[:, 2], d), F, X[:, 2], d,   # (2.1)
+                                  controller.v_max, controller.omega_max, controller.reverse)
         return skid_steer_wheel_speeds(body, controller.a, controller.b) if skid else body
 
     return ground

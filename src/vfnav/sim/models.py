@@ -200,6 +200,9 @@ class Quadcopter(ModelBase):
     Input (4): ``[tau (N, total thrust along body +z), omega (3, rad/s, body frame)]``.
     Position: ``p``.
 
+    The applied thrust is ``max(tau, 0)``: rotors only push along body ``+z``, so a negative
+    thrust command (a disturbed one, or from a controller without limits) acts as zero thrust.
+
     A disturbance added by :func:`vfnav.sim.simulate` acts on this input: on the thrust
     magnitude and on ``omega`` (``delta_omega`` of (4.1c)). The thesis' ``delta_tau`` of (4.1b)
     is a force vector in the world frame; pass it as ``force_disturbance``.
@@ -400,7 +403,7 @@ class Quadcopter(ModelBase):
         """
         v = x[3:6]
         R = x[6:15].reshape(3, 3)
-        acc = (u[0] / self.mass) * R[:, 2] - self.g * _E_Z
+        acc = (max(float(u[0]), 0.0) / self.mass) * R[:, 2] - self.g * _E_Z   # tau >= 0
         acc = acc + (self._drag(v) + self._force(t, x)) / self.mass
         Rdot = R @ _hat(u[1:4])
         return np.concatenate([v, acc, Rdot.ravel()])
@@ -459,7 +462,7 @@ def quadcopter_step(x: np.ndarray, u: np.ndarray, dt: float, f_ext: np.ndarray,
     p0 = x[..., 0:3]
     v0 = x[..., 3:6]
     R0 = x[..., 6:15].reshape(x.shape[:-1] + (3, 3))
-    tau = u[..., 0:1]
+    tau = np.maximum(u[..., 0:1], 0.0)      # rotors only push along body +z
     omega = u[..., 1:4]
     E_half = _exp_so3(omega * (0.5 * dt))
     R_half = R0 @ E_half

@@ -1,0 +1,214 @@
+"""Safety by construction: command limits, finite commands, early refusal of bad input.
+
+Each test guards one case named in its name; the property tests draw bounded random states.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vfnav import VectorField, control, curves, gains, sim
+from vfnav.rotations import exp_so3
+
+# ---------------------------------------------------------------------------------------------
+# 1. quadcopter thrust and body rates
+# ---------------------------------------------------------------------------------------------
+
+UPSIDE_DOWN = np.diag([1.0, -1.0, -1.0])   # body z along world -z
+
+
+@pytest.fixture(scope="module")
+def knot_field():
+    return VectorField(curves.named("knot"), speed=4.0, gain=gains.atan(1.0))
+
+
+def quads(field, **kw):
+    args = {"mass": 0.5, "k_v": 2.0, "k_beta": 5.0, "drag": 0.05} | kw
+    fast = control.Quadcopter(field, **args)
+    slow = control.Quadcopter(field, compiled=False, **args)
+    assert fast.compiled and not slow.compiled
+    return fast, slow
+
+
+def test_quadcopter_upside_down_at_rest_commands_zero_thrust_not_negative(knot_field):
+    # (4.11) alone gives m z_b . a_r ~ -m g = -4.9 N here; both paths must clip it to 0.
+    for ctrl in quads(knot_field):
+        cmd = ctrl(0.0, [3.0, 3.0, 1.0], np.zeros(3), UPSIDE_DOWN)
+        assert cmd.thrust == 0.0
+        assert cmd.thrust_saturated
+
+
+def test_quadcopter_hover_is_not_reported_saturated(knot_field):
+    for ctrl in quads(knot_field, thrust_max=20.0):
+        cmd = ctrl(0.0, [3.0, 3.0, 1.0], np.zeros(3), np.eye(3))
+        assert 0.0 < cmd.thrust < 20.0
+        assert not cmd.thrust_saturated
+
+
+def test_quadcopter_thrust_min_is_the_floor_of_the_command(knot_field):
+    for ctrl in quads(knot_field, thrust_min=1.5):
+        assert ctrl(0.0, [3.0, 3.0, 1.0], np.zeros(3), UPSIDE_DOWN).thrust == 1.5
+
+
+def test_quadcopter_per_axis_rate_limits_saturate_each_component(knot_field):
+    limits = np.array([0.2, 0.3, 0.1])
+    R = exp_so3([1.2, -0.4, 0.3])          # a large attitude error: rates of order k_beta
+    fast, slow = quads(knot_field, rate_max=limits)
+    a = fast(0.0, [3.0, 3.0, 1.0], [1.0, -2.0, 0.5], R)
+    b = slow(0.0, [3.0, 3.0, 1.0], [1.0, -2.0, 0.5], R)
+    for cmd in (a, b):
+        assert np.all(np.abs(cmd.body_rates) <= limits)
+        assert cmd.rates_saturated
+    # Saturation at the limits is exact (clipping), so the two paths agree to the bit there.
+    np.testing.assert_array_equal(a.body_rates, b.body_rates)
+
+
+def test_quadcopter_policy_logs_saturation_signals(knot_field):
+    ctrl = control.Quadcopter(knot_field, mass=0.5, k_v=2.0, k_beta=5.0, rate_max=0.5)
+    x = sim.Quadcopter(mass=0.5).make_state([3.0, 3.0, 1.0], R=UPSIDE_DOWN)
+    step = ctrl.policy()(0.0, x, None)
+    assert step.signals["thrust_saturated"] is True
+    assert step.u[0] == 0.0
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"thrust_min": -1.0}, "thrust_min"),
+    ({"thrust_min": 5.0, "thrust_max": 4.0}, "thrust_min"),
+    ({"rate_max": 0.0}, "rate_max"),
+    ({"rate_max": [1.0, 2.0]}, "rate_max"),
+])
+def test_quadcopter_refuses_bad_limits(knot_field, kw, match):
+    with pytest.raises(ValueError, match=match):
+        control.Quadcopter(knot_field, mass=0.5, k_v=2.0, k_beta=5.0, **kw)
+
+
+def test_sim_quadcopter_applies_negative_thrust_as_zero():
+    model = sim.Quadcopter(mass=0.5)
+    x = model.make_state([0.0, 0.0, 5.0])
+    free_fall = model.step(0.0, x, np.array([0.0, 0, 0, 0]), 0.01)
+    pulled = model.step(0.0, x, np.array([-10.0, 0, 0, 0]), 0.01)
+    np.testing.assert_array_equal(pulled, free_fall)
+    np.testing.assert_array_equal(model.derivative(0.0, x, np.array([-10.0, 0, 0, 0])),
+                                  model.derivative(0.0, x, np.zeros(4)))
+
+
+def test_scenario_quadcopter_controller_takes_thrust_min_and_rate_max():
+    from vfnav.scenarios import schema as S
+
+    c = S.QuadcopterController(type="quadcopter", k_v=2.0, k_beta=5.0, thrust_min=0.5,
+                               rate_max=[1.0, 1.0, 0.5])
+    assert c.thrust_min == 0.5 and c.rate_max == [1.0, 1.0, 0.5]
+    with pytest.raises(ValueError):
+        S.QuadcopterController(type="quadcopter", k_v=2.0, k_beta=5.0, rate_max=-1.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(p=st.lists(st.floats(-6, 6), min_size=3, max_size=3),
+       v=st.lists(st.floats(-8, 8), min_size=3, max_size=3),
+       w=st.lists(st.floats(-3.1, 3.1), min_size=3, max_size=3))
+def test_property_quadcopter_thrust_nonnegative_and_rates_within_limits(knot_field, p, v, w):
+    limits = np.array([2.0, 2.0, 1.0])
+    ctrl = control.Quadcopter(knot_field, mass=0.5, k_v=2.0, k_beta=5.0, drag=0.05,
+                              rate_max=limits)
+    cmd = ctrl(0.0, p, v, exp_so3(w))
+    assert cmd.thrust >= 0.0
+    assert np.all(np.abs(cmd.body_rates) <= limits)
+
+
+# ---------------------------------------------------------------------------------------------
+# 2. ground controllers' limits
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def circle_field():
+    return VectorField(curves.named("circle", radius=2.0), speed=1.0, gain=gains.atan(2.0))
+
+
+# Near the circle (radius 2, travelled counter-clockwise: the field at (2, 0.5) is about +y).
+BEHIND = np.array([2.0, 0.5, -np.pi / 2])   # facing -y: the field points behind the robot
+SIDE = np.array([2.0, 0.5, 0.0])            # facing +x: the field is to the robot's left
+
+
+def test_diffdrive_without_limits_is_the_thesis_law(circle_field):
+    ctl = control.DifferentialDrive(circle_field, d=0.2)
+    u, rec, _ = ctl(0.0, BEHIND)
+    np.testing.assert_array_equal(
+        u, control.feedback_linearization(rec.velocity, BEHIND[2], 0.2))
+
+
+def test_diffdrive_speed_limits_bound_v_and_omega(circle_field):
+    free = control.DifferentialDrive(circle_field, d=0.05)
+    u0, _, _ = free(0.0, SIDE)
+    assert abs(u0[1]) > 1.0    # the unlimited law turns faster than the limit below
+    ctl = control.DifferentialDrive(circle_field, d=0.05, v_max=0.3, omega_max=1.0)
+    u, _, _ = ctl(0.0, SIDE)
+    assert abs(u[0]) <= 0.3 and abs(u[1]) <= 1.0
+
+
+def test_diffdrive_no_reverse_turns_in_place_when_field_points_behind(circle_field):
+    free = control.DifferentialDrive(circle_field, d=0.2)
+    u0, rec, _ = free(0.0, BEHIND)
+    assert u0[0] < 0.0       # the thesis law drives backwards here
+    ctl = control.DifferentialDrive(circle_field, d=0.2, reverse=False)
+    u, _, _ = ctl(0.0, BEHIND)
+    assert u[0] == 0.0
+    assert abs(u[1]) == pytest.approx(np.linalg.norm(rec.velocity) / 0.2, rel=1e-12)  # rounding
+
+
+def test_diffdrive_acceleration_limits_ramp_from_rest(circle_field):
+    ctl = control.DifferentialDrive(circle_field, d=0.2, accel_max=0.5, alpha_max=2.0)
+    pose = np.array([2.5, 0.0, np.pi / 2])
+    u, _, mem = ctl(0.0, pose)
+    np.testing.assert_array_equal(u, [0.0, 0.0])     # at rest on the first call
+    u1, _, mem = ctl(0.1, pose, mem)
+    assert abs(u1[0]) <= 0.5 * 0.1 + 1e-15 and abs(u1[1]) <= 2.0 * 0.1 + 1e-15  # rounding
+    u2, _, _ = ctl(0.2, pose, mem)
+    assert abs(u2[0] - u1[0]) <= 0.5 * 0.1 + 1e-15                             # rounding
+
+
+def test_skidsteer_takes_the_same_limits(circle_field):
+    ctl = control.SkidSteer(circle_field, d=0.2, v_max=0.1, omega_max=0.2, reverse=False)
+    wheels, _, _ = ctl(0.0, SIDE)
+    # (5.9): |v_{l,r}| <= v_max + (a^2 + b^2) / (2 b) omega_max.
+    assert np.all(np.abs(wheels) <= 0.1 + (0.43**2 + 0.36**2) / (2 * 0.36) * 0.2 + 1e-12)
+
+
+def test_diffdrive_closed_loop_respects_limits(circle_field):
+    ctl = control.DifferentialDrive(circle_field, d=0.2, v_max=0.8, omega_max=1.5,
+                                    accel_max=1.0, alpha_max=4.0, reverse=False)
+    res = sim.simulate(sim.Unicycle(d=0.2), ctl.policy(), BEHIND, 3.0, dt=0.01)
+    u = res.u
+    assert np.all(u[:, 0] >= 0.0) and np.all(np.abs(u[:, 0]) <= 0.8)
+    assert np.all(np.abs(u[:, 1]) <= 1.5)
+    # Rate limits between commands 0.01 s apart (+1e-12 for rounding of the clip bounds).
+    assert np.all(np.abs(np.diff(u[:, 0])) <= 1.0 * 0.01 + 1e-12)
+    assert np.all(np.abs(np.diff(u[:, 1])) <= 4.0 * 0.01 + 1e-12)
+
+
+def test_scenario_feedback_linearization_takes_limits_and_a_strict_reverse():
+    from vfnav.scenarios import schema as S
+
+    c = S.FeedbackLinearizationController(type="feedback_linearization", v_max=1.0,
+                                          reverse=False)
+    assert c.v_max == 1.0 and c.reverse is False
+    with pytest.raises(ValueError):
+        S.FeedbackLinearizationController(type="feedback_linearization", reverse="no")
+
+
+def test_diffdrive_refuses_a_non_bool_reverse(circle_field):
+    with pytest.raises(ValueError, match="reverse"):
+        control.DifferentialDrive(circle_field, d=0.2, reverse="no")
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(-4, 4), y=st.floats(-4, 4), psi=st.floats(-np.pi, np.pi))
+def test_property_diffdrive_command_within_limits_and_never_backwards(circle_field, x, y, psi):
+    ctl = control.DifferentialDrive(circle_field, d=0.1, v_max=0.7, omega_max=1.2,
+                                    reverse=False)
+    u, _, _ = ctl(0.0, [x, y, psi])
+    assert 0.0 <= u[0] <= 0.7 and abs(u[1]) <= 1.2
+
