@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vfnav import VectorField, control, curves, gains, sim
+from vfnav.field import AugmentedField
 from vfnav.rotations import exp_so3
 
 # ---------------------------------------------------------------------------------------------
@@ -212,3 +213,64 @@ def test_property_diffdrive_command_within_limits_and_never_backwards(circle_fie
     u, _, _ = ctl(0.0, [x, y, psi])
     assert 0.0 <= u[0] <= 0.7 and abs(u[1]) <= 1.2
 
+
+# ---------------------------------------------------------------------------------------------
+# 3. no non-finite command: every controller refuses a NaN or an infinity in its state
+# ---------------------------------------------------------------------------------------------
+
+
+def _controllers():
+    """(label, call(bad) -> command, argument name) for every controller, the bad value put
+    into one state argument."""
+    plane = VectorField(curves.named("circle", radius=2.0), speed=1.0, gain=gains.atan(2.0))
+    space = VectorField(curves.named("knot"), speed=1.0, gain=gains.atan(1.0))
+    si = control.SingleIntegrator(plane)
+    di = control.DoubleIntegrator(plane, k_v=1.0)
+    quad_c = control.Quadcopter(space, mass=0.5, k_v=2.0, k_beta=5.0)
+    quad_n = control.Quadcopter(space, mass=0.5, k_v=2.0, k_beta=5.0, compiled=False)
+    dd = control.DifferentialDrive(plane, d=0.2)
+    sk = control.SkidSteer(plane, d=0.2)
+    jv = control.JointVelocity(plane, q_dot_max=[1.0, 1.0])
+    aug = control.AugmentedSingleIntegrator(
+        AugmentedField(curves.named("circle", radius=2.0), speed=1.0))
+    tr = control.TrajectoryTracker(curves.named("circle", radius=2.0), speed=1.0, k=1.0)
+
+    def put(x, bad):
+        x = np.array(x, dtype=float)
+        x[0] = bad
+        return x
+
+    out = [
+        ("SingleIntegrator", lambda b: si(0.0, put([1.0, 0.0], b)), "position"),
+        ("DoubleIntegrator.position", lambda b: di(0.0, put([1.0, 0.0], b), [0, 0]), "position"),
+        ("DoubleIntegrator.velocity", lambda b: di(0.0, [1.0, 0.0], put([0, 0], b)), "velocity"),
+        ("Quadcopter.compiled", lambda b: quad_c(0.0, put([1.0, 0, 0], b), np.zeros(3),
+                                                  np.eye(3)), "position"),
+        ("Quadcopter.numpy", lambda b: quad_n(0.0, [1.0, 0, 0], np.zeros(3),
+                                               put(np.eye(3), b)), "rotation"),
+        ("Quadcopter.t", lambda b: quad_c(b, [1.0, 0, 0], np.zeros(3), np.eye(3)), "t"),
+        ("DifferentialDrive", lambda b: dd(0.0, put([1.0, 0.0, 0.0], b)), "pose"),
+        ("SkidSteer", lambda b: sk(0.0, put([1.0, 0.0, 0.0], b)), "pose"),
+        ("JointVelocity", lambda b: jv(0.0, put([1.0, 0.0], b)), "q"),
+        ("TrajectoryTracker", lambda b: tr.velocity(0.0, put([1.0, 0.0], b)), "p"),
+    ]
+    out.append(("AugmentedSingleIntegrator", lambda b: aug(0.0, put([1.0, 0.0], b)),
+                "position"))
+    return out
+
+
+CONTROLLERS = _controllers()
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("label, call, name", CONTROLLERS, ids=[c[0] for c in CONTROLLERS])
+def test_every_controller_refuses_a_non_finite_state_naming_it(label, call, name, bad):
+    with pytest.raises(ValueError, match=f"`{name}`"):
+        call(bad)
+
+
+def test_every_controller_is_covered_by_the_non_finite_test():
+    labels = {c[0].split(".")[0] for c in CONTROLLERS}
+    assert labels == {"SingleIntegrator", "DoubleIntegrator", "Quadcopter", "DifferentialDrive",
+                      "SkidSteer", "JointVelocity", "AugmentedSingleIntegrator",
+                      "TrajectoryTracker"}

@@ -7,9 +7,36 @@ from typing import Any
 
 import numpy as np
 
+from .._validation import as_finite_array, expected
 from ..field import FieldRecord
 
-__all__ = ["Guidance", "acceleration_reference", "check_field"]
+__all__ = ["Guidance", "acceleration_reference", "check_field", "state_vector"]
+
+
+def state_vector(x: Any, name: str, dim: int) -> np.ndarray:
+    """A controller's state input checked at its boundary: finite, shape ``(dim,)``.
+
+    Every controller refuses a NaN or an infinity in its state with a ValueError naming the
+    argument, before any work: a non-finite state gives no command (never a NaN command).
+
+    Parameters
+    ----------
+    x : array_like, shape (dim,)
+        The state input (a position, velocity, pose or joint vector).
+    name : str
+        Its argument name, for the message.
+    dim : int
+        Required length.
+
+    Returns
+    -------
+    numpy.ndarray, shape (dim,)
+        The checked ``float64`` vector.
+    """
+    a = as_finite_array(x, name)
+    if a.shape != (dim,):
+        raise expected(name, f"have shape ({dim},)", a.shape)
+    return a
 
 
 def check_field(field: Any) -> Any:

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_positive
+from .._validation import as_finite_scalar, as_positive
 from ..field import VectorField
-from ._guidance import Guidance, acceleration_reference, check_field
+from ._guidance import Guidance, acceleration_reference, check_field, state_vector
 
 __all__ = ["SingleIntegrator", "DoubleIntegrator", "field_signals", "field_policy"]
 
@@ -105,7 +105,9 @@ class SingleIntegrator:
         memory : Any
             Memory for the next call.
         """
-        rec, memory = self.guidance.evaluate(np.asarray(position, dtype=np.float64), t, memory)
+        t = as_finite_scalar(t, "t")
+        p = state_vector(position, "position", self.guidance.field.dim)
+        rec, memory = self.guidance.evaluate(p, t, memory)
         return rec.velocity, rec, memory
 
     def policy(self) -> Callable[[float, np.ndarray, Any], Any]:
@@ -164,8 +166,9 @@ class DoubleIntegrator:
         memory : Any
             Memory for the next call.
         """
-        p = np.asarray(position, dtype=np.float64)
-        v = np.asarray(velocity, dtype=np.float64)
+        t = as_finite_scalar(t, "t")
+        p = state_vector(position, "position", self.guidance.field.dim)
+        v = state_vector(velocity, "velocity", self.guidance.field.dim)
         rec, J, dphi, memory = self.guidance.derivatives(p, t, memory)
         return acceleration_reference(rec.velocity, J, dphi, v, self.k_v), rec, memory
 

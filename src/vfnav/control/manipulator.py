@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_array, expected
+from .._validation import as_finite_array, as_finite_scalar, expected
 from ..field import VectorField
-from ._guidance import Guidance, check_field
+from ._guidance import Guidance, check_field, state_vector
 from .integrators import field_policy
 
 __all__ = ["JointVelocity"]
@@ -68,7 +68,9 @@ class JointVelocity:
         memory : Any
             Memory for the next call.
         """
-        rec, memory = self.guidance.evaluate(np.asarray(q, dtype=np.float64), t, memory)
+        t = as_finite_scalar(t, "t")
+        q = state_vector(q, "q", self.guidance.field.dim)
+        rec, memory = self.guidance.evaluate(q, t, memory)
         u = rec.velocity
         scale = float(np.max(np.abs(u) / self.q_dot_max))
         if scale > 1.0:

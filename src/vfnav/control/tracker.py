@@ -10,6 +10,7 @@ import numpy as np
 from .._validation import as_finite_scalar, as_positive, expected
 from ..curves import Curve
 from ..sim.models import control_point, skid_steer_wheel_speeds
+from ._guidance import state_vector
 from .ground import feedback_linearization
 
 __all__ = ["TrajectoryTracker"]
@@ -89,8 +90,10 @@ class TrajectoryTracker:
         numpy.ndarray, shape (n,)
             Command, saturated to ``saturation``.
         """
+        t = as_finite_scalar(t, "t")
+        p = state_vector(p, "p", self.curve.dim)
         r, r_dot = self.reference(t)
-        u = r_dot + self.k * (r - np.asarray(p, dtype=np.float64))
+        u = r_dot + self.k * (r - p)
         if self.saturation is not None:
             n = np.linalg.norm(u)
             if n > self.saturation:
