@@ -309,7 +309,7 @@ class Quadcopter:
         return self._kernel is not None
 
     # ------------------------------------------------------------------ references
-    def _drag(self, V: np.ndarray) -> np.ndarray:
+    def _drag_force(self, V: np.ndarray) -> np.ndarray:
         """``f_d`` for velocities of shape (k, 3) (a user's callable is called row by row)."""
         if self._k_d is not None:
             return -self._k_d * V
@@ -320,7 +320,7 @@ class Quadcopter:
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """a_d (4.3), a_r, psi and R_r (4.10) for k states: ts (k,), P, V and phi (k, 3)."""
         a_d = acceleration_reference(phi, J, dphi, V, self.k_v)          # (4.3)
-        a_r = a_d + self.g * _E3 - self._drag(V) / self.mass
+        a_r = a_d + self.g * _E3 - self._drag_force(V) / self.mass
         psi = np.array([float(self._heading(float(ts[i]), P[i], V[i], phi[i]))
                         for i in range(len(ts))])
         return a_d, a_r, psi, reference_attitude(a_r, psi, z_b)
@@ -405,7 +405,7 @@ class Quadcopter:
         thrust_saturated = not self.thrust_min <= thrust <= t_max
         thrust = float(min(max(thrust, self.thrust_min), t_max))
         # Acceleration this thrust gives: the motion along which R_r is differentiated.
-        acc = thrust / self.mass * z_b - self.g * _E3 + self._drag(v[None])[0] / self.mass
+        acc = thrust / self.mass * z_b - self.g * _E3 + self._drag_force(v[None])[0] / self.mass
         R_r_dot = self._reference_rate(t, p, v, acc, rec, z_b)
         # (4.15): S(omega_r) = R^T dR_r/dt R_e^T = R^T (dR_r/dt R_r^T) R, i.e. the world-frame
         # rate of R_r, vee(dR_r/dt R_r^T), seen in the body frame.
