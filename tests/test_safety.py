@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vfnav import VectorField, control, curves, gains, sim
+from vfnav.curves._library import letter
 from vfnav.field import AugmentedField
 from vfnav.rotations import exp_so3
 
@@ -274,3 +275,79 @@ def test_every_controller_is_covered_by_the_non_finite_test():
     assert labels == {"SingleIntegrator", "DoubleIntegrator", "Quadcopter", "DifferentialDrive",
                       "SkidSteer", "JointVelocity", "AugmentedSingleIntegrator",
                       "TrajectoryTracker"}
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. bad inputs refused with the library's message, before any work
+# ---------------------------------------------------------------------------------------------
+
+TRIANGLE = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]
+HUGE = 10**400          # a Python int no float holds: float() raises OverflowError
+
+
+def _circle_fn(s):
+    return np.stack([np.cos(s), np.sin(s)], axis=-1)
+
+
+def test_polyline_from_an_empty_array_is_refused_by_shape():
+    with pytest.raises(ValueError, match=r"Expected `points` to have shape \(N, n\)"):
+        curves.Polyline.from_points(np.empty((0, 2)), closed=False)
+
+
+def test_polyline_densify_beyond_the_point_limit_is_refused_not_hung():
+    with pytest.raises(ValueError, match=r"Expected `densify` to give at most 10000000 points"):
+        curves.Polyline.from_points(TRIANGLE, closed=False, densify=1e-9)
+
+
+def test_polyline_densify_at_a_sane_step_still_works():
+    c = curves.Polyline.from_points(TRIANGLE, closed=False, densify=0.1)
+    assert c.length() == pytest.approx(2.0, rel=1e-12)   # rounding of the segment sums
+    assert len(c.vertices) == 21                       # 10 pieces per unit segment, + 1
+
+
+@pytest.mark.parametrize("samples", [10**12, True, 8.5])
+def test_parametric_samples_beyond_the_limit_or_not_an_integer_is_refused(samples):
+    with pytest.raises(ValueError, match="`samples`"):
+        curves.Parametric(_circle_fn, interval=(0.0, 2 * np.pi), closed=True, samples=samples)
+
+
+def test_letter_n_points_beyond_the_limit_is_refused():
+    with pytest.raises(ValueError, match="`n_points`"):
+        letter("U", n_points=10**12)
+
+
+@pytest.mark.parametrize("label, build, name", [
+    ("speed", lambda: VectorField(curves.named("circle"), speed=HUGE), "speed"),
+    ("radius", lambda: curves.named("circle", radius=HUGE), "radius"),
+    ("k_f", lambda: gains.atan(HUGE), "k_f"),
+])
+def test_huge_integer_parameters_give_the_library_error_not_overflow(label, build, name):
+    with pytest.raises(ValueError, match=f"{name}.*finite"):
+        build()
+
+
+def test_bool_as_a_number_is_refused():
+    with pytest.raises(ValueError, match="Expected `speed` to be a real number, got True"):
+        VectorField(curves.named("circle"), speed=True)
+
+
+@pytest.mark.parametrize("flag", ["reverse", "strict"])
+def test_non_bool_flags_are_refused(flag):
+    with pytest.raises(ValueError, match=f"Expected `{flag}` to be True or False"):
+        VectorField(curves.named("circle"), speed=1.0, **{flag: "no"})
+
+
+def test_non_bool_closed_is_refused():
+    with pytest.raises(ValueError, match="`closed`"):
+        curves.Polyline.from_points(TRIANGLE, closed="yes")
+
+
+@pytest.mark.parametrize("build", [
+    lambda: curves.Polyline.from_points(np.array(TRIANGLE) + 1j, closed=False),
+    lambda: VectorField(curves.named("circle"), speed=1.0).velocity(np.array([1.0 + 0j, 1j])),
+    lambda: VectorField(curves.named("circle"), speed=1.0 + 1j),
+])
+def test_complex_coordinates_and_parameters_are_refused(build):
+    with pytest.raises(ValueError, match="real"):
+        build()
+

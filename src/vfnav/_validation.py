@@ -20,7 +20,19 @@ __all__ = [
     "check_interval",
     "expected",
     "as_bool",
+    "as_count",
+    "MAX_POINTS",
 ]
+
+#: Largest number of points (samples, vertices) a curve may be built with: beyond it the memory
+#: (tens of bytes per point and per index level) and the build time stop being reasonable for
+#: one curve, and such a request is far more likely a mistake (a unit slip in ``densify``).
+MAX_POINTS = 10_000_000
+
+
+def _not_a_number(x: Any) -> bool:
+    """Whether ``x`` is a bool or complex, which Python would silently take as a number."""
+    return isinstance(x, (bool, np.bool_, complex, np.complexfloating))
 
 
 def expected(name: str, expectation: str, got: Any) -> ValueError:
@@ -58,8 +70,14 @@ def as_finite_array(x: Any, name: str) -> np.ndarray:
     numpy.ndarray
         ``float64`` array with only finite values.
     """
+    raw = np.asarray(x) if not isinstance(x, np.ndarray) else x
+    if raw.dtype.kind == "c":
+        raise expected(name, "be real (not complex)", f"dtype {raw.dtype}")
     try:
-        a = np.asarray(x, dtype=np.float64)
+        a = np.asarray(raw, dtype=np.float64)
+    except OverflowError as exc:
+        raise expected(name, "contain only finite values", "an integer too large for a float"
+                       ) from exc
     except (TypeError, ValueError) as exc:
         raise expected(name, "be a numeric array", type(x).__name__) from exc
     if not np.all(np.isfinite(a)):
@@ -107,8 +125,12 @@ def as_finite_scalar(x: Any, name: str) -> float:
     float
         The value as a Python float.
     """
+    if _not_a_number(x):
+        raise expected(name, "be a real number", repr(x))
     try:
         v = float(x)
+    except OverflowError as exc:
+        raise expected(name, "be finite", "an integer too large for a float") from exc
     except (TypeError, ValueError) as exc:
         raise expected(name, "be a real number", repr(x)) from exc
     if not np.isfinite(v):
@@ -202,3 +224,29 @@ def as_bool(x: Any, name: str) -> bool:
     if not isinstance(x, (bool, np.bool_)):
         raise expected(name, "be True or False", repr(x))
     return bool(x)
+
+
+def as_count(x: Any, name: str, low: int, high: int = MAX_POINTS) -> int:
+    """Check an integer count ``low <= x <= high`` (of an integer type: not a bool, not a float).
+
+    Parameters
+    ----------
+    x : int
+        Candidate count.
+    name : str
+        Argument name used in the error message.
+    low : int
+        Smallest allowed value.
+    high : int
+        Largest allowed value (default :data:`MAX_POINTS`).
+
+    Returns
+    -------
+    int
+        The count.
+    """
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
+        raise expected(name, "be an integer", repr(x))
+    if not low <= int(x) <= high:
+        raise expected(name, f"be an integer in [{low}, {high}]", int(x))
+    return int(x)

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, as_points, as_positive, expected
+from .._validation import as_bool, as_finite_scalar, as_points, as_positive, expected
 from ..field.augmented import AugmentedField, AugmentedRecord
 
 __all__ = ["AugmentedSingleIntegrator", "AugmentedMemory", "MAX_STEP"]
@@ -103,7 +103,7 @@ class AugmentedSingleIntegrator:
         self.field = field
         self.velocity = velocity
         self.max_step = as_positive(max_step, "max_step")
-        self.global_signals = bool(global_signals)
+        self.global_signals = as_bool(global_signals, "global_signals")
 
     def advance(self, t: float, position: Any, memory: Any = None) -> float:
         """``s_v`` at time ``t``: from (3.54), a given start value, or (3.56) since the memory.

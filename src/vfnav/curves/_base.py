@@ -15,7 +15,15 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_array, as_finite_scalar, as_points, as_positive, expected
+from .._validation import (
+    as_bool,
+    as_count,
+    as_finite_array,
+    as_finite_scalar,
+    as_points,
+    as_positive,
+    expected,
+)
 from . import _segments
 
 __all__ = ["Curve", "ClosestPoint", "DEFAULT_UNIQUE_RTOL"]
@@ -175,12 +183,11 @@ class Curve(ABC):
     ) -> None:
         if int(dim) != dim or dim < 2:
             raise expected("dim", "be an integer >= 2", dim)
-        if int(samples) != samples or samples < 8:
-            raise expected("samples", "be an integer >= 8", samples)
+        samples = as_count(samples, "samples", 8)
         self._dim = int(dim)
         self._interval = (float(interval[0]), float(interval[1]))
-        self._closed = bool(closed)
-        self._time_varying = bool(time_varying)
+        self._closed = as_bool(closed, "closed")
+        self._time_varying = as_bool(time_varying, "time_varying")
         self._samples = int(samples)
 
     # ------------------------------------------------------------------ protocol

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_array, as_finite_scalar, as_positive, expected
+from .._validation import as_count, as_finite_array, as_finite_scalar, as_positive, expected
 
 __all__ = ["CurveSpec", "CURVES", "names", "letter", "LETTERS", "MIN_LETTER_POINTS"]
 
@@ -765,10 +765,7 @@ def letter(ch: str, n_points: int = 1000, height: float = 1.0) -> np.ndarray:
     """
     if not isinstance(ch, str) or ch not in _POLYGONS:
         raise expected("ch", f"be one of {', '.join(LETTERS)}", repr(ch))
-    if isinstance(n_points, bool) or not isinstance(n_points, int | np.integer):
-        raise expected("n_points", "be an integer", repr(n_points))
-    if n_points < MIN_LETTER_POINTS:
-        raise expected("n_points", f"be >= {MIN_LETTER_POINTS}", n_points)
+    n_points = as_count(n_points, "n_points", MIN_LETTER_POINTS)
     h = as_positive(height, "height")
     poly = np.array(_POLYGONS[ch], dtype=np.float64)
     pts = _sample_pieces(_filleted_pieces(poly, _FILLET), int(n_points))

@@ -7,7 +7,15 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_array, as_finite_scalar, as_points, as_positive, expected
+from .._validation import (
+    MAX_POINTS,
+    as_bool,
+    as_finite_array,
+    as_finite_scalar,
+    as_points,
+    as_positive,
+    expected,
+)
 from . import _segments
 from ._base import (
     _DISTANCE_ATOL,
@@ -58,11 +66,18 @@ def _smooth(points: np.ndarray, closed: bool, passes: int) -> np.ndarray:
 
 
 def _densify(points: np.ndarray, closed: bool, max_length: float) -> np.ndarray:
-    """Insert points so that no segment is longer than ``max_length``."""
+    """Insert points so that no segment is longer than ``max_length`` (refused when that takes
+    more than :data:`vfnav._validation.MAX_POINTS` points, before any is made)."""
     nxt = np.roll(points, -1, axis=0) if closed else points[1:]
     base = points if closed else points[:-1]
     lengths = np.linalg.norm(nxt - base, axis=-1)
-    pieces = np.maximum(1, np.ceil(lengths / max_length).astype(int))
+    pieces_f = np.maximum(1.0, np.ceil(lengths / max_length))
+    total = float(np.sum(pieces_f))
+    if total > MAX_POINTS:
+        raise expected("densify", f"give at most {MAX_POINTS} points (the limit of a polyline); "
+                       f"densify={max_length:g} on a length of {float(lengths.sum()):g} would give",
+                       f"{total:.3g}")
+    pieces = pieces_f.astype(int)
     out = [base[i] + (nxt[i] - base[i]) * (np.arange(k)[:, None] / k)
            for i, k in enumerate(pieces)]
     if not closed:
@@ -166,9 +181,12 @@ class Polyline(Curve):
         Polyline
             The curve.
         """
+        closed = as_bool(closed, "closed")
         pts = as_points(points, None, "points")
-        if pts.ndim != 2 or pts.shape[1] < 2:
-            raise expected("points", "have shape (N, n) with n >= 2", pts.shape)
+        if pts.ndim != 2 or pts.shape[1] < 2 or len(pts) == 0:
+            raise expected("points", "have shape (N, n) with N >= 2 and n >= 2", pts.shape)
+        if len(pts) > MAX_POINTS:
+            raise expected("points", f"hold at most {MAX_POINTS} points", len(pts))
         pts = _clean_points(pts, bool(closed))
         if densify is not None:
             pts = _densify(pts, bool(closed), as_positive(densify, "densify"))

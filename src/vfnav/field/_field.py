@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, as_points, as_positive, expected
+from .._validation import as_bool, as_finite_scalar, as_points, as_positive, expected
 from ..curves import ClosestPoint, Curve
 from ..curves._base import _row_norm
 from ._fast import fast_kernel
@@ -240,8 +240,8 @@ class VectorField:
             raise TypeError("Expected `gain` to be a vfnav gain (vfnav.gains.atan, rational, "
                             f"reach_quadratic, custom, singular_aware), got {type(gain).__name__}")
         self.gain = gain
-        self.reverse = bool(reverse)
-        self.strict = bool(strict)
+        self.reverse = as_bool(reverse, "reverse")
+        self.strict = as_bool(strict, "strict")
         self._sign = -1.0 if self.reverse else 1.0
         s0, s1 = curve.interval
         self._span = s1 - s0

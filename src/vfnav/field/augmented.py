@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_array, as_points, as_positive, expected
+from .._validation import as_bool, as_finite_array, as_points, as_positive, expected
 from ..curves import Curve
 from .gains import Gain, atan
 
@@ -202,7 +202,7 @@ class AugmentedField:
                             f"rational, reach_quadratic, custom), got {type(gain).__name__}")
         self.gain = gain
         self.k_s = as_positive(k_s, "k_s")
-        self.reverse = bool(reverse)
+        self.reverse = as_bool(reverse, "reverse")
         self.omega_floor = as_positive(omega_floor, "omega_floor")
         self._sign = -1.0 if self.reverse else 1.0
 

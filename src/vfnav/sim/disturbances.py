@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from vfnav._validation import as_finite_array, as_nonnegative, as_positive, expected
+from vfnav._validation import as_bool, as_finite_array, as_nonnegative, as_positive, expected
 
 __all__ = ["Disturbance", "Constant", "RandomBounded", "WorstCase", "PerChannel"]
 
@@ -130,7 +130,7 @@ class RandomBounded:
             raise expected("seed", "be an integer >= 0", repr(seed))
         self.seed = int(seed)
         self.hold = as_positive(hold, "hold")
-        self.on_sphere = bool(on_sphere)
+        self.on_sphere = as_bool(on_sphere, "on_sphere")
         self._key: int | None = None
         self._value = np.zeros(self.dim)
 
