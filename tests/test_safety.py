@@ -351,3 +351,96 @@ def test_complex_coordinates_and_parameters_are_refused(build):
     with pytest.raises(ValueError, match="real"):
         build()
 
+
+# ---------------------------------------------------------------------------------------------
+# 5. parametric curves
+# ---------------------------------------------------------------------------------------------
+
+TWO_PI = (0.0, 2 * np.pi)
+
+
+def test_parametric_parameter_with_a_default_is_not_time():
+    c = curves.Parametric(lambda s, a=2.0: np.stack([a * np.cos(s), np.sin(s)], axis=-1),
+                          TWO_PI, closed=True)
+    assert not c.time_varying
+    # The default stays in force: the ellipse's semi-axis along x is 2 (exact samples).
+    assert float(c.point(np.array([0.0]))[0, 0]) == 2.0
+
+
+def test_parametric_second_parameter_without_default_is_time():
+    c = curves.Parametric(lambda s, t: np.stack([np.cos(s) + t, np.sin(s)], axis=-1),
+                          TWO_PI, closed=True)
+    assert c.time_varying
+
+
+def test_parametric_time_varying_flag_must_be_a_bool():
+    with pytest.raises(ValueError, match="`time_varying`"):
+        curves.Parametric(_circle_fn, TWO_PI, closed=True, time_varying="yes")
+
+
+def test_parametric_cusp_with_vanishing_derivative_is_refused_naming_s():
+    with pytest.raises(ValueError, match=r"r'\(s\) != 0.*at s = -?0\.000"):
+        curves.Parametric(lambda s: np.stack([s**2, s**3], axis=-1), (-1.0, 1.0), closed=False)
+
+
+def test_parametric_zero_division_inside_the_callable_is_wrapped_with_s():
+    def r(s):
+        if np.any(s > 0.5):   # the first probe past 0.5 is s = 4/6
+            raise ZeroDivisionError("division by zero")
+        return np.stack([s, s], axis=-1)
+
+    with pytest.raises(curves.CurveEvaluationError, match=r"ZeroDivisionError.* at s = 0\.666667"):
+        curves.Parametric(r, (0.0, 1.0), closed=False)
+
+
+def test_parametric_index_error_inside_the_callable_is_wrapped_and_chained():
+    table = np.array([0.0, 1.0])
+
+    def r(s):
+        return np.stack([s, table[(s * 3).astype(int)]], axis=-1)
+
+    with pytest.raises(curves.CurveEvaluationError, match="IndexError") as info:
+        curves.Parametric(r, (0.0, 1.0), closed=False)
+    assert isinstance(info.value, ValueError)
+    assert isinstance(info.value.__cause__, IndexError)
+
+
+def test_parametric_nan_on_a_window_between_the_probes_is_refused():
+    def r(s):   # NaN on (1, 1.001): none of the 7 probes, but dense samples fall there
+        y = np.where((s > 1.0) & (s < 1.001), np.nan, np.sin(s))
+        return np.stack([np.cos(s), y], axis=-1)
+
+    with pytest.raises(ValueError, match=r"finite values.*at s = 1\.00"):
+        curves.Parametric(r, TWO_PI, closed=True)
+
+
+def test_parametric_analytic_dr_returning_zero_is_refused():
+    with pytest.raises(ValueError, match="Expected `dr` to agree with the finite differences"):
+        curves.Parametric(_circle_fn, TWO_PI, closed=True, dr=lambda s: np.zeros((len(s), 2)))
+
+
+def test_parametric_analytic_d2r_with_a_wrong_sign_is_refused():
+    with pytest.raises(ValueError, match="Expected `d2r` to agree"):
+        curves.Parametric(_circle_fn, TWO_PI, closed=True, d2r=lambda s: _circle_fn(s))
+
+
+def test_parametric_correct_analytic_derivatives_are_accepted():
+    c = curves.Parametric(_circle_fn, TWO_PI, closed=True,
+                          dr=lambda s: np.stack([-np.sin(s), np.cos(s)], axis=-1),
+                          d2r=lambda s: -_circle_fn(s))
+    assert float(c.closest([2.0, 0.0]).distance) == pytest.approx(1.0, abs=1e-12)  # Newton
+
+
+def test_parametric_error_in_a_later_query_is_wrapped_too():
+    calls = {"n": 0}
+
+    def r(s):
+        calls["n"] += 1
+        if calls["n"] > 50:
+            raise IndexError("late failure")
+        return _circle_fn(s)
+
+    c = curves.Parametric(r, TWO_PI, closed=True)
+    calls["n"] = 10**6
+    with pytest.raises(curves.CurveEvaluationError, match="late failure"):
+        c.closest([2.0, 0.0])

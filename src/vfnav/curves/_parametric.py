@@ -10,10 +10,25 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, check_interval, expected
+from .._validation import as_bool, as_finite_scalar, check_interval, expected
 from ._base import Curve
 
-__all__ = ["Parametric"]
+__all__ = ["Parametric", "CurveEvaluationError"]
+
+
+class CurveEvaluationError(ValueError):
+    """A user's callable raised while the library evaluated it; the message names the
+    callable and the parameter ``s`` where it failed, and the original error is chained.
+
+    Attributes
+    ----------
+    where : str
+        Where the callable failed, e.g. ``"s = 0.5"``.
+    """
+
+    def __init__(self, message: str, where: str = "") -> None:
+        super().__init__(message)
+        self.where = where
 
 def _central_weights(order: int, offsets: tuple[int, ...]) -> np.ndarray:
     """Exact weights of the finite difference of ``order`` on integer ``offsets``.
@@ -58,14 +73,31 @@ _STENCILS = {1: _stencil(1, 4), 2: _stencil(2, 5), 3: _stencil(3, 4)}
 #: Relative tolerance (to the curve's extent) for ``r(s0) = r(s1)`` on a curve declared closed.
 _CLOSURE_RTOL = 1e-6
 
+#: The callables' names, by derivative order, for messages.
+_NAMES = {0: "r", 1: "dr", 2: "d2r", 3: "d3r"}
+
 #: Number of parameters on which the callables are checked at construction.
 _PROBE_POINTS = 7
 
 
+#: Relative tolerance of the check of analytic derivatives against the finite differences of
+#: ``r``, on the largest norm of the derivative over the dense samples. The differences are
+#: accurate to 1e-13, 5e-12 and 1e-8 on smooth curves (see _STENCILS) and stay within 1e-4 up
+#: to about 60 harmonics over the interval; a wrong derivative (a missing factor, a sign, a
+#: zero) is off by order 1.
+_DERIVATIVE_RTOL = 1e-3
+
+#: Largest number of single-point calls made to find where a vectorized call failed.
+_LOCATE_CALLS = 4096
+
+
 def _accepts_time(fn: Callable[..., Any]) -> bool:
+    """Whether ``fn`` takes a time: a second positional parameter without a default (one with
+    a default, ``lambda s, a=2.0: ...``, is the user's constant, not the time)."""
     try:
         params = [p for p in inspect.signature(fn).parameters.values()
-                  if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+                  if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+                  and p.default is p.empty]
     except (TypeError, ValueError):
         return False
     return len(params) >= 2
@@ -84,16 +116,33 @@ class Parametric(Curve):
     closed : bool
         Whether the curve is closed; then ``r`` must be periodic with period ``s1 - s0``.
     dr, d2r, d3r : callable, optional
-        Analytic derivatives in ``s`` with the signature of ``r``. Missing ones are computed
-        with fourth-order central finite differences.
+        Analytic derivatives in ``s`` with the signature of ``r``. Missing ones are central
+        finite differences of ``r``: 8th order on 8 points for ``dr``, 10th order on 11 points
+        for ``d2r``, 6th order on 8 points for ``d3r``. Given ones are checked against those
+        differences on the dense samples at construction (relative tolerance 1e-3).
     dr_dt : callable, optional
-        Analytic partial derivative in time, signature ``dr_dt(s, t)``; a central finite
-        difference is used when it is missing.
+        Analytic partial derivative in time, signature ``dr_dt(s, t)``; a second-order central
+        difference in time is used when it is missing.
     time_varying : bool, optional
-        Whether ``r`` takes time; inferred from the number of positional parameters of ``r``
-        when not given.
+        Whether ``r`` takes time. When not given, ``r`` is time-varying only if it has a second
+        positional parameter without a default (``r(s, t)``); ``r(s, a=2.0)`` is static.
     samples : int
         Number of samples of the dense polyline used for global closest-point queries.
+
+    Raises
+    ------
+    ValueError
+        At construction, before any query: when ``r`` (or a given derivative) returns a wrong
+        shape or a NaN/infinity on the dense samples (with the finite-difference points around
+        them), when ``r'(s) = 0`` (a stationary point, e.g. the cusp of ``(s^2, s^3)`` at
+        ``s = 0``, where the field is undefined) near a dense sample, naming ``s``, or when a
+        given derivative disagrees with the finite differences of ``r``.
+        :class:`CurveEvaluationError` (a ValueError) when a callable raises, at construction
+        or in a later query, naming the callable and ``s``.
+
+    Notes
+    -----
+    The checks run on the curve at ``t = 0``; a time-varying curve is trusted at other times.
 
     Examples
     --------
@@ -124,7 +173,9 @@ class Parametric(Curve):
             if fn is not None and not callable(fn):
                 raise expected(name, "be callable or None", type(fn).__name__)
         interval = check_interval(interval)
-        tv = _accepts_time(r) if time_varying is None else bool(time_varying)
+        if time_varying is not None:
+            time_varying = as_bool(time_varying, "time_varying")
+        tv = _accepts_time(r) if time_varying is None else time_varying
         self._fns = {0: r, 1: dr, 2: d2r, 3: d3r}
         self._dr_dt_fn = dr_dt
         probe_s = np.linspace(interval[0], interval[1], _PROBE_POINTS)
@@ -138,19 +189,105 @@ class Parametric(Curve):
         if dr_dt is not None and tv:
             self._probe(dr_dt, "dr_dt", probe_s, True, out.shape[1])
         self._check_closure()
+        self._check_dense()
+
+    def _check_dense(self) -> None:
+        """Every value met on the dense samples is finite, ``r'`` vanishes nowhere, and given
+        derivatives agree with the finite differences of ``r``."""
+        grid = self.parameter_grid()
+        vals = self.derivatives(grid, 0.0, order=3)    # what the queries will evaluate
+        for k, v in enumerate(vals):
+            bad = ~np.all(np.isfinite(v), axis=-1)
+            if np.any(bad):
+                what = "r" if k == 0 else f"the derivative of order {k} of r"
+                raise expected("r", "return finite values on the interval (and, for the finite "
+                               "differences, 0.01 of it past the ends of an open curve)",
+                               f"NaN or infinite {what} at s = {grid[np.argmax(bad)]:.6g}")
+        span = self.interval[1] - self.interval[0]
+        pts = vals[0]
+        extent = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+        given = [k for k in (1, 2, 3) if self._fns[k] is not None]
+        if given:
+            self._check_given(grid, vals, given, span, extent)
+        speed = np.linalg.norm(vals[1], axis=-1)
+        # A stationary point: |r'| at rounding level of the curve's scale at a sample, or r'
+        # reversing between neighbouring samples (r' through 0 between them, a cusp).
+        unit = vals[1] / np.where(speed > 0, speed, 1.0)[:, None]
+        turn = np.sum(unit[:-1] * unit[1:], axis=-1)
+        if self.closed:
+            turn = np.append(turn, float(unit[-1] @ unit[0]))
+        flat = speed <= 1e-9 * extent / span
+        rev = np.flatnonzero(turn < 0.0)
+        if np.any(flat) or len(rev):
+            if np.any(flat):
+                i = int(np.argmax(flat))
+            else:
+                j = int(rev[0])
+                i = j if speed[j] <= speed[(j + 1) % len(grid)] else (j + 1) % len(grid)
+            raise expected("r", "have r'(s) != 0 on the interval (the field is undefined at a "
+                           "stationary point)", f"|r'| = {speed[i]:.3g} at s = {grid[i]:.6g}")
+
+    def _check_given(self, grid: np.ndarray, vals: tuple[np.ndarray, ...], given: list[int],
+                     span: float, extent: float) -> None:
+        """The given derivatives ``given`` (values ``vals`` on ``grid``) against the finite
+        differences of ``r``."""
+        inside = np.ones(len(grid), dtype=bool)
+        if not self.closed:   # compare where the stencils stay on the interval
+            reach = max(_FD_STEP[k] * float(np.max(np.abs(_STENCILS[k][0]))) for k in given)
+            inside = (grid >= self.interval[0] + reach * span) & (
+                grid <= self.interval[1] - reach * span)
+        sub = grid[inside]
+        fd = self._finite_differences(sub, 0.0, given)
+        for k in given:
+            name = _NAMES[k]
+            ok = np.all(np.isfinite(fd[k]), axis=-1)
+            if not np.all(ok):
+                raise expected("r", "return finite values on the interval",
+                               f"NaN or infinite values near s = {sub[np.argmin(ok)]:.6g}")
+            err = np.linalg.norm(vals[k][inside] - fd[k], axis=-1)
+            scale = float(np.max(np.linalg.norm(fd[k], axis=-1))) + extent / span**k
+            i = int(np.argmax(err))
+            if err[i] > _DERIVATIVE_RTOL * scale:
+                raise expected(name, f"agree with the finite differences of r (relative "
+                               f"tolerance {_DERIVATIVE_RTOL:g})",
+                               f"a difference of {err[i]:.3g} (scale {scale:.3g}) at "
+                               f"s = {sub[i]:.6g}")
 
     # ------------------------------------------------------------------ evaluation
     @staticmethod
-    def _call(fn: Callable[..., Any], s: np.ndarray, t: float, tv: bool) -> np.ndarray:
-        val = fn(s, t) if tv else fn(s)
-        return np.asarray(val, dtype=np.float64)
+    def _call(fn: Callable[..., Any], s: np.ndarray, t: float, tv: bool,
+              name: str = "r") -> np.ndarray:
+        """``fn(s[, t])`` as floats; an error raised inside ``fn`` becomes a
+        :class:`CurveEvaluationError` naming ``name`` and the first ``s`` where it fails."""
+        try:
+            return np.asarray(fn(s, t) if tv else fn(s), dtype=np.float64)
+        except Exception as exc:
+            where = "s in the batch"
+            for x in np.ravel(s)[:_LOCATE_CALLS]:
+                try:
+                    one = np.array([x])
+                    np.asarray(fn(one, t) if tv else fn(one), dtype=np.float64)
+                except Exception:
+                    where = f"s = {x:.6g}"
+                    break
+            if tv:
+                where += f", t = {t:g}"
+            raise CurveEvaluationError(
+                f"Expected `{name}` to evaluate at every s it is given, got "
+                f"{type(exc).__name__}: {exc} at {where}", where) from exc
 
     @classmethod
     def _probe(cls, fn: Callable[..., Any], name: str, s: np.ndarray, tv: bool,
                dim: int | None) -> np.ndarray:
         """Call ``fn`` once on ``s`` at t = 0 and check its shape and values."""
         try:
-            out = cls._call(fn, s, 0.0, tv)
+            out = cls._call(fn, s, 0.0, tv, name)
+        except CurveEvaluationError as exc:
+            cause = exc.__cause__
+            raise CurveEvaluationError(str(expected(
+                name, "map s of shape (m,) to an array of shape (m, n)",
+                f"an error for m = {s.shape[0]}: {type(cause).__name__}: {cause} at "
+                f"{exc.where}")), exc.where) from cause
         except (TypeError, ValueError) as exc:
             raise expected(name, "map s of shape (m,) to an array of shape (m, n)",
                            f"an error for m = {s.shape[0]}: {exc}") from exc
@@ -207,16 +344,25 @@ class Parametric(Curve):
         tv = self.time_varying
         missing = [k for k in range(1, order + 1) if self._fns[k] is None]
         if not missing:  # all analytic: one call each
-            return tuple(self._call(self._fns[k], s, t, tv) for k in range(order + 1))
-        grids = [self._fd_points(s, k) for k in missing]
+            return tuple(self._call(self._fns[k], s, t, tv, _NAMES[k]) for k in range(order + 1))
+        r0, fd = self._finite_differences(s, t, missing, with_r=True)
+        out: list[np.ndarray] = [r0]
+        for k in range(1, order + 1):
+            out.append(fd[k] if k in fd else self._call(self._fns[k], s, t, tv, _NAMES[k]))
+        return tuple(out)
+
+    def _finite_differences(self, s: np.ndarray, t: float, ks: list[int],
+                            with_r: bool = False) -> Any:
+        """Central differences of ``r`` of the orders ``ks`` at ``s`` (one call of ``r`` on all
+        the stencils' points): ``{k: (m, n)}``, and ``r(s)`` first with ``with_r``."""
+        grids = [self._fd_points(s, k) for k in ks]
         flat = np.concatenate([s] + [g.reshape(-1) for g in grids])
-        vals = self._call(self._fns[0], flat, t, tv)
+        vals = self._call(self._fns[0], flat, t, self.time_varying)
         m = s.shape[0]
-        out: list[np.ndarray] = [vals[:m]]
         fd: dict[int, np.ndarray] = {}
         pos = m
         span = self.interval[1] - self.interval[0]
-        for k, g in zip(missing, grids, strict=True):
+        for k, g in zip(ks, grids, strict=True):
             block = vals[pos:pos + g.size].reshape(g.shape + (-1,))
             pos += g.size
             h = _FD_STEP[k] * span
@@ -226,9 +372,7 @@ class Parametric(Curve):
             for w_j, v_j in zip(_STENCILS[k][1], block, strict=True):
                 acc += w_j * v_j
             fd[k] = acc / h**k
-        for k in range(1, order + 1):
-            out.append(fd[k] if k in fd else self._call(self._fns[k], s, t, tv))
-        return tuple(out)
+        return (vals[:m], fd) if with_r else fd
 
     def dr_dt(self, s: np.ndarray, t: float = 0.0) -> np.ndarray:
         """Partial time derivative ``dr/dt`` at fixed ``s``, analytic when given.
