@@ -710,7 +710,7 @@ def test_grid_lists_are_complete_and_sorted():
         # that and far below any bound worth keeping.
         centre = lo + (k + 0.5) / inv
         d_leaf = np.sqrt(brute(v, True, centre[None])[0][0])
-        for nd, bd in zip(nodes, bounds):
+        for nd, bd in zip(nodes, bounds, strict=True):
             a, b = index.node_segments[nd]
             assert bd <= d_leaf[a:b].min() + 1e-12 * (1.0 + np.abs(centre).max())
         if len(x) == 0:
