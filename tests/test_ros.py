@@ -468,3 +468,74 @@ def test_cli_refuses_an_unsupported_robot(master):
                           "--duration", "5"], env=master["env"], capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 2 and "drives robots" in out.stderr
+
+
+@needs_ros
+def test_record_writes_a_run_log_of_the_live_robot(master, rig, tmp_path):
+    pytest.importorskip("mcap")
+    pytest.importorskip("mcap_ros2")
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from vfnav.adapters import mcap as vm
+
+    scn = _scenario_file(master["tmp"], "ellipse-singular",
+                         runs=[{"label": "reach", "field": {"speed": 1.0, "gain": {
+                             "type": "reach_quadratic", "delta_0": "reach"}}}])
+    out = tmp_path / "live.mcap"
+    r = rig(scn, node_args=["--record", str(out)], sim_args=["--start", "2.6", "0.3"],
+            duration=6.0)
+    _, summary = r.wait()
+    assert out.is_file() and not list(tmp_path.glob(".*partial*"))   # renamed into place
+    topics: dict[str, list] = {}
+    with open(out, "rb") as fh:
+        rd = make_reader(fh, decoder_factories=[DecoderFactory()], validate_crcs=True)
+        for _, channel, msg, dec in rd.iter_decoded_messages(log_time_order=False):
+            topics.setdefault(channel.topic, []).append((msg.log_time, dec))
+        fh.seek(0)
+        rd = make_reader(fh)
+        attachments = {a.name for a in rd.iter_attachments()}
+        metadata = {m.name: m.metadata for m in rd.iter_metadata()}
+    # oracle for the channels: the log `vfnav run` writes for the same scenario
+    ref = tmp_path / "run"
+    scenarios.run_scenario(scenarios.load(scn), ref, duration=0.5, animation=False)
+    with open(ref / "run.mcap", "rb") as fh:
+        ref_topics = {c.topic for c in make_reader(fh).get_summary().channels.values()}
+    ns = vm.topic_namespace("reach")
+    run_channels = {t.rsplit("/", 1)[1] for t in ref_topics}
+    assert {"tf", "pose", "trail", "field", "state", "signals", "curve", "obstacles"} <= \
+        run_channels
+    assert run_channels <= {t[len(ns) + 1:] for t in topics}
+    assert all(t.startswith(ns + "/") for t in topics)
+    assert {"scenario.yaml", "summary.json"} <= attachments
+    assert json.loads(metadata["vfnav"]["modes"]) == list(vros.MODES)
+    # messages in the file follow time on every channel
+    for topic, msgs in topics.items():
+        t_ns = np.array([m[0] for m in msgs])
+        assert np.all(np.diff(t_ns) >= 0), topic
+    poses = topics[f"{ns}/pose"]
+    assert np.all(np.diff([m[0] for m in poses]) > 0)                # one per cycle
+    # exact counts: the pose channel has one message per cycle with a state (every cycle but
+    # the `waiting` ones, before the first odometry), the signals channel one per cycle
+    c, modes = summary["counts"], summary["modes"]
+    cycles = c["commands"] + c["stops"]
+    assert len(poses) == cycles - modes.get("waiting", 0) == summary["record"]["poses"]
+    assert len(topics[f"{ns}/tf"]) == len(poses) == len(topics[f"{ns}/state"])
+    sig = topics[f"{ns}/signals"]
+    assert len(sig) == cycles
+    assert [m[1].pose.position.x for m in poses[-3:]] == [
+        m[1].position[0] for m in topics[f"{ns}/state"][-3:]]
+    # D: finite on every cycle that computed a command (NaN on stops: no state, or too old),
+    # and at the end below the scenario's threshold as in _integrator_converged
+    mode = np.array([m[1].mode for m in sig], dtype=int)
+    D = np.array([m[1].d for m in sig])
+    commanded = ~np.isin(mode, [vros.MODES.index("waiting"), vros.MODES.index("stale")])
+    assert commanded.sum() == c["commands"] and np.all(np.isfinite(D[commanded]))
+    assert np.all(np.isnan(D[~commanded]))
+    t = np.array([m[0] for m in sig])[commanded] * 1e-9
+    ok, info = _integrator_converged(D[commanded], t, scenarios.load(scn).convergence.distance,
+                                     2 / 1.2**2)
+    assert ok, info
+    lat = np.array([m[1].latency for m in sig])[commanded]
+    assert np.all((lat > 0) & (lat < 1.0))
+    assert len(topics[f"{ns}/curve"]) >= 1 and len(topics[f"{ns}/trail"]) >= 2

@@ -301,6 +301,7 @@ examples:
   vfnav ros skidsteer-lemniscate --odom /odom --cmd-vel /cmd_vel
   vfnav ros quad-espcopter --state-input pose --pose /mocap/espcopter/pose
   vfnav ros my.yaml __ns:=/robot1                ROS remappings are passed through
+  vfnav ros ellipse-singular --record lab.mcap  record the run for Foxglove, Lichtblick, Rerun
 
 Curves can be replaced at run time on `path` (nav_msgs/Path), `example_path`
 (distancefield/Path) and `example_path_equation` (distancefield/PathEq). Options left out are read
@@ -342,6 +343,11 @@ def _add_ros_parser(sub: argparse._SubParsersAction, fmt: type) -> None:
                    help="stop after this long (wall time); default: until shut down")
     r.add_argument("--summary", metavar="JSON", default=None,
                    help="write latency and counters to this file at exit")
+    r.add_argument("--record", metavar="FILE.mcap", default=None,
+                   help="record every control cycle (pose, command, D, closest point, field, "
+                        "mode, latency), the curve, the scenario and the summary to an MCAP "
+                        "file with the topics of `vfnav run`'s run.mcap; renamed into place "
+                        "when the node stops, discarded if it fails (needs vfnav[mcap])")
     r.add_argument("--name", default="vfnav", help="ROS node name (default vfnav)")
 
 
@@ -367,11 +373,16 @@ def _cmd_ros(args: argparse.Namespace, remaps: list[str]) -> int:
                              state_input=args.state_input, odom_timeout=args.odom_timeout,
                              filter_time_constant=args.filter_time_constant,
                              thrust_full=args.thrust_full, duration=args.duration,
-                             summary=args.summary, node_name=args.name, argv=remaps)
+                             summary=args.summary, record=args.record,
+                             node_name=args.name, argv=remaps)
     except RosUnavailableError as exc:
         return _error(str(exc))
     except ValueError as exc:
         return _error(str(exc))
+    except ImportError as exc:   # --record without the mcap library
+        from .adapters.mcap import MCAP_EXTRA
+
+        return _error(f"--record needs the mcap library ({exc}); {MCAP_EXTRA}")
     return EXIT_OK
 
 

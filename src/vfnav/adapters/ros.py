@@ -21,6 +21,9 @@ loop through ROS topics instead of :func:`vfnav.sim.simulate`:
   with a logged error and the previous curve is kept;
 - **diagnostics** every cycle (distance, closest point, field, mode, latency) as std_msgs,
   geometry_msgs and visualization_msgs markers for RViz;
+- **recording** (``record=``, ``--record FILE.mcap``): every cycle's pose, command and signals,
+  the curve, the scenario and the summary to an MCAP file, through the writer and with the
+  topics of ``vfnav run``'s ``run.mcap`` (:mod:`vfnav.adapters.mcap`);
 - **watchdog**: when the last state is older than ``odom_timeout`` or not finite, or before any
   state arrived, the node publishes the stop output (:meth:`Navigator.stop_command`); no
   non-finite number is ever published.
@@ -724,7 +727,8 @@ class _Node:
 
     def __init__(self, nav: Navigator, topics: Topics, *, state_input: str, odom_timeout: float,
                  filter_tc: float, thrust_full: float | None, duration: float | None,
-                 summary: str | None) -> None:
+                 summary: str | None, record: str | None = None,
+                 node_name: str = "vfnav") -> None:
         from .ros_env import import_rospy, messages
 
         self.rospy = rospy = import_rospy()
@@ -780,6 +784,7 @@ class _Node:
         rospy.Subscriber(topics.path, m.Path, self._on_nav_path, queue_size=1)
         rospy.Subscriber(topics.df_path, m.DfPath, self._on_df_path, queue_size=1)
         rospy.Subscriber(topics.df_path_equation, m.DfPathEq, self._on_df_path_eq, queue_size=1)
+        self.recorder = _Recorder(record, nav, node_name) if record else None
 
     # --- inputs ---------------------------------------------------------------------
     def _store(self, p: Any, q: Any, v: Any) -> None:
@@ -960,12 +965,34 @@ class _Node:
 
     # --- loop -----------------------------------------------------------------------
     def spin(self) -> dict[str, Any]:
+        try:
+            summary = self._loop()
+        except BaseException:
+            if self.recorder is not None:
+                self.recorder.abort()
+            raise
+        if self.recorder is not None:
+            summary["record"] = {"path": self.recorder.close(summary),
+                                 "cycles": self.recorder.cycles,
+                                 "poses": self.recorder.poses}
+            self.rospy.loginfo("vfnav: recorded %d cycles to %s", self.recorder.cycles,
+                               summary["record"]["path"])
+        print(f"vfnav ros: {json.dumps(summary)}", file=sys.stderr, flush=True)
+        if self.summary_path:
+            with open(self.summary_path, "w", encoding="utf-8") as f:
+                json.dump(summary, f, indent=2)
+        return summary
+
+    def _loop(self) -> dict[str, Any]:
         rospy = self.rospy
+        rec = self.recorder
         nav = self.nav
         rate = rospy.Rate(1.0 / nav.control_dt)
         t0 = rospy.get_rostime().to_sec()
         wall_end = None if self.duration is None else time.monotonic() + self.duration
         self._publish_curve()
+        if rec is not None:
+            rec.start(rospy.get_rostime().to_sec())
         last_latency_pub = -math.inf
         while not rospy.is_shutdown() and not self.stop.is_set():
             if wall_end is not None and time.monotonic() > wall_end:
@@ -977,7 +1004,9 @@ class _Node:
             if pending is not None:
                 nav.install(pending)
                 self._publish_curve()
-            p = None
+                if rec is not None:
+                    rec.curve(now)
+            p = x = None
             if latest is None:
                 out = nav.stop_command("waiting")
             else:
@@ -996,14 +1025,20 @@ class _Node:
                 out = nav.stop_command("stale")
             self._publish(out)
             done = time.perf_counter()
+            latency_s = math.nan
             if out.mode in ("waiting", "stale"):
                 self.counts["stops"] += 1
             else:
                 self.counts["commands"] += 1
-                self.latency.add(done - latest[2])
+                latency_s = done - latest[2]
+                self.latency.add(latency_s)
                 self.compute.add(done - tick)
             self.mode_counts[out.mode] = self.mode_counts.get(out.mode, 0) + 1
             self._diagnostics(out, p)
+            if rec is not None:
+                if x is not None and p is None:   # a stale state: still the last pose known
+                    p = _pad3(np.asarray(nav.model.position(x), dtype=np.float64))
+                rec.cycle(now, now - t0, out, x, p, latency_s)
             if now - last_latency_pub >= 1.0:
                 self._publish_latency()
                 last_latency_pub = now
@@ -1020,18 +1055,173 @@ class _Node:
         if lat["count"]:
             rospy.loginfo("vfnav: latency odometry -> command: median %.2f ms, p95 %.2f ms "
                           "(%d commands)", lat["median_ms"], lat["p95_ms"], lat["count"])
-        print(f"vfnav ros: {json.dumps(summary)}", file=sys.stderr, flush=True)
-        if self.summary_path:
-            with open(self.summary_path, "w", encoding="utf-8") as f:
-                json.dump(summary, f, indent=2)
         return summary
+
+
+# ----------------------------------------------------------------------------- recording
+#: Control cycles buffered before the recorder hands them to the MCAP writer (as arrays) and
+#: it writes them: about 200 messages, a few ms at most every half second at 100 Hz (the
+#: mcap library takes some 15 us a message); within a cycle period, which `rospy.Rate` absorbs.
+RECORD_CHUNK = 50
+
+
+class _Recorder:
+    """The node's MCAP log, through :class:`vfnav.adapters.mcap.McapLog` (the writer of
+    ``vfnav run``'s ``run.mcap``), with a run log's topics and layouts under ``/<run label>``.
+
+    Each cycle appends a few arrays to lists (microseconds); every :data:`RECORD_CHUNK` cycles
+    and at :meth:`close` they go to the writer as arrays (``add_poses``, ``add_signals``) and
+    the writer writes them in time order. ``tf``, ``pose`` and ``state`` get a message for each
+    cycle with a known state (all but the ``waiting`` ones), ``signals`` one for every cycle;
+    ``trail`` and ``field`` are sampled at the run log's rates, ``curve`` at the start and at
+    each curve installed from a message, ``obstacles`` at the start. Times are ROS time.
+    """
+
+    def __init__(self, path: str, nav: Navigator, node_name: str) -> None:
+        from . import mcap as M
+
+        self.M = M
+        self.nav = nav
+        self.log = M.McapLog(path)
+        self.ns = M.topic_namespace(nav.config.label)
+        self.node_name = node_name
+        self._cycles: dict[str, list[Any]] = {k: [] for k in (
+            "t", "D", "closest", "field", "mode", "latency", "u")}
+        self._states: dict[str, list[Any]] = {k: [] for k in ("t", "x", "position", "u", "D")}
+        self._trail: list[np.ndarray] = []
+        self._trail_step, self._trail_seen = 1, 0
+        self._fields: dict[str, dict[str, str]] = {}
+        self._next_trail = self._next_field = -math.inf
+        self._spacing = 0.1
+        self.cycles = self.poses = 0
+        self._t_last = 0.0
+
+    def start(self, now: float) -> None:
+        """Curve, obstacles and the scenario at the node's start."""
+        import yaml
+
+        from ..scenarios import registry as R
+
+        nav = self.nav
+        self._t_last = now
+        self.curve(now)
+        obs = [R.obstacle_geometry(o) for o in nav.config.obstacles if o.appear_at <= 0.0]
+        self.log.add_obstacles(self.ns, now, obs)   # an empty set too, as a run's log
+        text = yaml.safe_dump(nav.scenario.model_dump(mode="json", exclude_none=True),
+                              sort_keys=False)
+        self.log.add_attachment("scenario.yaml", text, "application/yaml", t=now)
+
+    def curve(self, now: float) -> None:
+        """The curve now followed (at the start, and when a message replaced it)."""
+        pts = self.nav.curve_samples(self.M.CURVE_POINTS)
+        self.log.add_curve(self.ns, max(now, self._t_last), pts[:, : max(self.nav.dim, 2)])
+        self._spacing = float(np.max(np.ptp(pts, axis=0))) / 12 or 0.1
+
+    def cycle(self, now: float, t_node: float, out: Output, x: np.ndarray | None,
+              p: np.ndarray | None, latency: float) -> None:
+        """One control cycle (after its command was published)."""
+        self._t_last = now
+        c = self._cycles
+        c["t"].append(now)
+        c["D"].append(out.distance)
+        c["closest"].append(out.closest)
+        c["field"].append(out.field)
+        c["mode"].append(MODES.index(out.mode))
+        c["latency"].append(latency)
+        c["u"].append(out.u)
+        self.cycles += 1
+        if x is not None:
+            pos = np.asarray(self.nav.model.position(x), dtype=np.float64)
+            s = self._states
+            s["t"].append(now)
+            s["x"].append(x)
+            s["position"].append(pos)
+            s["u"].append(out.u)
+            s["D"].append(out.distance)
+            self.poses += 1
+            if p is not None:
+                # the trail keeps every `_trail_step`-th pose, halved when it grows past twice
+                # TRAIL_POINTS: bounded memory and message cost on a run of any length
+                if self._trail_seen % self._trail_step == 0:
+                    self._trail.append(p)
+                    if len(self._trail) > 2 * self.M.TRAIL_POINTS:
+                        self._trail = self._trail[::2]
+                        self._trail_step *= 2
+                self._trail_seen += 1
+                if now >= self._next_trail:
+                    self._next_trail = now + 1.0 / self.M.TRAIL_RATE
+                    sel = np.arange(len(self._trail))
+                    if len(sel) > self.M.TRAIL_POINTS:
+                        sel = np.linspace(0, len(sel) - 1, self.M.TRAIL_POINTS).round()
+                    self.log.add_path(self.ns, now, np.asarray(self._trail)[sel.astype(int)])
+                if now >= self._next_field and self.nav.dim in (2, 3):
+                    self._next_field = now + 1.0 / self.M.FIELD_RATE
+                    self._arrows(now, t_node, pos)
+        if self.cycles % RECORD_CHUNK == 0:
+            self.flush()
+
+    def _arrows(self, now: float, t_node: float, pos: np.ndarray) -> None:
+        dim = self.nav.dim
+        side = self.M.FIELD_SIDE[dim]
+        offs = (np.arange(side) - (side - 1) / 2) * self._spacing
+        grid = np.stack(np.meshgrid(*[offs] * dim, indexing="ij"), axis=-1).reshape(-1, dim)
+        P = pos[:dim] + grid
+        try:
+            V = np.asarray(self.nav.field.velocity(P, t_node), dtype=np.float64)
+        except (ValueError, ArithmeticError, TypeError):   # where the field is not defined
+            return
+        n = np.linalg.norm(V, axis=-1, keepdims=True)
+        self.log.add_field(self.ns, now, P, 0.8 * self._spacing * V / np.where(n > 0, n, 1.0))
+
+    def flush(self) -> None:
+        """Hand the buffered cycles to the writer and let it write them in time order."""
+        c, s = self._cycles, self._states
+        if s["t"]:
+            t = np.array(s["t"])
+            arrays = {"x": np.array(s["x"]), "position": np.array(s["position"])}
+            pq, q = self.M._pose(arrays, self.nav.kind)
+            self.log.add_poses(self.ns, t, pq, q)
+            self._fields["state"] = self.log.add_signals(
+                self.ns, t, {**arrays, "u": np.array(s["u"]), "D": np.array(s["D"])},
+                topic="state")
+        if c["t"]:
+            t = np.array(c["t"])
+            self._fields["signals"] = self.log.add_signals(
+                self.ns, t, {k: np.array(v, dtype=np.float64) for k, v in c.items()
+                             if k != "t"}, topic="signals")
+        for d in (c, s):
+            for v in d.values():
+                v.clear()
+        self.log.flush()
+
+    def close(self, summary: dict[str, Any]) -> str:
+        """Write what is buffered, the summary and the metadata, and give the file its name."""
+        from .. import __version__
+
+        self.flush()
+        self.log.add_attachment("summary.json", json.dumps(summary, indent=2),
+                                "application/json", t=self._t_last)
+        sc = self.nav.scenario
+        self.log.add_metadata("vfnav", {
+            "library": f"vfnav {__version__}", "source": f"ros node {self.node_name}",
+            "traces": {self.nav.config.label: self.ns}, "scenario": sc.name,
+            "title": getattr(sc, "title", "") or "", "robot": self.nav.kind,
+            "modes": list(MODES), "fields": {f"{self.nav.config.label}/{k}": v
+                                             for k, v in self._fields.items()},
+            "cycles": self.cycles, "poses": self.poses})
+        return str(self.log.close())
+
+    def abort(self) -> None:
+        """Discard the log (the node failed): no half-written file is left."""
+        self.log.abort()
 
 
 def run_node(scenario: Any, *, run: str | None = None, topics: dict[str, str] | None = None,
              state_input: str | None = None, odom_timeout: float | None = None,
              filter_time_constant: float | None = None, thrust_full: float | None = None,
              duration: float | None = None, summary: str | None = None,
-             node_name: str = "vfnav", argv: Sequence[str] | None = None) -> dict[str, Any]:
+             record: str | None = None, node_name: str = "vfnav",
+             argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run the node until ROS shuts down, SIGTERM/SIGINT arrives or ``duration`` passes.
 
     Every option left ``None`` is read from the node's private ROS parameter of the same name
@@ -1059,6 +1249,13 @@ def run_node(scenario: Any, *, run: str | None = None, topics: dict[str, str] | 
         Stop after this many seconds of wall time (default: run until shut down).
     summary : str, optional
         File to write the summary (latency, counts) as JSON at exit.
+    record : str, optional
+        MCAP file to record the run to (``vfnav[mcap]``): every control cycle's pose, command
+        and signals (D, closest point, field, mode as its index in :data:`MODES`, latency),
+        the curve (again when a message replaces it), the scenario and the summary as
+        attachments, with the topics and layouts of ``vfnav run``'s ``run.mcap``
+        (:mod:`vfnav.adapters.mcap`). Written under a temporary name and renamed when the node
+        stops; discarded if the node fails.
     node_name : str
         ROS node name.
     argv : sequence of str, optional
@@ -1093,7 +1290,7 @@ def run_node(scenario: Any, *, run: str | None = None, topics: dict[str, str] | 
     full = param("thrust_full", thrust_full, full_default)
     node = _Node(nav, tp, state_input=state_input, odom_timeout=timeout, filter_tc=tc,
                  thrust_full=None if full is None else float(full), duration=duration,
-                 summary=summary)
+                 summary=summary, record=record, node_name=node_name)
 
     def on_signal(signum: int, frame: Any) -> None:
         node.stop.set()
