@@ -5,6 +5,13 @@ The formulas are the very functions of :mod:`vfnav.curves._library` (``knot_basi
 alike, compiled here with numba for one parameter ``s``: :func:`curve_derivatives` evaluates
 ``r`` and its derivatives in ``s`` for the formula of a code (:attr:`CurveSpec.code`).
 
+A user's formula curve (:class:`vfnav.curves.Expression`) has the code ``FORMULA_TAPE``: its
+parameter array is its :class:`~vfnav.curves._expression.Tape` packed into float64
+(:func:`pack_tape`), which the one compiled interpreter
+:func:`~vfnav.curves._expression.eval_tape` runs; one generic kernel serves every formula and
+nothing derived from the user's text is executed. The searches unpack the tape once per query
+(:func:`tape_views`, views without copies) and give the interpreter one work array.
+
 :func:`closest_global` and :func:`closest_near` are the algorithm of
 :meth:`vfnav.curves.Curve.closest` and :meth:`vfnav.curves.Curve.closest_near` (Section 5.1
 made exact: candidate branches of the dense polyline from the compiled bounding-volume search
@@ -35,14 +42,15 @@ from ._base import (
     DEFAULT_UNIQUE_RTOL,
     _candidate_atol,
 )
+from ._expression import Expression, Tape, eval_tape
 from ._library import (
     FORMULA_CIRCLE,
     FORMULA_EIGHT,
     FORMULA_ELLIPSE,
     FORMULA_ESPCOPTER,
     FORMULA_KNOT,
-    FORMULA_LEMNISCATE,
     FORMULA_RIPPLE,
+    FORMULA_TAPE,
     FORMULA_TREFOIL,
     circle_columns,
     cos_sin,
@@ -60,10 +68,15 @@ from ._library import (
 )
 from ._named import NamedCurve
 
-__all__ = ["curve_derivatives", "closest_global", "closest_near", "wrap_closed", "MAX_CURVE_CODE"]
+__all__ = ["curve_derivatives", "closest_global", "closest_near", "wrap_closed", "MAX_CURVE_CODE",
+           "pack_tape", "tape_views", "compiled_formula"]
 
-#: Codes ``0 .. MAX_CURVE_CODE`` have a compiled formula.
-MAX_CURVE_CODE = FORMULA_LEMNISCATE
+#: Codes ``0 .. MAX_CURVE_CODE`` have a compiled formula (the last, ``FORMULA_TAPE``, any
+#: formula curve's tape).
+MAX_CURVE_CODE = FORMULA_TAPE
+
+#: Floats before the packed tape's arrays: its number of slots and its dimension.
+_TAPE_HEADER = 2
 
 _cos_sin = njit(cache=True)(cos_sin)
 _cos_sin_2 = njit(cache=True)(cos_sin_2)
@@ -89,26 +102,66 @@ def _fill(columns, basis, order, t, prm, out):
             out[k, i] = col[i]
 
 
-@njit(cache=True)
-def curve_derivatives(code, s, prm, order, out):
-    """``r(s)`` and its derivatives in ``s`` up to ``order`` of a compiled named curve.
+def pack_tape(tape: Tape) -> np.ndarray:
+    """A tape as the float64 parameter array of the code ``FORMULA_TAPE``.
 
-    The trigonometric terms are computed once (``basis``) and every derivative from them
-    (``columns``), as the numpy path of :func:`vfnav.curves.named` does.
+    Layout: ``[n_slots, dim]`` (exact small integers), then the int64 arrays ``ops``,
+    ``need``, ``args`` (row-major) and ``outputs`` (row-major) stored bit for bit
+    (``ndarray.view``, so :func:`tape_views` reads them back without a copy), then ``consts``.
+
+    Parameters
+    ----------
+    tape : Tape
+        The program of a formula curve.
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (2 + 6 n_slots + 6 dim + n_consts,)
+        The packed tape.
+    """
+    ints = np.concatenate([tape.ops, tape.need, tape.args.ravel(), tape.outputs.ravel()])
+    head = np.array([tape.n_slots, tape.dim], dtype=np.float64)
+    return np.concatenate([head, np.ascontiguousarray(ints, dtype=np.int64).view(np.float64),
+                           np.asarray(tape.consts, dtype=np.float64)])
+
+
+@njit(cache=True)
+def tape_views(code, prm):
+    """The tape arrays of a ``FORMULA_TAPE`` parameter array, views into it, and a work array.
 
     Parameters
     ----------
     code : int
-        Formula code (:attr:`vfnav.curves._library.CurveSpec.code`).
-    s : float
-        Parameter (already wrapped into the interval).
+        Formula code; any other than ``FORMULA_TAPE`` gives empty arrays (the named formulas
+        need none).
     prm : numpy.ndarray
-        Parameter values in the order of the curve's defaults (:meth:`CurveSpec.values`).
-    order : int
-        Highest derivative, 0 to 3.
-    out : numpy.ndarray, shape (>= order + 1, dim)
-        Row ``k`` receives ``d^k r / ds^k``.
+        The parameter array (:func:`pack_tape` for a tape).
+
+    Returns
+    -------
+    tuple
+        ``(ops, args, need, consts, outputs, work)``, the arguments of :func:`eval_tape` and
+        its scratch of ``n_slots`` floats.
     """
+    n = 0
+    dim = 0
+    if code == FORMULA_TAPE:
+        n = int(prm[0])
+        dim = int(prm[1])
+    o = _TAPE_HEADER if code == FORMULA_TAPE else 0
+    n_int = 6 * n + 6 * dim
+    ints = prm[o:o + n_int].view(np.int64)
+    ops = ints[:n]
+    need = ints[n:2 * n]
+    args = ints[2 * n:6 * n].reshape((n, 4))
+    outputs = ints[6 * n:n_int].reshape((6, dim))
+    consts = prm[o + n_int:] if code == FORMULA_TAPE else prm[:0]
+    return ops, args, need, consts, outputs, np.empty(n)
+
+
+@njit(cache=True)
+def _named_derivatives(code, s, prm, order, out):
+    """:func:`curve_derivatives` of the named formulas (every code but ``FORMULA_TAPE``)."""
     t = 0.0
     if code == FORMULA_KNOT:
         _fill(_knot_columns, _knot_basis(s, t, prm), order, t, prm, out)
@@ -126,6 +179,42 @@ def curve_derivatives(code, s, prm, order, out):
         _fill(_trefoil_columns, _cos_sin_2(s, t, prm), order, t, prm, out)
     else:
         _fill(_lemniscate_columns, _lemniscate_basis(s, t, prm), order, t, prm, out)
+
+
+@njit(cache=True)
+def _derivatives(code, s, prm, tape, order, out):
+    """:func:`curve_derivatives` with the tape already unpacked (:func:`tape_views`)."""
+    if code == FORMULA_TAPE:
+        eval_tape(tape[0], tape[1], tape[2], tape[3], tape[4], s, 0.0, (1 << (order + 1)) - 1,
+                  tape[5], out)
+    else:
+        _named_derivatives(code, s, prm, order, out)
+
+
+@njit(cache=True)
+def curve_derivatives(code, s, prm, order, out):
+    """``r(s)`` and its derivatives in ``s`` up to ``order`` of a compiled formula curve.
+
+    For a named curve the trigonometric terms are computed once (``basis``) and every
+    derivative from them (``columns``), as the numpy path of :func:`vfnav.curves.named` does;
+    a formula curve's tape runs in :func:`eval_tape` (its rows are the exact derivatives the
+    numpy path evaluates).
+
+    Parameters
+    ----------
+    code : int
+        Formula code (:attr:`vfnav.curves._library.CurveSpec.code`, or ``FORMULA_TAPE``).
+    s : float
+        Parameter (already wrapped into the interval).
+    prm : numpy.ndarray
+        Parameter values in the order of the curve's defaults (:meth:`CurveSpec.values`), or
+        the packed tape (:func:`pack_tape`).
+    order : int
+        Highest derivative, 0 to 3.
+    out : numpy.ndarray, shape (>= order + 1, dim)
+        Row ``k`` receives ``d^k r / ds^k``.
+    """
+    _derivatives(code, s, prm, tape_views(code, prm), order, out)
 
 
 @njit(cache=True)
@@ -150,9 +239,9 @@ def wrap_closed(s, s0, span):
 
 
 @njit(cache=True)
-def _slope(code, prm, s0, span, q, x, buf):
+def _slope(code, prm, tape, s0, span, q, x, buf):
     """``f = |q - r|^2 / 2``, ``f'`` and ``f''`` at ``x`` (``_base._slope``)."""
-    curve_derivatives(code, wrap_closed(x, s0, span), prm, 2, buf)
+    _derivatives(code, wrap_closed(x, s0, span), prm, tape, 2, buf)
     f = 0.0
     g = 0.0
     a1 = 0.0
@@ -167,9 +256,9 @@ def _slope(code, prm, s0, span, q, x, buf):
 
 
 @njit(cache=True)
-def _half_square(code, prm, s0, span, q, x, buf):
+def _half_square(code, prm, tape, s0, span, q, x, buf):
     """``|q - r(x)|^2 / 2``."""
-    curve_derivatives(code, wrap_closed(x, s0, span), prm, 0, buf)
+    _derivatives(code, wrap_closed(x, s0, span), prm, tape, 0, buf)
     f = 0.0
     for i in range(q.shape[0]):
         e = q[i] - buf[0, i]
@@ -178,14 +267,14 @@ def _half_square(code, prm, s0, span, q, x, buf):
 
 
 @njit(cache=True)
-def _newton(code, prm, s0, span, q, s, lo, hi, ds, buf):
+def _newton(code, prm, tape, s0, span, q, s, lo, hi, ds, buf):
     """``_base._newton_minimize`` for one query: the minimizer on ``[lo, hi]`` and its side."""
     x0 = min(max(s, lo), hi)
     if not (x0 > lo and x0 < hi):
         x0 = 0.5 * (lo + hi)
-    f_lo, g_lo, _ = _slope(code, prm, s0, span, q, lo, buf)
-    f_hi, g_hi, _ = _slope(code, prm, s0, span, q, hi, buf)
-    _, g, h = _slope(code, prm, s0, span, q, x0, buf)
+    f_lo, g_lo, _ = _slope(code, prm, tape, s0, span, q, lo, buf)
+    f_hi, g_hi, _ = _slope(code, prm, tape, s0, span, q, hi, buf)
+    _, g, h = _slope(code, prm, tape, s0, span, q, x0, buf)
     ends = not (g_lo < 0.0 and g_hi > 0.0)
     use_lo = g_lo >= 0.0 and (g_hi > 0.0 or f_lo <= f_hi)
     if ends:
@@ -198,7 +287,7 @@ def _newton(code, prm, s0, span, q, s, lo, hi, ds, buf):
     tol = _NEWTON_STEP_TOL * ds
     for it in range(_NEWTON_MAX_ITER):
         if it:
-            _, g, h = _slope(code, prm, s0, span, q, x, buf)
+            _, g, h = _slope(code, prm, tape, s0, span, q, x, buf)
         if g > 0.0:
             b = x
         if g < 0.0:
@@ -219,12 +308,12 @@ def _newton(code, prm, s0, span, q, s, lo, hi, ds, buf):
 
 
 @njit(cache=True)
-def _follow(code, prm, s0, span, q, s, lo, hi, ds, buf):
+def _follow(code, prm, tape, s0, span, q, s, lo, hi, ds, buf):
     """``_base._follow_branch`` on a closed curve (no limits) for one candidate."""
-    s, side = _newton(code, prm, s0, span, q, s, lo, hi, ds, buf)
+    s, side = _newton(code, prm, tape, s0, span, q, s, lo, hi, ds, buf)
     if side == 0:
         return s
-    f_best = _half_square(code, prm, s0, span, q, s, buf)
+    f_best = _half_square(code, prm, tape, s0, span, q, s, buf)
     width = hi - lo
     for _ in range(_MAX_EXPANSIONS):
         if side == 0:
@@ -236,9 +325,9 @@ def _follow(code, prm, s0, span, q, s, lo, hi, ds, buf):
         else:
             new_lo, new_hi = hi, hi + width
         lo, hi = new_lo, new_hi
-        s_m, side_m = _newton(code, prm, s0, span, q, 0.5 * (new_lo + new_hi), new_lo, new_hi,
-                              ds, buf)
-        f_m = _half_square(code, prm, s0, span, q, s_m, buf)
+        s_m, side_m = _newton(code, prm, tape, s0, span, q, 0.5 * (new_lo + new_hi), new_lo,
+                              new_hi, ds, buf)
+        f_m = _half_square(code, prm, tape, s0, span, q, s_m, buf)
         better = f_m < f_best
         if better:
             s = s_m
@@ -251,14 +340,15 @@ def _follow(code, prm, s0, span, q, s, lo, hi, ds, buf):
 def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_right,
                    node_segments, node_capsule, depth, grid_f, grid_i, dim_tag, rtol, atol,
                    unique_rtol, distance_atol, n_candidates):
-    """Global closest parameter (3.1) on a closed named curve: :meth:`Curve.closest` for one point.
+    """Global closest parameter (3.1) on a closed compiled curve: :meth:`Curve.closest` for one
+    point.
 
     Parameters
     ----------
     q : numpy.ndarray, shape (n,)
         Query point.
     code : int
-        Formula code.
+        Formula code (``FORMULA_TAPE`` for a formula curve's packed tape).
     prm : numpy.ndarray
         The curve's parameter values.
     s0, span : float
@@ -290,6 +380,7 @@ def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_
     """
     dim = len(dim_tag)
     buf = np.empty((3, dim))
+    tape = tape_views(code, prm)
     pts = np.empty((1, dim))
     for i in range(dim):
         pts[0, i] = q[i]
@@ -322,10 +413,10 @@ def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_
         lo = base - ds
         hi = base + 2.0 * ds
         s_c = min(max(s_c, lo), hi)
-        s_one = _follow(code, prm, s0, span, pts[0], s_c, lo, hi, ds, buf)
+        s_one = _follow(code, prm, tape, s0, span, pts[0], s_c, lo, hi, ds, buf)
         s_w = wrap_closed(s_one, s0, span)
         s_ref[k] = s_w
-        curve_derivatives(code, s_w, prm, 0, buf)
+        _derivatives(code, s_w, prm, tape, 0, buf)
         d2 = 0.0
         for i in range(dim):
             e = q[i] - buf[0, i]
@@ -373,7 +464,7 @@ def closest_near(q, s_guess, code, prm, s0, span, ds, window):
     s_guess : float
         Parameter on the wanted branch.
     code : int
-        Formula code.
+        Formula code (``FORMULA_TAPE`` for a formula curve's packed tape).
     prm : numpy.ndarray
         The curve's parameter values.
     s0, span : float
@@ -389,18 +480,20 @@ def closest_near(q, s_guess, code, prm, s0, span, ds, window):
         The minimizer, wrapped into the interval.
     """
     buf = np.empty((3, q.shape[0]))
-    s, _ = _newton(code, prm, s0, span, q, s_guess, s_guess - window, s_guess + window, ds, buf)
+    tape = tape_views(code, prm)
+    s, _ = _newton(code, prm, tape, s0, span, q, s_guess, s_guess - window, s_guess + window,
+                   ds, buf)
     return wrap_closed(s, s0, span)
 
 
 @dataclass(frozen=True)
 class SearchSetup:
-    """What :func:`closest_global` needs of a static closed named curve (:func:`search_setup`).
+    """What :func:`closest_global` needs of a static closed compiled curve (:func:`search_setup`).
 
     Attributes
     ----------
     code : int
-        Formula code.
+        Formula code (``FORMULA_TAPE`` for a formula curve's packed tape).
     values : numpy.ndarray
         The curve's parameter values.
     s0, span : float
@@ -439,21 +532,38 @@ class SearchSetup:
                          self.distance_atol])
 
 
+def compiled_formula(curve: Any) -> tuple[int, np.ndarray] | None:
+    """``(code, prm)`` of a curve's compiled formula (:func:`curve_derivatives`), or None.
+
+    A named curve with a compiled formula gives its code and parameter values, a formula curve
+    (:class:`vfnav.curves.Expression`) ``FORMULA_TAPE`` and its packed tape (:func:`pack_tape`).
+    """
+    if isinstance(curve, NamedCurve):
+        formula = curve.formula
+        if formula is None:
+            return None
+        return int(formula[0]), np.ascontiguousarray(formula[1], dtype=np.float64)
+    if isinstance(curve, Expression):
+        return FORMULA_TAPE, pack_tape(curve.tape)
+    return None
+
+
 def covers(curve: Any) -> bool:
     """Whether :func:`closest_global` covers ``curve``: a static closed named curve with a
-    compiled formula."""
-    if not isinstance(curve, NamedCurve) or curve.formula is None:
+    compiled formula, or a static closed formula curve (:class:`vfnav.curves.Expression`)."""
+    if not isinstance(curve, (NamedCurve, Expression)) or curve.time_varying or not curve.closed:
         return False
-    return 0 <= curve.formula[0] <= MAX_CURVE_CODE and not curve.time_varying and curve.closed
+    formula = compiled_formula(curve)
+    return formula is not None and 0 <= formula[0] <= MAX_CURVE_CODE
 
 
 def search_setup(curve: Any) -> SearchSetup:
-    """The arguments of :func:`closest_global` for a static closed named curve, as
+    """The arguments of :func:`closest_global` for a curve that :func:`covers` covers, as
     :meth:`vfnav.curves.Curve.closest` sets them."""
-    code, values = curve.formula
+    code, values = compiled_formula(curve)
     s_grid, index, sagitta = curve._static_index
     s0, s1 = curve.interval
-    return SearchSetup(int(code), np.ascontiguousarray(values, dtype=np.float64), float(s0),
+    return SearchSetup(int(code), values, float(s0),
                        float(s1 - s0), float(curve.grid_step(len(s_grid))), _CANDIDATE_RTOL,
                        float(_candidate_atol(sagitta, curve.extent)), DEFAULT_UNIQUE_RTOL,
                        float(_DISTANCE_ATOL * max(1.0, curve.extent)), _KERNEL_CANDIDATES,

@@ -30,9 +30,11 @@ Formula = Callable[[np.ndarray, float, Mapping[str, float]], np.ndarray]
 
 _TWO_PI = 2.0 * np.pi
 
-#: Codes of the formulas compiled in :mod:`vfnav.curves._kernels` (:attr:`CurveSpec.code`).
+#: Codes of the formulas compiled in :mod:`vfnav.curves._kernels` (:attr:`CurveSpec.code`);
+#: ``FORMULA_TAPE`` is a user's formula curve, its parameters a packed tape
+#: (:func:`vfnav.curves._kernels.pack_tape`).
 (FORMULA_CIRCLE, FORMULA_ELLIPSE, FORMULA_KNOT, FORMULA_RIPPLE, FORMULA_EIGHT,
- FORMULA_ESPCOPTER, FORMULA_TREFOIL, FORMULA_LEMNISCATE) = range(8)
+ FORMULA_ESPCOPTER, FORMULA_TREFOIL, FORMULA_LEMNISCATE, FORMULA_TAPE) = range(9)
 
 
 # ---------------------------------------------------------------------------- the spec

@@ -10,8 +10,9 @@ polyline, all in compiled code, for one point or a batch (in parallel from
 compare the two. The numpy path stays the reference and serves everything else: tie-breaks
 with a previous velocity, time-varying and parametric curves, a user's gain, the full record.
 
-A static closed named curve with a compiled formula (:func:`vfnav.curves.named`) gets the
-same treatment (:class:`NamedKernel`): the exact closest parameter of
+A static closed named curve with a compiled formula (:func:`vfnav.curves.named`) and a static
+closed formula curve (:class:`vfnav.curves.Expression`, its tape run by the one compiled
+interpreter) get the same treatment (:class:`NamedKernel`): the exact closest parameter of
 :func:`vfnav.curves._kernels.closest_global` (the algorithm of ``Curve.closest``), then
 (3.30) with the unit tangent ``r'/|r'|``.
 
@@ -314,7 +315,7 @@ class NamedKernel(_Compiled):
     Parameters
     ----------
     curve : Curve
-        A static closed named curve with a compiled formula.
+        A static closed named curve with a compiled formula, or a static closed formula curve.
     gain : tuple of (int, float)
         The built-in gain, :attr:`vfnav.gains.Gain.kernel`.
     sign : float
@@ -382,8 +383,9 @@ def fast_kernel(field: Any, end_tol: float) -> PolylineKernel | NamedKernel | No
 
     Covered: a built-in gain of the form ``G(D)`` (atan, rational,
     reach_quadratic), a curve in 2 or 3 dimensions that is a static
-    :class:`~vfnav.curves.Polyline` (:class:`PolylineKernel`) or a static closed named curve
-    with a compiled formula (:class:`NamedKernel`).
+    :class:`~vfnav.curves.Polyline` (:class:`PolylineKernel`), a static closed named curve
+    with a compiled formula or a static closed :class:`~vfnav.curves.Expression`
+    (:class:`NamedKernel`).
 
     Parameters
     ----------

@@ -297,6 +297,13 @@ class VectorField:
         """Dimension of the space."""
         return self.curve.dim
 
+    @property
+    def backend(self) -> str:
+        """The path :meth:`velocity` takes without ``previous``, chosen once when the field is
+        built: ``"compiled"`` (one compiled kernel, closest point included, see its Notes) or
+        ``"numpy"`` (:meth:`evaluate`)."""
+        return "numpy" if self._fast is None else "compiled"
+
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, p: Any, t: float = 0.0, previous: Any = None) -> FieldRecord:
         """The field and all its parts at query points.
@@ -382,8 +389,9 @@ class VectorField:
 
         Notes
         -----
-        For a static polyline or a static closed named curve (:func:`vfnav.curves.named`)
-        with a built-in gain and no ``previous``, the whole computation,
+        For a static polyline, a static closed named curve (:func:`vfnav.curves.named`) or a
+        static closed formula curve (:class:`vfnav.curves.Expression`) with a built-in gain and
+        no ``previous``, the whole computation,
         closest point included, runs in one compiled kernel (:mod:`vfnav.field._fast`): about
         a microsecond per call for one point of a polyline, a few for a named curve, batches
         in parallel. It gives what :meth:`evaluate` gives, to rounding.

@@ -131,7 +131,10 @@ def static_phi(vec, tangent, sign, code, param, speed, weight, at_final, out):
 
 @njit(cache=True, error_model="numpy")
 def named_field(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel):
-    """The field (3.30) of a static named curve at ``q`` with its closest parameter ``s``.
+    """The field (3.30) of a static compiled curve at ``q`` with its closest parameter ``s``.
+
+    The curve is a formula code and its parameters (:func:`curve_derivatives`): a named
+    curve, or a formula curve's packed tape.
 
     ``buf`` (3 rows) receives ``r, r', r''`` at ``s``; ``vec`` the distance vector ``D``,
     ``tan`` the unit tangent ``r' / |r'|`` in the direction of increasing ``s``, ``vel`` the
