@@ -113,19 +113,21 @@ def test_the_formula_knot_is_the_named_knot():
 def test_compiled_closest_point_against_brute_force(name, make):
     # closest_global on the packed tape, the kernel of the compiled field, for one point at a
     # time, against dense sampling and bisection (another algorithm, numpy evaluation).
+    # Without the tape's views the kernel knows the named formulas only (NaN for a tape).
     curve = make()
     setup = _kernels.search_setup(curve)
     assert setup.code == _kernels.FORMULA_TAPE
     index = setup.index
     q = _queries(curve, 3 + len(name))[::7]
     f = setup.floats()
+    tape = _kernels.tape_views(setup.code, setup.values)
     got = np.empty(len(q))
     for i, x in enumerate(q):
         s, _ = _kernels.closest_global(
             x, setup.code, setup.values, f[0], f[1], f[2], setup.s_grid, index.seg_data,
             index.node_box, index.node_right, index.node_segments, index.node_capsule,
             index.depth, index.grid_f, index.grid_i, (0,) * curve.dim, f[3], f[4], f[5], f[6],
-            setup.n_candidates)
+            setup.n_candidates, tape)
         got[i] = np.linalg.norm(curve.point(s) - x)
     np.testing.assert_allclose(got, _brute_closest(curve, q), rtol=0.0, atol=CLOSEST_ATOL)
 
@@ -142,6 +144,19 @@ def test_compiled_derivatives_are_the_numpy_ones(name, make):
     for i, si in enumerate(s):
         _kernels.curve_derivatives(code, si, prm, 3, out)
         np.testing.assert_allclose(out, want[i], rtol=0.0, atol=1e-12 * np.abs(want).max())
+
+
+def test_named_kernels_without_the_tape_refuse_a_tape():
+    # The named curves' kernels (the quadcopter's too) are compiled without the interpreter:
+    # a tape's code gives NaN there, never another curve's formula; covers() without
+    # tape=True, their predicate, leaves formula curves out.
+    curve = _knot()
+    code, prm = _kernels.compiled_formula(curve)
+    out = np.zeros((3, 3))
+    _kernels._derivatives(code, 0.5, prm, None, 2, out)
+    assert np.isnan(out).all()
+    assert not _kernels.covers(curve) and _kernels.covers(curve, tape=True)
+    assert _kernels.covers(curves.named("knot"))
 
 
 def test_formula_curves_the_kernel_does_not_cover_use_numpy():

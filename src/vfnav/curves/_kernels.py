@@ -49,6 +49,7 @@ from ._library import (
     FORMULA_ELLIPSE,
     FORMULA_ESPCOPTER,
     FORMULA_KNOT,
+    FORMULA_LEMNISCATE,
     FORMULA_RIPPLE,
     FORMULA_TAPE,
     FORMULA_TREFOIL,
@@ -177,18 +178,28 @@ def _named_derivatives(code, s, prm, order, out):
         _fill(_esp_columns, _cos_sin_2(s, t, prm), order, t, prm, out)
     elif code == FORMULA_TREFOIL:
         _fill(_trefoil_columns, _cos_sin_2(s, t, prm), order, t, prm, out)
-    else:
+    elif code == FORMULA_LEMNISCATE:
         _fill(_lemniscate_columns, _lemniscate_basis(s, t, prm), order, t, prm, out)
+    else:  # a tape without its views: NaN, never another curve's formula
+        out[:order + 1] = math.nan
 
 
 @njit(cache=True)
 def _derivatives(code, s, prm, tape, order, out):
-    """:func:`curve_derivatives` with the tape already unpacked (:func:`tape_views`)."""
-    if code == FORMULA_TAPE:
-        eval_tape(tape[0], tape[1], tape[2], tape[3], tape[4], s, 0.0, (1 << (order + 1)) - 1,
-                  tape[5], out)
-    else:
+    """:func:`curve_derivatives` with the tape already unpacked (:func:`tape_views`).
+
+    ``tape`` None (a named curve's kernels) leaves the interpreter out of the compiled code:
+    numba prunes the branch when it compiles for a None argument, so the named curves' kernels
+    compile as fast as they would without it.
+    """
+    if tape is None:
         _named_derivatives(code, s, prm, order, out)
+    else:
+        if code == FORMULA_TAPE:
+            eval_tape(tape[0], tape[1], tape[2], tape[3], tape[4], s, 0.0,
+                      (1 << (order + 1)) - 1, tape[5], out)
+        else:
+            _named_derivatives(code, s, prm, order, out)
 
 
 @njit(cache=True)
@@ -339,7 +350,7 @@ def _follow(code, prm, tape, s0, span, q, s, lo, hi, ds, buf):
 @njit(cache=True)
 def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_right,
                    node_segments, node_capsule, depth, grid_f, grid_i, dim_tag, rtol, atol,
-                   unique_rtol, distance_atol, n_candidates):
+                   unique_rtol, distance_atol, n_candidates, tape=None):
     """Global closest parameter (3.1) on a closed compiled curve: :meth:`Curve.closest` for one
     point.
 
@@ -370,6 +381,9 @@ def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_
         Absolute distance slack (``_DISTANCE_ATOL`` times the curve's size, at least 1).
     n_candidates : int
         Candidate branches asked of the polyline search.
+    tape : tuple, optional
+        :func:`tape_views` of ``(code, prm)``, for a formula curve; left out, the compiled
+        code has the named formulas only.
 
     Returns
     -------
@@ -378,9 +392,23 @@ def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_
     unique : bool
         Whether no other minimizer lies within the tolerance.
     """
+    if tape is None:
+        return _closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box,
+                               node_right, node_segments, node_capsule, depth, grid_f, grid_i,
+                               dim_tag, rtol, atol, unique_rtol, distance_atol, n_candidates,
+                               None)
+    return _closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_right,
+                           node_segments, node_capsule, depth, grid_f, grid_i, dim_tag, rtol,
+                           atol, unique_rtol, distance_atol, n_candidates, tape)
+
+
+@njit(cache=True)
+def _closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_right,
+                    node_segments, node_capsule, depth, grid_f, grid_i, dim_tag, rtol, atol,
+                    unique_rtol, distance_atol, n_candidates, tape):
+    """:func:`closest_global` with its tape argument given (None or :func:`tape_views`)."""
     dim = len(dim_tag)
     buf = np.empty((3, dim))
-    tape = tape_views(code, prm)
     pts = np.empty((1, dim))
     for i in range(dim):
         pts[0, i] = q[i]
@@ -454,7 +482,7 @@ def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_
 
 
 @njit(cache=True)
-def closest_near(q, s_guess, code, prm, s0, span, ds, window):
+def closest_near(q, s_guess, code, prm, s0, span, ds, window, tape=None):
     """Closest parameter on the branch of ``s_guess``: :meth:`Curve.closest_near` for one point.
 
     Parameters
@@ -473,6 +501,8 @@ def closest_near(q, s_guess, code, prm, s0, span, ds, window):
         Parameter step of the dense polyline (the Newton tolerances are relative to it).
     window : float
         Half width of the Newton bracket around the guess.
+    tape : tuple, optional
+        As in :func:`closest_global`.
 
     Returns
     -------
@@ -480,7 +510,10 @@ def closest_near(q, s_guess, code, prm, s0, span, ds, window):
         The minimizer, wrapped into the interval.
     """
     buf = np.empty((3, q.shape[0]))
-    tape = tape_views(code, prm)
+    if tape is None:
+        s, _ = _newton(code, prm, None, s0, span, q, s_guess, s_guess - window,
+                       s_guess + window, ds, buf)
+        return wrap_closed(s, s0, span)
     s, _ = _newton(code, prm, tape, s0, span, q, s_guess, s_guess - window, s_guess + window,
                    ds, buf)
     return wrap_closed(s, s0, span)
@@ -548,10 +581,12 @@ def compiled_formula(curve: Any) -> tuple[int, np.ndarray] | None:
     return None
 
 
-def covers(curve: Any) -> bool:
+def covers(curve: Any, tape: bool = False) -> bool:
     """Whether :func:`closest_global` covers ``curve``: a static closed named curve with a
-    compiled formula, or a static closed formula curve (:class:`vfnav.curves.Expression`)."""
-    if not isinstance(curve, (NamedCurve, Expression)) or curve.time_varying or not curve.closed:
+    compiled formula, and with ``tape`` also a static closed formula curve
+    (:class:`vfnav.curves.Expression`, whose kernels must pass :func:`tape_views`)."""
+    kinds = (NamedCurve, Expression) if tape else NamedCurve
+    if not isinstance(curve, kinds) or curve.time_varying or not curve.closed:
         return False
     formula = compiled_formula(curve)
     return formula is not None and 0 <= formula[0] <= MAX_CURVE_CODE

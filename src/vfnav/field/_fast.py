@@ -34,7 +34,7 @@ from numba.extending import intrinsic
 from .._jit import njit, prange, run_parallel
 from ..curves import _segments
 from ..curves._base import DEFAULT_UNIQUE_RTOL
-from ..curves._kernels import closest_global, covers, search_setup
+from ..curves._kernels import closest_global, covers, search_setup, tape_views
 from ..curves._polyline import _TANGENT_EPS, Polyline
 from ..curves._segments import _CHUNK, _PARALLEL_MIN_QUERIES
 from ._kernels import named_field, static_phi
@@ -327,6 +327,8 @@ class NamedKernel(_Compiled):
     _KIND = "named"
 
     def __init__(self, curve: Any, gain: tuple[int, float], sign: float, speed: float) -> None:
+        if covers(curve, tape=True) and not covers(curve):
+            self._KIND = "tape"  # its own kernels: the named ones compile without the tape
         self._curve = curve
         self._gain = gain
         self._sign = sign
@@ -408,7 +410,7 @@ def fast_kernel(field: Any, end_tol: float) -> PolylineKernel | NamedKernel | No
         s_ramp = field._s_ramp if field._s_ramp is not None else 0.0
         return PolylineKernel(curve, gain, field.speed, field.reverse, field.stop_distance,
                               field._s_final, s_ramp, end_tol)
-    if covers(curve):
+    if covers(curve, tape=True):
         return NamedKernel(curve, gain, field._sign, field.speed)
     return None
 
@@ -718,10 +720,17 @@ def _kernels(kind: str, dim: int) -> tuple[Any, Any, Any]:
     return _KERNELS[kind, dim]
 
 
+@njit(cache=True, inline="always")
+def _no_tape(code, prm):
+    """The tape argument of a named curve's kernels: None (no interpreter compiled in)."""
+    return None
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out):
+def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, views):
     """The field of a named curve at one point ``x`` into ``out`` (:func:`named_field` with
-    the parameter of :func:`closest_global`)."""
+    the parameter of :func:`closest_global`); ``views`` gives the tape argument
+    (:func:`_no_tape` or :func:`vfnav.curves._kernels.tape_views`)."""
     nseg = ints[_N_NSEG]
     n_node = ints[_N_NNODE]
     seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
@@ -735,27 +744,30 @@ def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out):
     code = ints[_N_CODE]
     s0 = floats[_Q_S0]
     span = floats[_Q_SPAN]
+    tape = views(code, prm)
     s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
                                node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
                                grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
-                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND])
+                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
     named_field(x, s, code, prm, s0, span, floats[_Q_SIGN], ints[_N_GAIN], floats[_Q_GAIN],
-                floats[_Q_SPEED], buf, vec, tan, out)
+                floats[_Q_SPEED], buf, vec, tan, out, tape)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _named_block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
+def _named_block(r0, r1, points, table, floats, ints, pairs, dim_tag, out, views):
     """The field of a named curve at the points ``[r0, r1)`` of a batch, with one scratch."""
     n = len(dim_tag)
     buf = np.empty((3, n))
     vec = np.empty(n)
     tan = np.empty(n)
     for q in range(r0, r1):
-        _named_velocity(points[q], table, floats, ints, pairs, dim_tag, buf, vec, tan, out[q])
+        _named_velocity(points[q], table, floats, ints, pairs, dim_tag, buf, vec, tan, out[q],
+                        views)
 
 
-def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
-    """The one-point, serial and parallel kernels of named curves for ``len(dim_tag)``."""
+def _make_named_kernels(dim_tag: tuple[int, ...], views: Any = _no_tape) -> tuple[Any, Any, Any]:
+    """The one-point, serial and parallel kernels of named curves for ``len(dim_tag)``
+    (formula curves with ``views`` :func:`vfnav.curves._kernels.tape_views`)."""
     n = len(dim_tag)
 
     @njit(_SIG_ONE, cache=True, error_model="numpy")
@@ -768,7 +780,7 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         buf = np.empty((3, n))
         vec = np.empty(n)
         tan = np.empty(n)
-        _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out)
+        _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, views)
         return _OK
 
     @njit(_SIG_BATCH, cache=True, error_model="numpy")
@@ -776,7 +788,8 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         """The field at a batch of points, on the calling thread; returns a status code."""
         if not _finite_rows(points):
             return _NOT_FINITE
-        _named_block(0, points.shape[0], points, table, floats, ints, pairs, dim_tag, out)
+        _named_block(0, points.shape[0], points, table, floats, ints, pairs, dim_tag, out,
+                     views)
         return _OK
 
     @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
@@ -788,11 +801,17 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         n_chunk = (m + _CHUNK - 1) // _CHUNK
         for c in prange(n_chunk):
             _named_block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, table, floats, ints,
-                         pairs, dim_tag, out)
+                         pairs, dim_tag, out, views)
         return _OK
 
     return one, serial, parallel
 
 
+def _make_tape_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
+    """The kernels of static closed formula curves: the named ones with the tape interpreter."""
+    return _make_named_kernels(dim_tag, tape_views)
+
+
 #: The kernel families, by :attr:`_Compiled._KIND`.
-_MAKERS = {"polyline": _make_kernels, "named": _make_named_kernels}
+_MAKERS = {"polyline": _make_kernels, "named": _make_named_kernels,
+           "tape": _make_tape_kernels}

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from .._jit import njit
-from ..curves._kernels import curve_derivatives, wrap_closed
+from ..curves._kernels import _derivatives, wrap_closed
 from .gains import (
     GAIN_ATAN,
     GAIN_RATIONAL,
@@ -130,18 +130,21 @@ def static_phi(vec, tangent, sign, code, param, speed, weight, at_final, out):
 
 
 @njit(cache=True, error_model="numpy")
-def named_field(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel):
+def named_field(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel,
+                tape=None):
     """The field (3.30) of a static compiled curve at ``q`` with its closest parameter ``s``.
 
-    The curve is a formula code and its parameters (:func:`curve_derivatives`): a named
-    curve, or a formula curve's packed tape.
+    The curve is a formula code and its parameters
+    (:func:`vfnav.curves._kernels.curve_derivatives`): a named curve, or a formula curve's
+    packed tape with its views ``tape`` (:func:`vfnav.curves._kernels.tape_views`; None
+    compiles the named formulas only).
 
     ``buf`` (3 rows) receives ``r, r', r''`` at ``s``; ``vec`` the distance vector ``D``,
     ``tan`` the unit tangent ``r' / |r'|`` in the direction of increasing ``s``, ``vel`` the
     velocity (:func:`static_phi`: gain ``(gcode, gparam)``, ``v_r = speed``). The operations
     are those of the numpy path. Returns ``G``.
     """
-    curve_derivatives(code, wrap_closed(s, s0, span), prm, 2, buf)
+    _derivatives(code, wrap_closed(s, s0, span), prm, tape, 2, buf)
     sp2 = 0.0
     for i in range(q.shape[0]):
         vec[i] = q[i] - buf[0, i]
