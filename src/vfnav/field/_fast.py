@@ -765,9 +765,13 @@ def _named_block(r0, r1, points, table, floats, ints, pairs, dim_tag, out, views
                         views)
 
 
-def _make_named_kernels(dim_tag: tuple[int, ...], views: Any = _no_tape) -> tuple[Any, Any, Any]:
-    """The one-point, serial and parallel kernels of named curves for ``len(dim_tag)``
-    (formula curves with ``views`` :func:`vfnav.curves._kernels.tape_views`)."""
+def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
+    """The one-point, serial and parallel kernels of named curves for ``len(dim_tag)``.
+
+    They name their tape argument (:func:`_no_tape`) as a global: a function held in a
+    closure variable would make numba's cache key differ in every process (a recompile per
+    process), so :func:`_make_tape_kernels` is the same wrapper text with ``tape_views``.
+    """
     n = len(dim_tag)
 
     @njit(_SIG_ONE, cache=True, error_model="numpy")
@@ -780,7 +784,7 @@ def _make_named_kernels(dim_tag: tuple[int, ...], views: Any = _no_tape) -> tupl
         buf = np.empty((3, n))
         vec = np.empty(n)
         tan = np.empty(n)
-        _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, views)
+        _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, _no_tape)
         return _OK
 
     @njit(_SIG_BATCH, cache=True, error_model="numpy")
@@ -789,7 +793,7 @@ def _make_named_kernels(dim_tag: tuple[int, ...], views: Any = _no_tape) -> tupl
         if not _finite_rows(points):
             return _NOT_FINITE
         _named_block(0, points.shape[0], points, table, floats, ints, pairs, dim_tag, out,
-                     views)
+                     _no_tape)
         return _OK
 
     @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
@@ -801,15 +805,52 @@ def _make_named_kernels(dim_tag: tuple[int, ...], views: Any = _no_tape) -> tupl
         n_chunk = (m + _CHUNK - 1) // _CHUNK
         for c in prange(n_chunk):
             _named_block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, table, floats, ints,
-                         pairs, dim_tag, out, views)
+                         pairs, dim_tag, out, _no_tape)
         return _OK
 
     return one, serial, parallel
 
 
 def _make_tape_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
-    """The kernels of static closed formula curves: the named ones with the tape interpreter."""
-    return _make_named_kernels(dim_tag, tape_views)
+    """The kernels of static closed formula curves: :func:`_make_named_kernels` with the tape
+    interpreter (:func:`vfnav.curves._kernels.tape_views` as the tape argument)."""
+    n = len(dim_tag)
+
+    @njit(_SIG_ONE, cache=True, error_model="numpy")
+    def one(x, handle, out):
+        """The field at one point ``x`` into ``out``; returns a status code."""
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return _NOT_FINITE
+        table, floats, ints, pairs = _arrays(handle)
+        buf = np.empty((3, n))
+        vec = np.empty(n)
+        tan = np.empty(n)
+        _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, tape_views)
+        return _OK
+
+    @njit(_SIG_BATCH, cache=True, error_model="numpy")
+    def serial(points, table, floats, ints, pairs, out):
+        """The field at a batch of points, on the calling thread; returns a status code."""
+        if not _finite_rows(points):
+            return _NOT_FINITE
+        _named_block(0, points.shape[0], points, table, floats, ints, pairs, dim_tag, out,
+                     tape_views)
+        return _OK
+
+    @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
+    def parallel(points, table, floats, ints, pairs, out):
+        """The field at a batch of points, chunks spread over numba's threads."""
+        if not _finite_rows(points):
+            return _NOT_FINITE
+        m = points.shape[0]
+        n_chunk = (m + _CHUNK - 1) // _CHUNK
+        for c in prange(n_chunk):
+            _named_block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, table, floats, ints,
+                         pairs, dim_tag, out, tape_views)
+        return _OK
+
+    return one, serial, parallel
 
 
 #: The kernel families, by :attr:`_Compiled._KIND`.
