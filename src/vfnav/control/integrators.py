@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import as_finite_scalar, as_positive
+from .._validation import as_finite_scalar, as_positive, expected
 from ..field import VectorField
 from ._guidance import Guidance, acceleration_reference, check_field, state_vector
 
@@ -36,8 +36,25 @@ def field_signals(rec: Any, v: np.ndarray | None = None) -> dict[str, Any]:
     return out
 
 
-def field_policy(controller: Callable[..., Any], log_command: bool = False
-                 ) -> Callable[[float, np.ndarray, Any], Any]:
+def _finished_check(controller: Any, settle: float | None
+                    ) -> Callable[[Any, float], bool] | None:
+    """``finished(record, t)`` of the controller's field with tolerance ``settle``, or None."""
+    if settle is None:
+        return None
+    settle = as_positive(settle, "settle")
+    field = controller.guidance.field
+    if not isinstance(field, VectorField):
+        raise expected("settle", "be used with a vfnav VectorField (it has the curve's end)",
+                       type(field).__name__)
+
+    def finished(rec: Any, t: float) -> bool:
+        return bool(field.finished(rec, settle, t))
+
+    return finished
+
+
+def field_policy(controller: Callable[..., Any], log_command: bool = False,
+                 settle: float | None = None) -> Callable[[float, np.ndarray, Any], Any]:
     """A :func:`vfnav.sim.simulate` policy from a controller ``(t, x, memory) -> (u, rec,
     memory)`` whose state is its control input's point: it applies ``u`` and logs
     :func:`field_signals` (and ``u`` as ``command`` with ``log_command``).
@@ -45,9 +62,16 @@ def field_policy(controller: Callable[..., Any], log_command: bool = False
     Parameters
     ----------
     controller : callable
-        ``controller(t, x, memory) -> (u, record, memory)``.
+        ``controller(t, x, memory) -> (u, record, memory)``; with ``settle``, one with a
+        ``guidance.field`` that is a :class:`vfnav.VectorField`
+        (:class:`SingleIntegrator`).
     log_command : bool
         Also log ``u`` as the signal ``command``.
+    settle : float, optional
+        End of an open curve: where :meth:`vfnav.VectorField.finished` holds with this
+        tolerance (units of the curve), the step has ``stop=True`` (the simulation ends with
+        :attr:`vfnav.sim.StopReason.STOPPED_BY_POLICY`) and the signal ``finished`` is 1 (0
+        before), so a result tells a finished traversal from another policy stop.
 
     Returns
     -------
@@ -56,12 +80,18 @@ def field_policy(controller: Callable[..., Any], log_command: bool = False
     """
     from ..sim import Step
 
+    finished = _finished_check(controller, settle)
+
     def policy(t: float, x: np.ndarray, memory: Any) -> Step:
         u, rec, memory = controller(t, x, memory)
         sig = field_signals(rec)
         if log_command:
             sig["command"] = u
-        return Step(u=u, memory=memory, signals=sig)
+        stop = False
+        if finished is not None:
+            stop = finished(rec, t)
+            sig["finished"] = float(stop)
+        return Step(u=u, memory=memory, signals=sig, stop=stop)
 
     return policy
 
@@ -110,15 +140,21 @@ class SingleIntegrator:
         rec, memory = self.guidance.evaluate(p, t, memory)
         return rec.velocity, rec, memory
 
-    def policy(self) -> Callable[[float, np.ndarray, Any], Any]:
+    def policy(self, settle: float | None = None) -> Callable[[float, np.ndarray, Any], Any]:
         """Policy for :func:`vfnav.sim.simulate` with :class:`vfnav.sim.SingleIntegrator`.
+
+        Parameters
+        ----------
+        settle : float, optional
+            Stop at the end of an open curve, within this distance (units of the curve);
+            see :func:`field_policy`.
 
         Returns
         -------
         callable
             ``policy(t, x, memory) -> Step``.
         """
-        return field_policy(self)
+        return field_policy(self, settle=settle)
 
 
 class DoubleIntegrator:
@@ -172,8 +208,15 @@ class DoubleIntegrator:
         rec, J, dphi, memory = self.guidance.derivatives(p, t, memory)
         return acceleration_reference(rec.velocity, J, dphi, v, self.k_v), rec, memory
 
-    def policy(self) -> Callable[[float, np.ndarray, Any], Any]:
+    def policy(self, settle: float | None = None) -> Callable[[float, np.ndarray, Any], Any]:
         """Policy for :func:`vfnav.sim.simulate` with :class:`vfnav.sim.DoubleIntegrator`.
+
+        Parameters
+        ----------
+        settle : float, optional
+            Stop at the end of an open curve: where :meth:`vfnav.VectorField.finished` holds
+            with this tolerance and the speed is at most ``settle`` per second, the step has
+            ``stop=True`` and the signal ``finished`` is 1 (see :func:`field_policy`).
 
         Returns
         -------
@@ -182,9 +225,16 @@ class DoubleIntegrator:
         """
         from ..sim import Step
 
+        finished = _finished_check(self, settle)
+
         def policy(t: float, x: np.ndarray, memory: Any) -> Step:
             n = len(x) // 2
             a, rec, memory = self(t, x[:n], x[n:], memory)
-            return Step(u=a, memory=memory, signals=field_signals(rec, x[n:]))
+            sig = field_signals(rec, x[n:])
+            stop = False
+            if finished is not None:
+                stop = finished(rec, t) and float(np.linalg.norm(x[n:])) <= settle
+                sig["finished"] = float(stop)
+            return Step(u=a, memory=memory, signals=sig, stop=stop)
 
         return policy

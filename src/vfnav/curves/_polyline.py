@@ -37,6 +37,20 @@ _REPEAT_RTOL = 1e-12
 _TANGENT_EPS = 1e-12
 
 
+def _hairpin_normal(d: np.ndarray) -> np.ndarray:
+    """A unit normal ``e`` of unit directions ``d``, shape (m, n), fixed by ``d`` alone.
+
+    In 2-D the left normal (the half circle of a doubling-back corner turns left); in more
+    dimensions the coordinate axis least aligned with ``d``, made orthogonal to it.
+    """
+    if d.shape[-1] == 2:
+        return np.stack([-d[:, 1], d[:, 0]], axis=-1)
+    k = np.argmin(np.abs(d), axis=-1)
+    e = -d[np.arange(len(d)), k][:, None] * d
+    e[np.arange(len(d)), k] += 1.0
+    return e / _row_norm(e)[:, None]
+
+
 def _clean_points(points: np.ndarray, closed: bool, name: str = "points") -> np.ndarray:
     """Drop consecutive repeated points (and a closing repeat of the first point)."""
     extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
@@ -303,6 +317,15 @@ class Polyline(Curve):
         point, and ``D`` need not be orthogonal to the curve). ``cyclic`` (default:
         :attr:`closed`) says whether the last segment joins the first (on a torus, an open
         polyline may).
+
+        At a vertex where the polyline doubles back (the two directions opposite, so their mean
+        vanishes), the corner is rounded by a half circle in the plane of the incoming
+        direction ``d`` and a fixed unit normal ``e`` of it (:func:`_hairpin_normal`), and the
+        tangent is that half circle's at the angle of ``D``: with ``a = D.d`` and ``b = D.e``,
+        ``T* = (a e - b d) / sqrt(a^2 + b^2)``, orthogonal to ``D`` as (3.13) asks, so the
+        field keeps its norm (Lemma 7) and turns the robot round the tip. Where ``D`` is
+        orthogonal to that plane (3-D and up, ``a = b = 0``), ``d`` itself, orthogonal to ``D``
+        too.
         """
         nseg = len(self._lengths)
         tan = self._directions[seg]  # (a gather: a new array)
@@ -330,7 +353,18 @@ class Polyline(Curve):
         an = _row_norm(avg)
         off = (dist_c > 0) & (pn > _TANGENT_EPS * np.maximum(an, 1.0))
         on = (dist_c == 0) & (an > _TANGENT_EPS)
+        pin = (dist_c > 0) & ~off
+        d_in = np.where(start_c[:, None], self._directions[other], tan_c)[pin]
         tan_c = np.where(off[:, None], proj / np.where(off, pn, 1.0)[:, None], tan_c)
+        if np.any(pin):
+            # A vertex where the polyline doubles back: the tangent of the rounding half circle.
+            e = _hairpin_normal(d_in)
+            a = _row_sum(dhat[pin] * d_in)
+            b = _row_sum(dhat[pin] * e)
+            r = np.hypot(a, b)
+            ok = r > _TANGENT_EPS
+            hp = (a[:, None] * e - b[:, None] * d_in) / np.where(ok, r, 1.0)[:, None]
+            tan_c[pin] = np.where(ok[:, None], hp, d_in)
         tan[idx] = np.where(on[:, None], avg / np.where(on, an, 1.0)[:, None], tan_c)
         return tan
 

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_bool, as_finite_scalar, as_points, as_positive, expected
-from ..curves import ClosestPoint, Curve
+from ..curves import ClosestPoint, Curve, Polyline
 from ..curves._base import _row_norm
 from ._fast import fast_kernel
 from .gains import Gain, SingularAwareGain, atan
@@ -53,6 +53,10 @@ _SINGULAR_SUBDIVISIONS = 24
 #: A bisected grid edge is kept when the closest point still jumps by more than this
 #: (relative to the curve size) across it: a discontinuity, not a steep continuous change.
 _SINGULAR_JUMP_RTOL = 1e-6
+
+#: Consecutive polyline directions whose sum is shorter than this double back (wider than
+#: the corner tangent's own test, so the compiled path is never used where that test fires).
+_HAIRPIN_RTOL = 1e-6
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(_RAMP_NODES)
 
@@ -187,6 +191,25 @@ class VectorField:
     (For a time-varying open curve, ``eta`` stays (3.29) in the ramp, so the norm there is
     only approximately ``v_r`` times the ramp.)
 
+    The norm. ``||Phi|| = v_r`` wherever no stop ramp acts (closed curves, open ones away
+    from the final end, before the first end); in the ramp and past the final end of a
+    static curve, ``||Phi|| = v_r sqrt(G^2 + (w H)^2)`` (``w = 0`` past the final end, so
+    ``v_r G`` there, and 0 at the end point): ``Phi_S`` is scaled to that norm also where
+    ``T*`` is not orthogonal to ``grad D`` (a ramp that reaches the first end). At a vertex
+    where a polyline doubles back, ``T*`` is the tangent of the half circle that rounds it,
+    orthogonal to ``D`` (:meth:`vfnav.curves.Polyline.closest`), so the field turns the
+    robot round the tip.
+
+    The two ends. At the first end the field has the norm ``v_r`` and carries a robot onto
+    the curve and along it. At the final end it stops: :meth:`finished` says when a robot
+    is there within a settle tolerance, and the integrator policies
+    (:meth:`vfnav.control.SingleIntegrator.policy` with ``settle``) end the simulation
+    there. Where the final end ties with the first end as the closest point (an open curve
+    whose ends coincide, such as an out-and-back path), the first end is used: a robot at
+    the shared point starts the traversal. (Where the two legs of an out-and-back path
+    overlap, every point of them has two closest points: follow it with ``local_search`` to
+    keep the robot on its leg.)
+
     Parameters
     ----------
     curve : Curve
@@ -277,9 +300,11 @@ class VectorField:
 
             self._singular_tree = cKDTree(pts)
         # The compiled path of ``velocity`` (static polylines and closed named curves with a
-        # built-in gain).
-        self._fast = None if self._singular_tree is not None else fast_kernel(
-            self, _END_RTOL * self._span)
+        # built-in gain). It does not round a doubling-back vertex nor ramp the first end of
+        # a curve shorter than the ramp: those fields take the numpy path.
+        self._fast = None if (self._singular_tree is not None or _doubles_back(curve) or (
+            self._ramp and self.stop_distance >= self._length_or_inf())
+            or self._ends_coincide()) else fast_kernel(self, _END_RTOL * self._span)
         # Its one-point call as a tuple (kernel, point shape, dimension, handle, kernel data),
         # made by the first velocity() call (which compiles the kernels): one attribute lookup
         # instead of several on a path of about a microsecond.
@@ -291,6 +316,19 @@ class VectorField:
         state = self.__dict__.copy()
         state["_fast_one"] = None
         return state
+
+    def _ends_coincide(self) -> bool:
+        """Whether a static open curve ends where it starts (then a robot can start at a tie
+        of the two ends; :meth:`_prefer_first_end`)."""
+        if self.curve.closed or self.curve.time_varying:
+            return False
+        ends = self.curve.evaluate(np.array([self._s_first, self._s_final]), 0.0, 0)[0]
+        gap = float(np.linalg.norm(self.curve.difference(ends[0], ends[1])))
+        return gap <= _TIE_DISTINCT_RTOL * max(1.0, self.curve.extent)
+
+    def _length_or_inf(self) -> float:
+        """The length of a static curve; infinite for a time-varying one (not compiled)."""
+        return np.inf if self.curve.time_varying else self.curve.length()
 
     @property
     def dim(self) -> int:
@@ -331,10 +369,76 @@ class VectorField:
     def _evaluate(self, p: np.ndarray, t: float, prev: np.ndarray | None) -> FieldRecord:
         """:meth:`evaluate` on checked input (``prev`` broadcast to ``p``'s shape, or None)."""
         cp = self.curve.closest_unchecked(p, t)
+        if not self.curve.closed:
+            cp = self._prefer_first_end(p, t, cp)
         rec = self.from_closest(p, t, cp)
         if prev is None or np.all(cp.unique):
             return rec
         return self._tie_break(p, t, rec, prev)
+
+    def _prefer_first_end(self, p: np.ndarray, t: float, cp: ClosestPoint) -> ClosestPoint:
+        """Where the closest point is the final end of an open curve and the first end is as
+        close (the ends coincide, or ``p`` is as far from both), the first end: a robot there
+        starts the traversal instead of standing still at the end."""
+        n = self.dim
+        s = np.reshape(cp.s, -1)
+        rows = np.nonzero(np.abs(s - self._s_final) <= _END_RTOL * self._span)[0]
+        if len(rows) == 0:
+            return cp
+        q = np.reshape(p, (-1, n))[rows]
+        s1 = np.full(len(rows), self._s_first)
+        x1 = self.curve.evaluate(s1, t, 0)[0]
+        vec = self.curve.difference(q, x1)
+        dist = _row_norm(vec)
+        D0 = np.reshape(cp.distance, -1)[rows]
+        take = dist <= D0 + _TIE_RTOL * D0 + _TIE_ATOL * max(1.0, self.curve.extent)
+        if not np.any(take):
+            return cp
+        r = rows[take]
+        alt = {"s": s1, "point": x1, "vector": vec, "distance": dist,
+               "tangent": self.curve.tangent(s1, t)}
+        out = {}
+        for name, val in alt.items():
+            a = np.array(getattr(cp, name), dtype=np.float64, copy=True)
+            flat = a.reshape((-1,) + a.shape[np.ndim(cp.distance):])
+            flat[r] = val[take]
+            out[name] = a
+        return ClosestPoint(unique=cp.unique, candidates=cp.candidates, **out)
+
+    def finished(self, record: FieldRecord, tolerance: float, t: float = 0.0) -> np.ndarray:
+        """Whether a robot has reached the final end of an open curve, within ``tolerance``.
+
+        True where the distance to the curve plus the arc length from the closest point to the
+        final end is at most ``tolerance`` (so the robot is within ``tolerance`` of the end
+        point, and its closest point is near the end along the curve, not only in space: at
+        the shared point of an out-and-back curve the robot is at the start). Always False for
+        a closed curve. The stop ramp brings a robot there: the remaining arc length decays
+        like ``exp(-2 v_r t / stop_distance)``.
+
+        Parameters
+        ----------
+        record : FieldRecord
+            The field at the robot's position (:meth:`evaluate`, :meth:`evaluate_local`).
+        tolerance : float
+            Settle tolerance, in the units of the curve (> 0).
+        t : float
+            Time of ``record``, s.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (...)
+            With the leading shape of the record.
+        """
+        if not isinstance(record, FieldRecord):
+            raise expected("record", "be a FieldRecord", type(record).__name__)
+        tolerance = as_positive(tolerance, "tolerance")
+        t = as_finite_scalar(t, "t")
+        lead = np.shape(record.distance)
+        if self.curve.closed:
+            return np.zeros(lead, dtype=bool)
+        s = np.reshape(np.asarray(record.s, dtype=np.float64), -1)
+        rem = self._remaining(s, t) if len(s) else s
+        return (np.reshape(record.distance, -1) + rem <= tolerance).reshape(lead)
 
     def evaluate_local(self, p: Any, s_previous: Any, t: float = 0.0,
                        window: float | None = None) -> FieldRecord:
@@ -470,13 +574,19 @@ class VectorField:
             w, ramp_x, ramp_idx = self._ramp_weight(t, s, at_final)
         # Phi_S normalized (Lemma 7 makes it unit in exact arithmetic); past the final end it
         # is left as it is (the stop, or the plain formula with stop_distance = 0).
-        raw = -G[:, None] * nhat + H[:, None] * T
+        # With the stop ramp, Phi_S = -G grad D + w H T* is scaled to the norm
+        # sqrt(G^2 + (w H)^2) that it has where T* is orthogonal to grad D (Lemma 7), also
+        # where it is not (before the first end), so that ||Phi|| = v_r sqrt(G^2 + (w H)^2).
+        Hw = H if w is None else H * w
+        raw = -G[:, None] * nhat + Hw[:, None] * T
         nrm = _row_norm(raw)
+        if w is not None:
+            target = np.sqrt(G * G + Hw * Hw)
+            nrm = np.where(target > 0, nrm / np.where(target > 0, target, 1.0), 1.0)
         if at_final is not None:
             nrm = np.where(at_final, 1.0, nrm)
         nrm = np.where(nrm > 0, nrm, 1.0)
-        Hw = H if w is None else H * w
-        phi_s = (raw if w is None else -G[:, None] * nhat + Hw[:, None] * T) / nrm[:, None]
+        phi_s = raw / nrm[:, None]
         v = self.speed
         rt = phi_t = b = sq = ft = None
         if self.curve.time_varying:
@@ -527,7 +637,7 @@ class VectorField:
         m = len(s)
         x = np.ones(m)
         if self._s_ramp is not None:
-            near = (s > self._s_ramp) if not self.reverse else (s < self._s_ramp)
+            near = (s >= self._s_ramp) if not self.reverse else (s <= self._s_ramp)
         else:
             # Time-varying: the arc is at least the chord, so only short chords can be near.
             end = self.curve.evaluate(np.array([self._s_final]), t, 0)[0][0]
@@ -967,6 +1077,17 @@ class VectorField:
         if not np.isfinite(margin) or margin < 0:
             raise expected("margin", "be >= 0", margin)
         return _singular_set_2d(self.curve, int(resolution), margin)
+
+
+def _doubles_back(curve: Curve) -> bool:
+    """Whether ``curve`` is a polyline with a vertex where it doubles back (consecutive
+    directions opposite, to a tolerance wide enough to include every vertex whose tangent
+    :meth:`Polyline._corner_tangent` rounds as a half circle)."""
+    d = getattr(curve, "_directions", None)
+    if not isinstance(curve, Polyline) or d is None or len(d) < 2:
+        return False
+    pairs = np.vstack([d, d[:1]]) if curve.closed else d
+    return bool(np.any(_row_norm(pairs[1:] + pairs[:-1]) <= _HAIRPIN_RTOL))
 
 
 def _singular_set_2d(curve: Curve, resolution: int, margin: float) -> np.ndarray:
