@@ -299,8 +299,8 @@ class VectorField:
             from scipy.spatial import cKDTree
 
             self._singular_tree = cKDTree(pts)
-        # The compiled path of ``velocity`` (static polylines and closed named curves with a
-        # built-in gain). It does not round a doubling-back vertex nor ramp the first end of
+        # The compiled path of ``velocity`` (static polylines, closed named and formula curves,
+        # with a built-in gain). It does not round a doubling-back vertex nor ramp the first end of
         # a curve shorter than the ramp: those fields take the numpy path.
         self._fast = None if (self._singular_tree is not None or _doubles_back(curve) or (
             self._ramp and self.stop_distance >= self._length_or_inf())
