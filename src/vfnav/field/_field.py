@@ -1091,8 +1091,10 @@ def _doubles_back(curve: Curve) -> bool:
     """Whether ``curve`` is a polyline with a vertex where it doubles back (consecutive
     directions opposite, to a tolerance wide enough to include every vertex whose tangent
     :meth:`Polyline._corner_tangent` rounds as a half circle)."""
-    d = getattr(curve, "_directions", None)
-    if not isinstance(curve, Polyline) or d is None or len(d) < 2:
+    if not isinstance(curve, Polyline):
+        return False
+    d = curve.geometry.directions
+    if len(d) < 2:
         return False
     pairs = np.vstack([d, d[:1]]) if curve.closed else d
     return bool(np.any(_row_norm(pairs[1:] + pairs[:-1]) <= _HAIRPIN_RTOL))
