@@ -132,10 +132,10 @@ def build_parser() -> argparse.ArgumentParser:
                    type=_key_value,
                    help="a random value per run: box(lo,hi) (uniform per coordinate), "
                         "normal(mu,sigma), choice(a,b,...), randint(lo,hi); repeatable")
-    w.add_argument("--seeds", type=_count, default=None, metavar="N",
+    w.add_argument("--seeds", type=_whole(1), default=None, metavar="N",
                    help="runs per grid point (seeds SEED, SEED+1, ...; default 1, or the "
                         "scenario's sweep.seeds)")
-    w.add_argument("--seed", type=_count0, default=None, metavar="SEED",
+    w.add_argument("--seed", type=_whole(0), default=None, metavar="SEED",
                    help="first seed (default 0)")
     w.add_argument("--shapes", default=None, metavar="LIST", type=_shapes,
                    help="disturbance shapes drawn per run within each item's bound: some of "
@@ -148,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--engine", choices=("local", "ray"), default="local",
                    help="local: a process pool here (default); ray: a Ray cluster (pip "
                         "install \"vfnav[ray]\")")
-    w.add_argument("--workers", type=_count, default=None, metavar="N",
+    w.add_argument("--workers", type=_whole(1), default=None, metavar="N",
                    help="worker processes (local) or CPUs of the Ray cluster vfnav starts "
                         "(default: this machine's CPUs); 1 runs in this process")
     w.add_argument("--address", default=None, metavar="HOST:PORT",
@@ -178,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "into (default: <scenario name>-field.png here)")
     f.add_argument("--run", metavar="LABEL", default=None,
                    help="which run's curve and field (scenarios with several runs)")
-    f.add_argument("--dpi", type=_dpi, default=110,
+    f.add_argument("--dpi", type=_whole(*DPI_RANGE), default=110,
                    help=f"resolution of the image, dots per inch ({DPI_RANGE[0]} to "
                         f"{DPI_RANGE[1]})")
     e = sub.add_parser("export", help="convert a run folder's time series to MCAP or CSV",
@@ -239,24 +239,21 @@ def _key_value(text: str) -> tuple[str, str]:
     return key.strip(), value
 
 
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
+def _whole(lo: int, hi: int | None = None):
+    """An argparse type: a whole number in ``[lo, hi]`` (no upper limit when ``hi`` is None)."""
 
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+        if hi is not None and not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be from {lo} to {hi}, got {v}")
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {v}")
+        return v
 
-def _count0(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
-    return v
+    return parse
 
 
 def _shapes(text: str) -> list[str]:
@@ -271,17 +268,6 @@ def _shapes(text: str) -> list[str]:
 
 #: Resolutions ``vfnav field --dpi`` accepts (above it, a 7x6 inch image passes 100 Mpixel).
 DPI_RANGE = (20, 1200)
-
-
-def _dpi(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if not DPI_RANGE[0] <= v <= DPI_RANGE[1]:
-        raise argparse.ArgumentTypeError(f"must be from {DPI_RANGE[0]} to {DPI_RANGE[1]}, "
-                                         f"got {v}")
-    return v
 
 
 _EXPORT_EPILOG = """\
