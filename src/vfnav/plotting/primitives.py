@@ -339,10 +339,14 @@ def equal_3d(ax: Any, pts: np.ndarray) -> None:
     ax.set_ylim(lo[1] - pad[1], hi[1] + pad[1])
     ax.set_zlim(lo[2] - pad[2], hi[2] + pad[2])
     # equal scales, except that a flat axis is drawn at least a quarter as tall as the widest
-    ax.set_box_aspect(tuple(np.maximum(span + 2 * pad, 0.25 * np.max(span))))
+    box = np.maximum(span + 2 * pad, 0.25 * np.max(span))
+    ax.set_box_aspect(tuple(box))
     from matplotlib.ticker import MaxNLocator
 
-    ax.zaxis.set_major_locator(MaxNLocator(4))
+    # tick count in proportion to the axis' drawn length, so that short axes do not crowd
+    for axis, length in zip((ax.xaxis, ax.yaxis, ax.zaxis), box / np.max(box), strict=True):
+        n_ticks = max(2, int(round(6 * length)))
+        axis.set_major_locator(MaxNLocator(n_ticks, steps=[1, 2, 2.5, 5, 10]))
 
 
 def xyz_labels(ax: Any, dim: int) -> None:
@@ -355,9 +359,11 @@ def xyz_labels(ax: Any, dim: int) -> None:
     dim : int
         2 or 3.
     """
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    # 3D axes: pad the labels away from the tick labels, which sit at an angle there
+    pad = {"labelpad": 12} if _is3d(ax) else {}
+    ax.set_xlabel("x (m)", **pad)
+    ax.set_ylabel("y (m)", **pad)
     if dim == 3 and _is3d(ax):
-        ax.set_zlabel("z (m)")
+        ax.set_zlabel("z (m)", **pad)
     if not _is3d(ax):
         ax.set_aspect("equal", adjustable="datalim")
