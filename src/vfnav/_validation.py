@@ -22,12 +22,20 @@ __all__ = [
     "as_bool",
     "as_count",
     "MAX_POINTS",
+    "MAX_COORDINATE",
 ]
 
 #: Largest number of points (samples, vertices) a curve may be built with: beyond it the memory
 #: (tens of bytes per point and per index level) and the build time stop being reasonable for
 #: one curve, and such a request is far more likely a mistake (a unit slip in ``densify``).
 MAX_POINTS = 10_000_000
+
+
+#: Largest magnitude of a coordinate of a point: beyond about 1e154 the squared norms that every
+#: distance is computed from overflow to infinity (a distance of a point of n coordinates up to
+#: M from another is up to 2 M sqrt(n), its square 4 n M^2, finite for n up to 4e7 at M = 1e150).
+#: No robot works at such coordinates; such an input is refused, not computed into a silent zero.
+MAX_COORDINATE = 1e150
 
 
 def _not_a_number(x: Any) -> bool:
@@ -101,12 +109,16 @@ def as_points(p: Any, dim: int | None, name: str = "p") -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (..., dim)
-        Finite ``float64`` array.
+        Finite ``float64`` array, every coordinate of magnitude at most
+        :data:`MAX_COORDINATE`.
     """
     a = as_finite_array(p, name)
     if a.ndim == 0 or (dim is not None and a.shape[-1] != dim):
         want = f"(..., {dim})" if dim is not None else "(..., n)"
         raise expected(name, f"have shape {want}", a.shape)
+    if a.size and not np.abs(a).max() <= MAX_COORDINATE:
+        raise expected(name, f"have coordinates of magnitude at most {MAX_COORDINATE:g} (squared "
+                       "distances overflow beyond)", f"{float(np.abs(a).max()):.3g}")
     return a
 
 

@@ -32,6 +32,7 @@ from numba import carray, types
 from numba.extending import intrinsic
 
 from .._jit import njit, prange, run_parallel
+from .._validation import MAX_COORDINATE
 from ..curves import _segments
 from ..curves._base import DEFAULT_UNIQUE_RTOL
 from ..curves._kernels import closest_global, covers, search_setup, tape_views
@@ -420,10 +421,11 @@ def fast_kernel(field: Any, end_tol: float) -> PolylineKernel | NamedKernel | No
 
 @njit(cache=True)
 def _finite_rows(points):
-    """Whether every coordinate is finite."""
+    """Whether every coordinate is finite and at most ``MAX_COORDINATE`` in magnitude (the
+    numpy path then refuses the others with its error)."""
     for i in range(points.shape[0]):
         for a in range(points.shape[1]):
-            if not math.isfinite(points[i, a]):
+            if not abs(points[i, a]) <= MAX_COORDINATE:
                 return False
     return True
 
@@ -661,7 +663,7 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         """The field at one point ``x`` into ``out``; returns a status code."""
         n = x.shape[0]
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         table, floats, ints, pairs = _arrays(handle)
         points, vel, seg, u, work = _one_scratch(table, floats, ints, pairs)[:5]
@@ -778,7 +780,7 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
     def one(x, handle, out):
         """The field at one point ``x`` into ``out``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         table, floats, ints, pairs = _arrays(handle)
         buf = np.empty((3, n))
@@ -820,7 +822,7 @@ def _make_tape_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
     def one(x, handle, out):
         """The field at one point ``x`` into ``out``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         table, floats, ints, pairs = _arrays(handle)
         buf = np.empty((3, n))

@@ -286,8 +286,10 @@ def fig_distance(outcome: Any) -> Any:
     trs = _followers(outcome)
     unit = "rad (joint space)" if outcome.geometry.dim == 6 else "m"
     tail = [tr.D[tr.t >= 0.5 * tr.t[-1]] for tr in trs]
-    tail_max = max((float(np.nanmax(d)) for d in tail if len(d)), default=0.0)
-    top = max(float(np.nanmax(tr.D)) for tr in trs)
+    # (rows after a divergence are NaN: a tail of NaN alone has no maximum, and no zoom)
+    tail_max = max((float(np.nanmax(d)) for d in tail if np.any(np.isfinite(d))),
+                   default=np.inf)
+    top = max((float(np.nanmax(tr.D)) for tr in trs if np.any(np.isfinite(tr.D))), default=0.0)
     zoom = tail_max < 0.1 * top
     fig, axs = _subplots(2 if zoom else 1, 1, figsize=(8, 6 if zoom else 3.8),
                             squeeze=False)
@@ -300,7 +302,7 @@ def fig_distance(outcome: Any) -> Any:
         tc = outcome.metrics.get("time_to_converge") or 0.5 * trs[0].t[-1]
         ax.set_xlim(tc, trs[0].t[-1])
         after = [tr.D[tr.t >= tc] for tr in trs]
-        ymax = max(float(np.nanmax(d)) for d in after if len(d))
+        ymax = max((float(np.nanmax(d)) for d in after if np.any(np.isfinite(d))), default=top)
         b = _distance_bound(outcome)
         if b is not None and b < 3 * ymax:
             ymax = max(ymax, b)

@@ -132,6 +132,15 @@ class _SignalLog:
         return MappingProxyType({k: np.stack([r[k] for r in self.rows]) for k in keys})
 
 
+def _distance(diff: np.ndarray) -> float:
+    """``||diff||`` without overflow: a diverging state's squares overflow long before it does
+    (and ``pos - center`` that overflows is infinite, beyond every radius, without a warning)."""
+    big = float(np.max(np.abs(diff))) if diff.size else 0.0
+    if not 0.0 < big < np.inf:
+        return big
+    return big * float(np.linalg.norm(diff / big))
+
+
 def simulate(
     model: Model,
     policy: Policy,
@@ -346,8 +355,9 @@ def simulate(
             message = f"state became non-finite at t = {i * dt:g} s"
             nan_row(i * dt, x_new)
             break
-        pos = np.asarray(model.position(x_new), dtype=np.float64)
-        dist = float(np.linalg.norm(pos if center is None else pos - center))
+        with np.errstate(over="ignore"):
+            pos = np.asarray(model.position(x_new), dtype=np.float64)
+            dist = _distance(pos if center is None else pos - center)
         if dist > radius:
             reason = StopReason.DIVERGED
             where = "|position|" if center is None else "|position - divergence_center|"
