@@ -32,6 +32,11 @@ __all__ = ["Polyline", "PolylineGeometry"]
 #: Two consecutive points closer than this fraction of the curve's extent are one point.
 _REPEAT_RTOL = 1e-12
 
+#: A polyline whose largest coordinate exceeds this multiple of its extent is computed about
+#: its first vertex (:attr:`PolylineGeometry.origin`): the rounding of its geometry is then
+#: relative to the extent, not to the coordinates (1e3 keeps it within ~1e-13 of the extent).
+_LOCAL_ORIGIN_RATIO = 1e3
+
 #: A corner tangent made orthogonal to ``D`` shorter than this is degenerate (``D`` along the
 #: mean direction): the segment's direction is kept.
 _TANGENT_EPS = 1e-12
@@ -108,7 +113,7 @@ class PolylineGeometry:
     Attributes
     ----------
     vertices : numpy.ndarray, shape (N, n)
-        Vertices, in the units of the points.
+        Vertices minus :attr:`origin`, in the units of the points (the index is built on them).
     lengths : numpy.ndarray, shape (N_seg,)
         Segment lengths (``N_seg = N`` closed, ``N - 1`` open).
     cumulative : numpy.ndarray, shape (N_seg + 1,)
@@ -121,6 +126,9 @@ class PolylineGeometry:
     atol : float
         Absolute distance slack under which two minimizers are one distance (rounding,
         relative to the length), in the units of the points.
+    origin : numpy.ndarray, shape (n,), or None
+        The local origin of a polyline far from the origin (its first vertex), None for the
+        others: a kernel subtracts it from the query points before searching the index.
     """
 
     vertices: np.ndarray
@@ -129,6 +137,7 @@ class PolylineGeometry:
     directions: np.ndarray
     index: _segments.SegmentIndex
     atol: float
+    origin: np.ndarray | None = None
 
 
 class Polyline(Curve):
@@ -151,9 +160,18 @@ class Polyline(Curve):
 
     def __init__(self, vertices: np.ndarray, closed: bool) -> None:
         self._vertices = np.ascontiguousarray(vertices, dtype=np.float64)
-        self._index = _segments.build_index(self._vertices, bool(closed), grid=True)
-        nxt = np.roll(self._vertices, -1, axis=0) if closed else self._vertices[1:]
-        base = self._vertices if closed else self._vertices[:-1]
+        # Far from the origin (coordinates beyond _LOCAL_ORIGIN_RATIO times the extent), the
+        # geometry is computed about the first vertex: differences of nearby coordinates are
+        # exact there, whereas products of large ones lose the small segments' digits.
+        box = self._vertices.max(axis=0) - self._vertices.min(axis=0)
+        size = float(np.sqrt(np.sum(box * box)))
+        far = float(np.abs(self._vertices).max()) > _LOCAL_ORIGIN_RATIO * size
+        self._origin = self._vertices[0].copy() if far else None
+        local = self._vertices - self._origin if far else self._vertices
+        self._local = local
+        self._index = _segments.build_index(local, bool(closed), grid=True)
+        nxt = np.roll(local, -1, axis=0) if closed else local[1:]
+        base = local if closed else local[:-1]
         edges = nxt - base
         self._lengths = np.linalg.norm(edges, axis=-1)
         self._directions = edges / self._lengths[:, None]
@@ -161,8 +179,8 @@ class Polyline(Curve):
         self._atol = _DISTANCE_ATOL * max(1.0, float(self._cum[-1]))
         super().__init__(self._vertices.shape[1], (0.0, float(self._cum[-1])), closed, False,
                          samples=max(8, len(self._lengths)))
-        self._geometry = PolylineGeometry(self._vertices, self._lengths, self._cum,
-                                          self._directions, self._index, self._atol)
+        self._geometry = PolylineGeometry(local, self._lengths, self._cum, self._directions,
+                                          self._index, self._atol, self._origin)
 
     @classmethod
     def from_points(
@@ -271,7 +289,8 @@ class Polyline(Curve):
             ``(r, dr/ds, ...)``.
         """
         k, local = self._locate(self.wrap(np.asarray(s, dtype=np.float64)))
-        out = [self._vertices[k] + local[:, None] * self._directions[k]]
+        r = self._local[k] + local[:, None] * self._directions[k]
+        out = [r if self._origin is None else r + self._origin]
         if order >= 1:
             out.append(self._directions[k].copy())
         for _ in range(2, order + 1):
@@ -294,7 +313,7 @@ class Polyline(Curve):
         float
             ``kappa_max``, 1/units.
         """
-        v = self._vertices
+        v = self._local
         if self.closed:
             a, b, c = np.roll(v, 1, axis=0), v, np.roll(v, -1, axis=0)
         else:
@@ -460,7 +479,7 @@ class Polyline(Curve):
 
     def closest_unchecked(self, p: np.ndarray, t: float,
                           unique_rtol: float = DEFAULT_UNIQUE_RTOL) -> ClosestPoint:
-        q = np.ascontiguousarray(p.reshape(-1, self.dim))
+        q = self._to_local(p.reshape(-1, self.dim))
         res = _segments.closest(self._index, q, rtol=unique_rtol, atol=self._atol,
                                 max_candidates=MAX_CANDIDATES)
         return self._record(q, res, p.shape[:-1])
@@ -498,6 +517,7 @@ class Polyline(Curve):
         """
         q, s_prev, t, width, unique_rtol, lead = self._local_arguments(
             p, s_previous, t, window, unique_rtol)
+        q = self._to_local(q)
         center, half = self._window_segments(s_prev, width)
         res = _segments.closest_window(self._index, q, center, half,
                                        rtol=unique_rtol, atol=self._atol,
@@ -526,12 +546,19 @@ class Polyline(Curve):
         half = np.maximum((count + 1) // 2, 1)
         return (k_lo + count // 2).astype(np.int64), half.astype(np.int64)
 
+    def _to_local(self, q: np.ndarray) -> np.ndarray:
+        """Query points ``(m, n)`` relative to the local origin, C-contiguous."""
+        return np.ascontiguousarray(q if self._origin is None else q - self._origin)
+
     def _record(self, q: np.ndarray, res: Any, lead: tuple[int, ...]) -> ClosestPoint:
+        """The closest-point record of local queries ``q`` from a segment search's result."""
         seg, u = res.seg, res.u
         n = self.dim
         lengths = self._lengths[seg]
-        point = self._vertices[seg] + (u * lengths)[:, None] * self._directions[seg]
+        point = self._local[seg] + (u * lengths)[:, None] * self._directions[seg]
         vec = q - point
+        if self._origin is not None:
+            point = point + self._origin
         dist = _row_norm(vec)
         tan = self._corner_tangent(seg, u, vec, dist)
         # Padding: segment -1 and u NaN, so the arc length is NaN there too.
