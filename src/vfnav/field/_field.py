@@ -54,6 +54,16 @@ _SINGULAR_SUBDIVISIONS = 24
 #: (relative to the curve size) across it: a discontinuity, not a steep continuous change.
 _SINGULAR_JUMP_RTOL = 1e-6
 
+#: The local search (5.1) falls back to the global closest point where its distance exceeds
+#: the global one by more than this fraction of max(1, curve size): the hysteresis that keeps
+#: a branch at a crossing of a self-intersecting curve (both branches about as close) but
+#: leaves one that a jump or a stale parameter put the robot far from.
+_LOCAL_FALLBACK_RTOL = 0.1
+
+#: ``|r'|^2 Omega`` (3.16) within this fraction of ``|r'|^2 + |r''.D|`` of zero is zero to
+#: rounding: the point is a centre of curvature of its closest point (ds*/dx unbounded).
+_FOCAL_RTOL = 1e-12
+
 #: Consecutive polyline directions whose sum is shorter than this double back (wider than
 #: the corner tangent's own test, so the compiled path is never used where that test fires).
 _HAIRPIN_RTOL = 1e-6
@@ -105,9 +115,11 @@ class FieldRecord:
     unique : numpy.ndarray of bool, shape (...)
         Whether the closest point was unique (the point is in U).
     choice : numpy.ndarray of int, shape (...)
-        0 where the closest point of the global query is used; 1 where the point has several
-        closest points and the tie-break on the previous velocity chose another minimizer
-        (Section 3.3.1), whose parameter is then in ``s``.
+        0 where the closest point of the query made is used (global, or local for
+        :meth:`VectorField.evaluate_local`); 1 where the point has several closest points and
+        the tie-break on the previous velocity chose another minimizer (Section 3.3.1), whose
+        parameter is then in ``s``; 2 where the local search had lost its branch and the
+        global closest point replaced it (:meth:`VectorField.evaluate_local`).
     speed_ok : numpy.ndarray of bool, shape (...)
         False where ``||Phi_T|| >= v_r`` and the best-effort mode produced the value.
     """
@@ -309,6 +321,7 @@ class VectorField:
         # made by the first velocity() call (which compiles the kernels): one attribute lookup
         # instead of several on a path of about a microsecond.
         self._fast_one: tuple | None = None
+        self._shift = curve.geometry.origin if isinstance(curve, Polyline) else None
 
     def __getstate__(self) -> dict[str, Any]:
         """The state to copy or pickle, without the one-point call: its handle holds the
@@ -398,7 +411,9 @@ class VectorField:
         vec = self.curve.difference(q, x1)
         dist = _row_norm(vec)
         D0 = np.reshape(cp.distance, -1)[rows]
-        take = dist <= D0 + _TIE_RTOL * D0 + _TIE_ATOL * max(1.0, self.curve.extent)
+        # (the slack is relative to the extent alone: a curve far smaller than 1 has its ends
+        # apart by far less than _TIE_ATOL)
+        take = dist <= D0 + _TIE_RTOL * D0 + _TIE_ATOL * self.curve.extent
         if not np.any(take):
             return cp
         r = rows[take]
@@ -448,11 +463,25 @@ class VectorField:
         return (np.reshape(record.distance, -1) + rem <= tolerance).reshape(lead)
 
     def evaluate_local(self, p: Any, s_previous: Any, t: float = 0.0,
-                       window: float | None = None) -> FieldRecord:
+                       window: float | None = None, *, fallback: bool = True) -> FieldRecord:
         """The field with the closest point searched near a previous parameter (5.1).
 
         For self-intersecting curves: the warm start keeps the robot on its branch at a
         crossing. Feed the returned ``s`` back as the next ``s_previous``.
+
+        The thesis' search (5.1) never leaves its window, so a robot that jumps (or a stale
+        ``s_previous``, from another curve) stays on a wrong branch for good. With
+        ``fallback`` (the default) the global query is made too, and:
+
+        - where the local minimizer sits at its window's edge (the distance still decreases
+          beyond it), the window is moved once onto it, following the branch;
+        - where the local distance then exceeds the global one by more than
+          ``_LOCAL_FALLBACK_RTOL`` (a tenth) of the curve's size, the global closest point is
+          used, and the record's ``choice`` is 2 there.
+
+        The margin is the hysteresis: at a crossing of a self-intersecting curve both branches
+        are about as close, so the robot keeps its branch; only a branch farther than the
+        margin from the robot is left.
 
         Parameters
         ----------
@@ -464,6 +493,8 @@ class VectorField:
             Time, s.
         window : float, optional
             Half width of the search window in the curve's parameter.
+        fallback : bool
+            Recover from a lost branch as above; False gives the plain search (5.1).
 
         Returns
         -------
@@ -472,7 +503,44 @@ class VectorField:
         """
         # The curve's query checks p, s_previous, t and window (its public boundary).
         cp = self.curve.closest_local(p, s_previous, t, window=window)
-        return self.from_closest(np.asarray(p, dtype=np.float64), float(t), cp)
+        p = np.asarray(p, dtype=np.float64)
+        t = float(t)
+        used_global = None
+        if as_bool(fallback, "fallback"):
+            cp, used_global = self._local_fallback(p, t, cp, window)
+        rec = self.from_closest(p, t, cp)
+        if used_global is not None and np.any(used_global):
+            rec.choice[used_global.reshape(rec.choice.shape)] = 2
+        return rec
+
+    def _local_fallback(self, p: np.ndarray, t: float, cp: ClosestPoint, window: float | None
+                        ) -> tuple[ClosestPoint, np.ndarray]:
+        """The local result ``cp`` with its window moved where it ended at its edge and the
+        global query's result where the local one is farther by the margin (flat mask)."""
+        n = self.dim
+        g = self.curve.closest_unchecked(p, t)
+        if not self.curve.closed:
+            g = self._prefer_first_end(p, t, g)
+        size = max(1.0, self.curve.extent)
+        lead = np.shape(cp.distance)
+        flat = _flat_closest(cp)
+        D_l = flat["distance"]
+        D_g = np.reshape(g.distance, -1)
+        tol = _TIE_RTOL * D_g + _TIE_ATOL * size
+        # Closer elsewhere: is the local minimizer at its window's edge? A search about it
+        # finds a closer point of its branch if so (at a minimizer it finds the same point).
+        rows = np.nonzero(D_l > D_g + tol)[0]
+        if len(rows):
+            q = np.reshape(p, (-1, n))[rows]
+            moved = _flat_closest(self.curve.closest_local(q, flat["s"][rows], t,
+                                                           window=window))
+            better = moved["distance"] < D_l[rows] - tol[rows]
+            _replace_rows(flat, rows[better], moved, better)
+        take = D_l > D_g + _LOCAL_FALLBACK_RTOL * size
+        if np.any(take):
+            _replace_rows(flat, np.nonzero(take)[0], _flat_closest(g), take)
+        return ClosestPoint(**{name: a.reshape(lead + a.shape[1:]) for name, a in flat.items()}
+                            ), take
 
     def velocity(self, p: Any, t: float = 0.0, previous: Any = None) -> np.ndarray:
         """The field ``Phi(x, t)`` (3.30).
@@ -509,15 +577,18 @@ class VectorField:
                 (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
             # The compiled path. Its kernels accept float64 C-contiguous arrays only (numba
             # raises TypeError for others: they take the numpy path, which converts them);
-            # the shape is checked here, finiteness in the kernel.
+            # the shape is checked here, finiteness in the kernel. A polyline far from the
+            # origin is searched about its local origin (``geometry.origin``): the points are
+            # shifted first (the field itself is invariant under the shift).
             try:
                 if p.__class__ is np.ndarray and p.shape == one[1]:
                     out = np.empty(one[2])
-                    if one[0](p, one[3], out) == 0:
+                    if one[0](p if self._shift is None else p - self._shift, one[3], out) == 0:
                         return out
                 else:
                     q = p if p.__class__ is np.ndarray else _as_float_array(p)
                     if q is not None and q.ndim > 1 and q.shape[-1] == one[2]:
+                        q = q if self._shift is None else q - self._shift
                         out = self._fast.velocity_batch(np.ascontiguousarray(
                             q.reshape(-1, one[2]), dtype=np.float64))
                         if out is not None:
@@ -725,6 +796,14 @@ class VectorField:
         closest point is an end of an open curve, a central difference in which every perturbed
         point keeps the closest point on the branch of ``s*``.
 
+        Where the field has no derivative, ``J`` is 0: where the closest point is not unique
+        (the record's ``unique`` is False; ``Phi`` jumps between the minimizers' fields, and
+        at a circle's centre ``ds*/dx`` is unbounded), and where the point is a centre of
+        curvature of its closest point (``Omega = 0`` in (3.16), the end of a singular
+        branch such as the ellipse's ``(a - b^2/a, 0)``). A controller that feeds ``J``
+        forward ((4.3), (4.9)) gets no feed-forward term there and follows ``Phi`` alone for
+        that step; ``time_derivative`` is 0 there too.
+
         Parameters
         ----------
         p : array_like, shape (..., n)
@@ -858,6 +937,12 @@ class VectorField:
                     J[rows] = Jf
                 if want_t:
                     dt[rows] = dtf
+            # No derivative where the closest point is not unique (Phi jumps there).
+            several = ~np.reshape(rec.unique, -1)
+            if want_x:
+                J[several] = 0.0
+            if want_t:
+                dt[several] = 0.0
         if not self.curve.time_varying:
             dt = np.zeros((m, n))
         return (None if J is None else J.reshape(lead + (n, n)),
@@ -899,7 +984,12 @@ class VectorField:
         T0 = d1 / sp[:, None]
         f = self._forward(q, t, s, Dv, T0)
         D, nhat, T, G, H = f.D, f.nhat, f.T, f.G, f.H
-        omega = sp**2 - np.sum(d2 * Dv, axis=-1)             # |r'|^2 Omega (3.16)
+        bend = np.sum(d2 * Dv, axis=-1)
+        omega = sp**2 - bend                                   # |r'|^2 Omega (3.16)
+        # x at a centre of curvature of x* (Omega = 0 to rounding): ds*/dx is unbounded, the
+        # field has no derivative there; those rows get 0 (see jacobian).
+        focal = np.abs(omega) <= _FOCAL_RTOL * (sp**2 + np.abs(bend))
+        omega = np.where(focal, 1.0, omega)
         ds_dx = d1 / omega[:, None]                            # (3.15) in any parameter
         k = (n if want_x else 0) + (1 if want_t else 0)
         ds = np.zeros((m, k))
@@ -994,6 +1084,7 @@ class VectorField:
                                 dvel)
         else:
             dvel = eta[:, None, None] * dphi_s
+        dvel[focal] = 0.0
         J = dvel[:, :, :n] if want_x else None
         dt = dvel[:, :, -1] if want_t else None
         return J, dt
@@ -1085,6 +1176,27 @@ class VectorField:
         if not np.isfinite(margin) or margin < 0:
             raise expected("margin", "be >= 0", margin)
         return _singular_set_2d(self.curve, int(resolution), margin)
+
+
+def _flat_closest(cp: ClosestPoint) -> dict[str, np.ndarray]:
+    """The fields of a closest-point record as copies with one leading axis."""
+    m = int(np.size(cp.distance))
+    nd = np.ndim(cp.distance)
+    return {name: np.array(getattr(cp, name), copy=True).reshape(
+        (m,) + np.shape(getattr(cp, name))[nd:]) for name in ClosestPoint.__dataclass_fields__}
+
+
+def _replace_rows(flat: dict[str, np.ndarray], rows: np.ndarray, src: dict[str, np.ndarray],
+                  pick: np.ndarray) -> None:
+    """``flat[name][rows] = src[name][pick]`` for every field (candidate lists NaN-padded)."""
+    for name, a in flat.items():
+        val = src[name][pick]
+        if name == "candidates" and val.shape[-1] != a.shape[-1]:
+            k = max(val.shape[-1], a.shape[-1])
+            a = flat[name] = np.concatenate([a, np.full((len(a), k - a.shape[-1]), np.nan)],
+                                            axis=-1)
+            val = np.concatenate([val, np.full((len(val), k - val.shape[-1]), np.nan)], axis=-1)
+        a[rows] = val
 
 
 def _doubles_back(curve: Curve) -> bool:
