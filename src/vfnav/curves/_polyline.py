@@ -148,6 +148,11 @@ class Polyline(Curve):
     samples of a smooth curve: minimizers on adjacent segments are one branch, and the
     tangent at a vertex minimizer is the one of the rounded corner (orthogonal to ``D``).
 
+    A polyline far from the origin (coordinates beyond ``1e3`` times its extent, such as a
+    map frame's) is computed about its first vertex, so that its closest points are exact
+    relative to its extent, not to its coordinates; points and vertices stay in the frame
+    they were given in.
+
     Use :meth:`from_points` to build one.
 
     Parameters
