@@ -129,8 +129,9 @@ def test_jacobian_at_the_ellipse_centre_of_curvature_is_zero_not_nan():
 
 @pytest.mark.parametrize("p", [[1e-3, 0.0], [0.3, -0.2], [2.0, 0.5]])
 def test_jacobian_off_the_singular_points_still_matches_finite_differences(p):
-    # Central differences, h = 1e-7: truncation ~ h^2 |Phi'''| and rounding ~ eps / h, both
-    # below 1e-6 relative to |J| at these points (|J| <= ~1e3 at 1e-3 from the centre).
+    # Central differences, h = 1e-7: rounding ~ eps |Phi| / h ~ 2e-9 and truncation
+    # h^2 |d3 Phi|, at most 1e-14 * 1e9 = 1e-5 against |J| ~ 1e3 at 1e-3 from the centre
+    # (1e-8 relative): both far below the rtol of 1e-5 (atol 1e-6 of max |J|).
     f = VectorField(curves.named("circle", radius=1.0), speed=1.0)
     p = np.array(p)
     J = f.jacobian(p)
@@ -150,6 +151,8 @@ def test_local_search_recovers_the_global_point_after_a_jump_across_the_ellipse(
     plain = f.evaluate_local(p, s_before, fallback=False)
     assert float(plain.distance) > 4.0           # the thesis' search stays on its branch
     rec = f.evaluate_local(p, s_before)
+    # The exact distance, 0.2, to rounding of O(1) values (1e-12); the same record as the
+    # global query's.
     np.testing.assert_allclose(rec.distance, 0.2, rtol=1e-12)
     np.testing.assert_allclose(rec.velocity, f.evaluate(p).velocity, atol=1e-12)
     assert int(rec.choice) == 2
@@ -161,6 +164,7 @@ def test_local_search_with_a_stale_parameter_from_another_curve_gives_the_right_
     f = VectorField(curves.named("circle", radius=3.0), speed=1.0)
     p = np.array([3.5, 0.0])
     rec = f.evaluate_local(p, 30.0 - 3 * np.pi)
+    # The exact closest point (3, 0), to rounding of O(1) values.
     np.testing.assert_allclose(rec.point, [3.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(rec.distance, 0.5, rtol=1e-12)
 
@@ -174,7 +178,8 @@ def test_local_search_at_its_window_edge_follows_the_branch():
     plain = f.evaluate_local(p, 0.5, fallback=False)
     rec = f.evaluate_local(p, 0.5)
     g = f.evaluate(p)
-    assert float(plain.distance) > float(g.distance) + 1e-3
+    assert float(plain.distance) > float(g.distance) + 1e-3   # (the plain search stops short)
+    # The branch's own minimizer is the global one here: equal to rounding.
     np.testing.assert_allclose(rec.distance, g.distance, rtol=1e-12)
     assert int(rec.choice) == 0                  # the branch followed, not the fallback
 
@@ -187,12 +192,14 @@ def test_local_search_keeps_its_branch_at_the_lemniscate_crossing():
     at_origin = np.nonzero(np.linalg.norm(pts, axis=-1) < 1e-9)[0]
     assert len(at_origin) == 2                   # the two branches through the crossing
     s_a, s_b = s[at_origin]
-    # On branch B, 0.05 past the crossing: B is at distance 0, branch A about 0.05 sin(angle).
+    # On branch B, 0.05 past the crossing: B is at distance 0, branch A (crossing B at 86.6
+    # degrees) at about 0.05 sin(86.6 deg) = 0.0499, up to the curvature of both over 0.05.
     ds = 0.05 / np.linalg.norm(c.evaluate(np.array([s_b]), 0.0, 1)[1][0])
     p = c.point(np.array(s_b + ds))
     rec = f.evaluate_local(p, s_a)
     assert float(f.evaluate(p).distance) < 1e-9
-    assert 0.005 < float(rec.distance) < 0.06    # still branch A
+    assert 0.045 < float(rec.distance) < 0.051   # still branch A
+    # ... with its foot within about 0.05 of the crossing along A (|r'| ~ 1 there: 0.1 in s).
     assert abs(float(rec.s) - s_a) < 0.1 and int(rec.choice) == 0
 
 
@@ -214,6 +221,7 @@ def test_polyline_far_from_the_origin_with_tiny_segments_gives_exact_closest_poi
         rec = f.evaluate(q)
         ref = _brute_distance(c.vertices, True, q)
         assert abs(float(rec.distance) - ref) <= _closest_tolerance(c.extent, ref)
+        # unit tangent and |Phi| = v_r to 1e-12 (the brief; rounding is ~1e-16)
         assert abs(np.linalg.norm(rec.tangent) - 1.0) <= 1e-12
         assert abs(np.linalg.norm(f.velocity(q)) - 1.0) <= 1e-12
 
@@ -234,7 +242,7 @@ def _far_polylines(draw):
     return offset + np.cumsum(steps, axis=0), draw(st.booleans()), seed
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=_far_polylines())
 def test_property_far_and_degenerate_polylines_closest_norm_and_batch(case):
     V, closed, seed = case
@@ -253,6 +261,7 @@ def test_property_far_and_degenerate_polylines_closest_norm_and_batch(case):
     for i in range(len(q)):
         ref = _brute_distance(c.vertices, closed, q[i])
         assert abs(float(rec.distance[i]) - ref) <= _closest_tolerance(c.extent, ref)
+    # Unit tangents and |Phi| = v_r to 1e-12 (the brief; rounding of O(1) values is ~1e-16).
     np.testing.assert_allclose(np.linalg.norm(rec.tangent, axis=-1), 1.0, rtol=0, atol=1e-12)
     speed = np.linalg.norm(rec.velocity, axis=-1)
     if closed:
@@ -263,6 +272,8 @@ def test_property_far_and_degenerate_polylines_closest_norm_and_batch(case):
         assert np.all(speed <= 1.5 * (1 + 1e-12))
         away = c.length() - np.asarray(rec.s) > f.stop_distance * (1 + 1e-9)
         np.testing.assert_allclose(speed[away], 1.5, rtol=1e-12)
+    # Batch, single calls and the numpy record agree to rounding of O(v_r) values (1e-12 of
+    # v_r = 1.5): the compiled path and numpy compute the same formulas.
     batch = f.velocity(q)
     single = np.stack([f.velocity(x) for x in q])
     np.testing.assert_allclose(batch, single, rtol=0, atol=1.5e-12)
