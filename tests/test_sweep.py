@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -142,6 +143,74 @@ def test_ray_engine_gives_the_same_result_file(local_run: Path, tiny: Path, tmp_
     import pandas as pd
 
     assert len(pd.read_parquet(out / "results.parquet")) == 4
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_ray_engine_on_an_external_cluster(local_run: Path, tiny: Path) -> None:
+    # A Ray head node started here as its own processes (`ray start --head --block`, a new
+    # session so that its raylet, GCS and workers share its process group), bound to
+    # 127.0.0.1 on a free port with its own temporary folder; the real `vfnav sweep` command
+    # joins it with --address. Stopped by that process group only (never `ray stop`, which
+    # stops every Ray process on the machine). RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 keeps the
+    # head on the loopback interface (without it Ray advertises the machine's address and
+    # listens on all interfaces; see sweep._engine_ray).
+    pytest.importorskip("ray")
+    import tempfile
+
+    ray_cli = Path(sys.executable).with_name("ray")
+    assert ray_cli.is_file(), f"the ray command is missing beside {sys.executable}"
+    # short: Ray's socket paths under it must stay below the 107 characters of AF_UNIX
+    tmp = Path(tempfile.mkdtemp(prefix="vfray", dir="/tmp"))
+    port = _free_port()
+    env = {**os.environ, "PYTHONPATH": SRC, "RAY_USAGE_STATS_ENABLED": "0",
+           "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+    head_log = open(tmp / "head.log", "w")
+    head = subprocess.Popen(
+        [str(ray_cli), "start", "--head", "--block", "--node-ip-address", "127.0.0.1",
+         "--port", str(port), "--num-cpus", "1", "--include-dashboard", "false",
+         "--disable-usage-stats", "--object-store-memory", str(100 * 2**20),
+         "--temp-dir", str(tmp / "ray")],
+        env=env, stdout=head_log, stderr=subprocess.STDOUT, start_new_session=True)
+    out = tmp / "camp"
+    try:
+        deadline = time.monotonic() + 180      # the head takes seconds, minutes when loaded
+        while "Ray runtime started" not in (tmp / "head.log").read_text():
+            assert head.poll() is None and time.monotonic() < deadline, \
+                (tmp / "head.log").read_text()[-3000:]
+            time.sleep(0.5)
+        argv = [sys.executable, "-m", "vfnav.cli", "sweep", str(tiny), *ARGS, "--out",
+                str(out), "--engine", "ray", "--address", f"127.0.0.1:{port}", "--quiet"]
+        # the command itself, not this test, keeps its driver on the loopback interface
+        sweep_env = {k: v for k, v in env.items() if k != "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"}
+        proc = subprocess.run(argv, env=sweep_env, capture_output=True, text=True, timeout=600)
+        assert head.poll() is None, (tmp / "head.log").read_text()[-3000:]
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        # the same bytes as the local engine's file for the same seeds: same rows, same order
+        assert (out / "results.parquet").read_bytes() == \
+            (local_run / "results.parquet").read_bytes()
+    finally:
+        if head.poll() is None:
+            os.killpg(head.pid, signal.SIGTERM)
+            try:
+                head.wait(30)
+            except subprocess.TimeoutExpired:
+                os.killpg(head.pid, signal.SIGKILL)
+                head.wait(10)
+        head_log.close()
+        # whatever of the head's group outlived it (a worker that ignored SIGTERM)
+        try:
+            os.killpg(head.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def test_resume_after_a_killed_campaign_runs_only_what_is_left(tiny: Path,

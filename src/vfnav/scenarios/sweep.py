@@ -902,33 +902,69 @@ def _engine_local(tasks: Sequence[SweepTask], workers: int,
         ex.shutdown(wait=True, cancel_futures=True)
 
 
+#: Ray's switch that keeps a cluster on this machine on the loopback interface (see
+#: :func:`_engine_ray`).
+_RAY_LOOPBACK = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+def _loopback_host(address: str | None) -> bool:
+    """True for no address (a cluster started here) or one on 127.0.0.1 / localhost."""
+    if not address:
+        return True
+    host = address.split("://")[-1].rsplit(":", 1)[0].strip("[]")
+    return host in ("127.0.0.1", "localhost", "::1")
+
+
 def _engine_ray(tasks: Sequence[SweepTask], workers: int, address: str | None,
                 on_row: Callable[[dict[str, Any]], None]) -> None:
-    """Runs as Ray tasks: on the cluster at ``address``, or on a local one started here."""
+    """Runs as Ray tasks: on the cluster at ``address``, or on a local one started here.
+
+    On Linux Ray replaces 127.0.0.1 by the machine's routable address and its servers listen
+    on every interface, unless it runs as a one-machine cluster (``RAY_ENABLE_WINDOWS_OR_OSX_
+    CLUSTER=0``, read at import by this process and by the processes Ray starts). For a
+    cluster started here, or one at a loopback address, that switch is set for the duration
+    of the campaign, so that the local cluster listens on 127.0.0.1 only and the driver
+    registers as 127.0.0.1 like the head it joins.
+    """
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    loopback = _loopback_host(address)
+    saved = os.environ.get(_RAY_LOOPBACK)
+    if loopback:
+        os.environ[_RAY_LOOPBACK] = "0"
     try:
         import ray
+        from ray._private import ray_constants
     except ImportError:
         raise ScenarioError([("--engine", 'ray needs the ray package: pip install '
                                           '"vfnav[ray]"')]) from None
-    if address:
-        ray.init(address=address, log_to_driver=False)
-    else:
-        ray.init(num_cpus=workers, include_dashboard=False, _node_ip_address="127.0.0.1",
-                 log_to_driver=False)
+    saved_constant = ray_constants.ENABLE_RAY_CLUSTER
+    if loopback:               # ray imported earlier in this process read the variable then
+        ray_constants.ENABLE_RAY_CLUSTER = False
     try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(execute_run)
-        todo = list(tasks)
-        n_cpu = max(1, int(ray.cluster_resources().get("CPU", workers)))
-        pending: list[Any] = []
-        while todo or pending:
-            while todo and len(pending) < 2 * n_cpu:
-                pending.append(remote.remote(todo.pop(0)))
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                on_row(ray.get(ref))
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False,
+                     _node_ip_address="127.0.0.1", log_to_driver=False)
+        try:
+            remote = ray.remote(num_cpus=1, max_retries=0)(execute_run)
+            todo = list(tasks)
+            n_cpu = max(1, int(ray.cluster_resources().get("CPU", workers)))
+            pending: list[Any] = []
+            while todo or pending:
+                while todo and len(pending) < 2 * n_cpu:
+                    pending.append(remote.remote(todo.pop(0)))
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    on_row(ray.get(ref))
+        finally:
+            ray.shutdown()
     finally:
-        ray.shutdown()
+        ray_constants.ENABLE_RAY_CLUSTER = saved_constant
+        if saved is None:
+            os.environ.pop(_RAY_LOOPBACK, None)
+        else:
+            os.environ[_RAY_LOOPBACK] = saved
 
 
 # ----------------------------------------------------------------------------- run
