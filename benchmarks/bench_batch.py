@@ -11,7 +11,8 @@ process, medians of the repeats, compiled kernels warmed up first:
 
 A robot-step is one integration step of one robot (with the controller run at its rate).
 Targets of issue 22 on a 2-core machine: 1e6 robot-steps/s for the integrators, 2e5 for the
-quadcopters. The load average is printed: the machine is shared, so wall times are inflated.
+quadcopters. The load average is printed: the machine is shared, so wall times are inflated;
+the robot-steps per CPU-second (process CPU time, both threads) depend less on other jobs.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import os
 import sys
 import time
 
+import numba
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "src"))
@@ -29,13 +31,15 @@ from vfnav import VectorField, control, curves, gains, sim  # noqa: E402
 from vfnav.sim.batch import simulate_batch  # noqa: E402
 
 
-def _median_time(fn, repeats: int) -> float:
-    times = []
+def _median_time(fn, repeats: int) -> tuple[float, float]:
+    """Medians of the wall time and of the process CPU time (all threads) of ``fn``, s."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall)), float(np.median(cpu))
 
 
 def integrators(K: int, steps: int, repeats: int) -> dict:
@@ -49,11 +53,11 @@ def integrators(K: int, steps: int, repeats: int) -> dict:
     dt = 0.01
     simulate_batch(model, ctl, X0[:8], 5 * dt, dt=dt)            # warm-up
     sim.simulate(model, ctl.policy(), X0[0], 5 * dt, dt=dt)
-    tb = _median_time(lambda: simulate_batch(model, ctl, X0, steps * dt, dt=dt), repeats)
-    ts = _median_time(lambda: sim.simulate(model, ctl.policy(), X0[0], steps * dt, dt=dt),
-                      repeats)
+    tb, cb = _median_time(lambda: simulate_batch(model, ctl, X0, steps * dt, dt=dt), repeats)
+    ts, _ = _median_time(lambda: sim.simulate(model, ctl.policy(), X0[0], steps * dt, dt=dt),
+                         repeats)
     return {"case": f"single integrator, polyline N=1000, K={K}", "batch": K * steps / tb,
-            "single": steps / ts}
+            "batch_cpu": K * steps / cb, "single": steps / ts}
 
 
 def quadcopters(K: int, steps: int, repeats: int) -> dict:
@@ -65,12 +69,12 @@ def quadcopters(K: int, steps: int, repeats: int) -> dict:
     dt, cdt = 0.005, 0.01
     simulate_batch(model, ctl, X0[:8], 2 * cdt, dt=dt, control_dt=cdt)   # warm-up
     sim.simulate(model, ctl.policy(), X0[0], 2 * cdt, dt=dt, control_dt=cdt)
-    tb = _median_time(lambda: simulate_batch(model, ctl, X0, steps * dt, dt=dt,
-                                             control_dt=cdt), repeats)
-    ts = _median_time(lambda: sim.simulate(model, ctl.policy(), X0[0], steps * dt, dt=dt,
-                                           control_dt=cdt), repeats)
+    tb, cb = _median_time(lambda: simulate_batch(model, ctl, X0, steps * dt, dt=dt,
+                                                 control_dt=cdt), repeats)
+    ts, _ = _median_time(lambda: sim.simulate(model, ctl.policy(), X0[0], steps * dt, dt=dt,
+                                              control_dt=cdt), repeats)
     return {"case": f"quadcopter, knot (compiled controller), K={K}",
-            "batch": K * steps / tb, "single": steps / ts}
+            "batch": K * steps / tb, "batch_cpu": K * steps / cb, "single": steps / ts}
 
 
 def main() -> None:
@@ -79,10 +83,15 @@ def main() -> None:
     a = ap.parse_args()
     reps = 1 if a.quick else 5
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
-    for r in (integrators(2000 if a.quick else 10000, 100, reps),
-              quadcopters(200 if a.quick else 2000, 100, reps)):
-        print(f"{r['case']}: batch {r['batch']:.3g} robot-steps/s, single run "
-              f"{r['single']:.3g} steps/s, ratio {r['batch'] / r['single']:.1f}x")
+    cases = (lambda: integrators(2000 if a.quick else 10000, 100, reps),
+             lambda: quadcopters(200 if a.quick else 2000, 100, reps))
+    for case in cases:
+        load = os.getloadavg()[0]
+        r = case()
+        print(f"{r['case']}: batch {r['batch']:.3g} robot-steps/s ({r['batch_cpu']:.3g} per "
+              f"CPU-second of the {numba.get_num_threads()} threads), single run "
+              f"{r['single']:.3g} steps/s, ratio {r['batch'] / r['single']:.1f}x "
+              f"(load average {load:.2f} at the start)")
 
 
 if __name__ == "__main__":
