@@ -113,6 +113,43 @@ def test_navigator_states_and_stop_outputs():
         vros.Navigator(scenarios.load("manipulator-circle"))
 
 
+#: An open polyline (3.1 m of arc) for the `finished` mode: a single integrator starts 0.3 m
+#: beside its first end and stops at the final end (3, 0.5).
+OPEN_LINE = """\
+name: open-line
+curve: {type: points, points: [[0.0, 0.0], [1.0, 0.0], [2.0, 0.5], [3.0, 0.5]], closed: false}
+robot: {type: single_integrator, dim: 2}
+field: {speed: 1.0, gain: {type: atan, k_f: 1.0}}
+controller: {type: velocity}
+initial: {position: [0.0, 0.3]}
+time: {duration: 8.0, control_rate: 50, substeps: 1}
+convergence: {distance: 0.01}
+outputs: {animation: false}
+"""
+OPEN_END = np.array([3.0, 0.5])
+
+
+def test_navigator_finished_at_the_end_of_an_open_curve(tmp_path):
+    # Euler steps of the commands at the node's 50 Hz: the robot follows, slows in the stop
+    # ramp (never `blocked` there), and from the first `finished` cycle on gets zero commands
+    # (stop output) and stays within the settle tolerance (0.01 m, the scenario's convergence
+    # distance) of the end point
+    path = tmp_path / "open.yaml"
+    path.write_text(OPEN_LINE)
+    nav = vros.Navigator(scenarios.load(path))
+    assert nav.finish_tolerance == 0.01
+    x, dt, modes, speeds = np.array([0.0, 0.3]), 0.02, [], []
+    for k in range(400):
+        out = nav.command(k * dt, x)
+        modes.append(out.mode)
+        speeds.append(float(np.linalg.norm(out.twist[0])))
+        x = x + dt * out.u
+    first = modes.index("finished")
+    assert set(modes[:first]) == {"following"} and set(modes[first:]) == {"finished"}
+    assert speeds[first - 1] > 0.0 and not any(speeds[first:])
+    assert np.linalg.norm(x - OPEN_END) <= 0.01
+
+
 def test_navigator_mode_contouring_near_an_obstacle():
     # quad-obstacles: 5 cm above the first sphere the navigation field contours it (D_o well
     # inside its D_in); far from every obstacle it follows the curve
@@ -432,6 +469,30 @@ def test_stale_odometry_stops_the_robot(master, rig):
     late = ct > silent + timeout + 0.25
     assert late.sum() > 10 and np.all(speed[late] == 0.0)
     assert summary["modes"].get("stale", 0) > 10
+
+
+@needs_ros
+def test_open_curve_finished_stops_the_robot(master, rig):
+    scn = master["tmp"] / "open-line.yaml"
+    scn.write_text(OPEN_LINE)
+    # 3.1 m at 1 m/s and the stop ramp: `finished` after about 5.4 s of commands (the
+    # Navigator test above); the robot runs 9 s
+    r = rig(scn, sim_args=["--start", "0.0", "0.3"], duration=9.0)
+    rec, summary = r.wait()
+    assert summary["modes"].get("finished", 0) > 25, summary["modes"]   # > 0.5 s of it
+    assert summary["modes"].get("blocked", 0) == 0
+    ct, cu, t, P = rec["cmd_t"], rec["cmd_u"], rec["t"], rec["position"]
+    speed = np.linalg.norm(cu, axis=1)
+    moving = np.nonzero(speed > 0.0)[0]          # the first commands may be `waiting` stops
+    assert len(moving) > 100
+    tail = np.arange(moving[-1] + 1, len(ct))      # after the last non-zero command
+    assert len(tail) > 25 and np.all(speed[tail] == 0.0)
+    # stopped: the simulated robot holds still once the zero commands arrive
+    still = t > ct[tail[0]] + 0.05
+    assert still.sum() > 10 and np.ptp(P[still], axis=0).max() == 0.0
+    # where: within the settle tolerance (0.01 m) of the end point, plus what a late cycle
+    # lets the robot roll at the ramp's speed there (below 0.07 m/s for STALL = 0.2 s: 1.4 cm)
+    assert np.linalg.norm(P[-1] - OPEN_END) <= 0.01 + 0.07 * STALL
 
 
 @needs_ros

@@ -63,11 +63,16 @@ SUPPORTED_ROBOTS = {"single_integrator": "integrator", "unicycle": "differential
 #: old or not finite, stop output), ``following`` (converging to / along the curve),
 #: ``contouring`` (the navigation field contours an obstacle), ``blocked`` (the field is
 #: nearly zero away from the end of the curve, e.g. between obstacles), ``finished`` (at the
-#: final end of an open curve, where the field's stop ramp brings the robot to rest).
+#: final end of an open curve, where the field's stop ramp brings the robot to rest:
+#: :meth:`vfnav.VectorField.finished` within the scenario's convergence distance; the node
+#: publishes the stop output there).
 MODES = ("waiting", "stale", "following", "contouring", "blocked", "finished")
 
-#: ``||field|| < SLOW_FRACTION * v_r`` counts as stopped (for ``blocked`` and ``finished``).
+#: ``||field|| < SLOW_FRACTION * v_r`` counts as stopped (for ``blocked``).
 SLOW_FRACTION = 0.05
+#: Settle tolerance (m) of ``finished`` (:meth:`vfnav.VectorField.finished`) when the
+#: scenario's ``convergence.distance`` is not a number (``bound``).
+FINISH_TOLERANCE = 0.01
 #: Largest number of points accepted in a curve message (a guard against huge messages).
 MAX_POINTS = 100_000
 #: Largest length of a ``PathEq`` formula, characters.
@@ -491,6 +496,9 @@ class Navigator:
         self._obstacles = (_obstacles.ObstacleSet([R.build_obstacle(o) for o in specs])
                            if specs else None)
         self.speed = float(rc.field.speed)
+        dist = scenario.convergence.distance
+        #: Settle tolerance of the ``finished`` mode, m.
+        self.finish_tolerance = float(dist) if not isinstance(dist, str) else FINISH_TOLERANCE
         self.thrust_max = getattr(rc.controller, "thrust_max", None)
         self.curve: Any = None
         self.field: Any = None
@@ -619,7 +627,7 @@ class Navigator:
         Parameters
         ----------
         mode : str
-            ``waiting`` or ``stale``.
+            ``waiting``, ``stale`` or ``finished``.
 
         Returns
         -------
@@ -668,7 +676,13 @@ class Navigator:
         closest = np.full(3, np.nan)
         if s is not None and np.isfinite(float(np.asarray(s))):
             closest = _pad3(np.asarray(self.curve.point(float(np.asarray(s))), dtype=np.float64))
-        mode = self._mode(t, x, float(np.linalg.norm(phi)), s)
+        end = self._end_record(t, x)
+        if end is not None and bool(np.all(self.field.finished(end, self.finish_tolerance, t))):
+            # at the final end of an open curve: the stop output, with the cycle's diagnostics
+            stop = self.stop_command("finished")
+            return Output(stop.u, stop.twist, stop.wheels, stop.thrust, stop.body_rates,
+                          "finished", D, closest, _pad3(phi))
+        mode = self._mode(t, x, float(np.linalg.norm(phi)), end)
         z3 = np.zeros(3)
         if self.kind == "single_integrator":
             return Output(u, (_pad3(u), z3), None, None, None, mode, D, closest, _pad3(phi))
@@ -681,13 +695,18 @@ class Navigator:
                           mode, D, closest, _pad3(phi))
         return Output(u, None, None, float(u[0]), u[1:4].copy(), mode, D, closest, _pad3(phi))
 
-    def _mode(self, t: float, x: np.ndarray, phi_norm: float, s: Any) -> str:
+    def _end_record(self, t: float, x: np.ndarray) -> Any:
+        """The field's record at the robot on an open curve (for
+        :meth:`vfnav.VectorField.finished` and the stop ramp), else None."""
+        if self.curve.closed or getattr(self.field, "finished", None) is None:
+            return None
+        return self.field.evaluate(np.asarray(self.model.position(x), dtype=np.float64), t)
+
+    def _mode(self, t: float, x: np.ndarray, phi_norm: float, end: Any) -> str:
         if phi_norm < SLOW_FRACTION * self.speed:
-            if not self.curve.closed and s is not None:
-                a, b = self.curve.interval
-                end = a if self.config.field.reverse else b
-                if abs(float(np.asarray(s)) - end) <= 1e-3 * (b - a):
-                    return "finished"
+            if end is not None and self.field.stop_distance > 0.0 and bool(np.all(
+                    self.field.finished(end, self.field.stop_distance, t))):
+                return "following"     # in the stop ramp of an open curve's final end
             return "blocked"
         evaluate = getattr(self.field, "evaluate", None)
         if self._obstacles is not None and evaluate is not None:
