@@ -150,6 +150,55 @@ def test_navigator_finished_at_the_end_of_an_open_curve(tmp_path):
     assert np.linalg.norm(x - OPEN_END) <= 0.01
 
 
+def _recorded_cycles(path, n, monkeypatch=None):
+    """Run `n` cycles of the node's recorder on quad-knot's start state (no ROS)."""
+    nav = vros.Navigator(scenarios.load("quad-knot"))
+    rec = vros._Recorder(str(path), nav, "test")
+    rec.start(0.0)
+    x = nav._x_start.copy()
+    out = nav.command(0.0, x)
+    p = vros._pad3(np.asarray(nav.model.position(x), dtype=np.float64))
+    for k in range(n):
+        rec.cycle(k * nav.control_dt, k * nav.control_dt, out, x, p, 0.001)
+    return rec
+
+
+def test_recorder_writes_on_its_thread_everything_the_cycles_gave(tmp_path):
+    pytest.importorskip("mcap")
+    from mcap.reader import make_reader
+
+    path = tmp_path / "r.mcap"
+    n = 2 * vros.RECORD_CHUNK + 7           # two batches handed over and a remainder at close
+    rec = _recorded_cycles(path, n)
+    assert rec._thread is not None and rec._thread.is_alive()
+    switch = rec._switch
+    rec.close({"ok": True})
+    assert rec._thread is None and sys.getswitchinterval() == switch   # restored
+    with open(path, "rb") as fh:
+        counts = {}
+        rd = make_reader(fh)
+        for _, ch, _ in rd.iter_messages():
+            counts[ch.topic] = counts.get(ch.topic, 0) + 1
+    by_name = {t.rsplit("/", 1)[1]: c for t, c in counts.items()}
+    assert by_name["signals"] == by_name["pose"] == by_name["state"] == n, counts
+    # arrows at FIELD_RATE (1 Hz) from the first cycle on: 100 Hz cycles over 1.07 s
+    assert by_name["field"] == 2 and by_name["curve"] == 1
+
+
+def test_recorder_failure_on_its_thread_is_reported_and_leaves_no_file(tmp_path):
+    pytest.importorskip("mcap")
+    path = tmp_path / "r.mcap"
+    rec = _recorded_cycles(path, 3)
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    rec.log.add_poses = broken              # the next batch fails on the writer thread
+    with pytest.raises(RuntimeError, match="disk full"):
+        rec.close({})
+    assert not path.exists() and not list(tmp_path.iterdir())
+
+
 def test_navigator_mode_contouring_near_an_obstacle():
     # quad-obstacles: 5 cm above the first sphere the navigation field contours it (D_o well
     # inside its D_in); far from every obstacle it follows the curve

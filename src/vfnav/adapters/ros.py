@@ -1078,25 +1078,32 @@ class _Node:
 
 
 # ----------------------------------------------------------------------------- recording
-#: Control cycles buffered before the recorder hands them to the MCAP writer (as arrays) and
-#: it writes them: about 200 messages, a few ms at most every half second at 100 Hz (the
-#: mcap library takes some 15 us a message); within a cycle period, which `rospy.Rate` absorbs.
+#: Control cycles buffered before the recorder hands them to its writer thread as one batch.
 RECORD_CHUNK = 50
+#: Python's thread switch interval (s) while the node records: the writer thread's Python
+#: (message encoding) holds the GIL, and a control cycle that wakes waits for it up to this
+#: long instead of the default 5 ms.
+RECORD_SWITCH_INTERVAL = 2e-4
 
 
 class _Recorder:
     """The node's MCAP log, through :class:`vfnav.adapters.mcap.McapLog` (the writer of
     ``vfnav run``'s ``run.mcap``), with a run log's topics and layouts under ``/<run label>``.
 
-    Each cycle appends a few arrays to lists (microseconds); every :data:`RECORD_CHUNK` cycles
-    and at :meth:`close` they go to the writer as arrays (``add_poses``, ``add_signals``) and
-    the writer writes them in time order. ``tf``, ``pose`` and ``state`` get a message for each
-    cycle with a known state (all but the ``waiting`` ones), ``signals`` one for every cycle;
-    ``trail`` and ``field`` are sampled at the run log's rates, ``curve`` at the start and at
-    each curve installed from a message, ``obstacles`` at the start. Times are ROS time.
+    The control cycle only appends a few arrays to lists and samples the field arrows' vectors
+    (one batched field query, at :data:`vfnav.adapters.mcap.FIELD_RATE`); everything that
+    encodes or writes messages runs on one writer thread, which owns the
+    :class:`~vfnav.adapters.mcap.McapLog` until :meth:`close`: every :data:`RECORD_CHUNK`
+    cycles the buffered cycles go to it as arrays (``add_poses``, ``add_signals``), and the
+    trail, arrows and curves as they come. ``tf``, ``pose`` and ``state`` get a message for
+    each cycle with a known state (all but the ``waiting`` ones), ``signals`` one for every
+    cycle; ``trail`` and ``field`` are sampled at the run log's rates, ``curve`` at the start
+    and at each curve installed from a message, ``obstacles`` at the start. Times are ROS time.
     """
 
     def __init__(self, path: str, nav: Navigator, node_name: str) -> None:
+        import queue
+
         from . import mcap as M
 
         self.M = M
@@ -1104,9 +1111,8 @@ class _Recorder:
         self.log = M.McapLog(path)
         self.ns = M.topic_namespace(nav.config.label)
         self.node_name = node_name
-        self._cycles: dict[str, list[Any]] = {k: [] for k in (
-            "t", "D", "closest", "field", "mode", "latency", "u")}
-        self._states: dict[str, list[Any]] = {k: [] for k in ("t", "x", "position", "u", "D")}
+        self._cycles = self._new_cycles()
+        self._states = self._new_states()
         self._trail: list[np.ndarray] = []
         self._trail_step, self._trail_seen = 1, 0
         self._fields: dict[str, dict[str, str]] = {}
@@ -1114,27 +1120,77 @@ class _Recorder:
         self._spacing = 0.1
         self.cycles = self.poses = 0
         self._t_last = 0.0
+        self._jobs: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._error: BaseException | None = None
+        self._thread: threading.Thread | None = None
+        self._switch: float | None = None
 
+    @staticmethod
+    def _new_cycles() -> dict[str, list[Any]]:
+        return {k: [] for k in ("t", "D", "closest", "field", "mode", "latency", "u")}
+
+    @staticmethod
+    def _new_states() -> dict[str, list[Any]]:
+        return {k: [] for k in ("t", "x", "position", "u", "D")}
+
+    # --- the writer thread ----------------------------------------------------------
+    def _work(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            if self._error is None:
+                try:
+                    job()
+                except BaseException as exc:  # noqa: BLE001 - reported by close()
+                    self._error = exc
+
+    def _submit(self, job: Callable[[], None]) -> None:
+        if self._thread is None:
+            job()
+        else:
+            self._jobs.put(job)
+
+    def _join(self) -> None:
+        if self._thread is not None:
+            self._jobs.put(None)
+            self._thread.join()
+            self._thread = None
+        if self._switch is not None:
+            sys.setswitchinterval(self._switch)
+            self._switch = None
+
+    # --- what the node calls ----------------------------------------------------------
     def start(self, now: float) -> None:
-        """Curve, obstacles and the scenario at the node's start."""
+        """Curve, obstacles and the scenario at the node's start; starts the writer thread."""
         import yaml
 
         from ..scenarios import registry as R
 
         nav = self.nav
         self._t_last = now
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch, RECORD_SWITCH_INTERVAL))
+        self._thread = threading.Thread(target=self._work, name="vfnav-record", daemon=True)
+        self._thread.start()
         self.curve(now)
         obs = [R.obstacle_geometry(o) for o in nav.config.obstacles if o.appear_at <= 0.0]
-        self.log.add_obstacles(self.ns, now, obs)   # an empty set too, as a run's log
         text = yaml.safe_dump(nav.scenario.model_dump(mode="json", exclude_none=True),
                               sort_keys=False)
-        self.log.add_attachment("scenario.yaml", text, "application/yaml", t=now)
+
+        def job() -> None:
+            self.log.add_obstacles(self.ns, now, obs)   # an empty set too, as a run's log
+            self.log.add_attachment("scenario.yaml", text, "application/yaml", t=now)
+
+        self._submit(job)
 
     def curve(self, now: float) -> None:
         """The curve now followed (at the start, and when a message replaced it)."""
         pts = self.nav.curve_samples(self.M.CURVE_POINTS)
-        self.log.add_curve(self.ns, max(now, self._t_last), pts[:, : max(self.nav.dim, 2)])
         self._spacing = float(np.max(np.ptp(pts, axis=0))) / 12 or 0.1
+        t = max(now, self._t_last)
+        pts = pts[:, : max(self.nav.dim, 2)]
+        self._submit(lambda: self.log.add_curve(self.ns, t, pts))
 
     def cycle(self, now: float, t_node: float, out: Output, x: np.ndarray | None,
               p: np.ndarray | None, latency: float) -> None:
@@ -1172,7 +1228,8 @@ class _Recorder:
                     sel = np.arange(len(self._trail))
                     if len(sel) > self.M.TRAIL_POINTS:
                         sel = np.linspace(0, len(sel) - 1, self.M.TRAIL_POINTS).round()
-                    self.log.add_path(self.ns, now, np.asarray(self._trail)[sel.astype(int)])
+                    trail = np.asarray(self._trail)[sel.astype(int)]
+                    self._submit(lambda: self.log.add_path(self.ns, now, trail))
                 if now >= self._next_field and self.nav.dim in (2, 3):
                     self._next_field = now + 1.0 / self.M.FIELD_RATE
                     self._arrows(now, t_node, pos)
@@ -1180,6 +1237,8 @@ class _Recorder:
             self.flush()
 
     def _arrows(self, now: float, t_node: float, pos: np.ndarray) -> None:
+        # the field is queried here, on the control thread (the field object is the
+        # controller's, not shared with the writer); the markers are made on the writer
         dim = self.nav.dim
         side = self.M.FIELD_SIDE[dim]
         offs = (np.arange(side) - (side - 1) / 2) * self._spacing
@@ -1189,35 +1248,47 @@ class _Recorder:
             V = np.asarray(self.nav.field.velocity(P, t_node), dtype=np.float64)
         except (ValueError, ArithmeticError, TypeError):   # where the field is not defined
             return
-        n = np.linalg.norm(V, axis=-1, keepdims=True)
-        self.log.add_field(self.ns, now, P, 0.8 * self._spacing * V / np.where(n > 0, n, 1.0))
+        scale = 0.8 * self._spacing
+
+        def job() -> None:
+            n = np.linalg.norm(V, axis=-1, keepdims=True)
+            self.log.add_field(self.ns, now, P, scale * V / np.where(n > 0, n, 1.0))
+
+        self._submit(job)
 
     def flush(self) -> None:
-        """Hand the buffered cycles to the writer and let it write them in time order."""
+        """Hand the buffered cycles to the writer thread, which writes them in time order."""
         c, s = self._cycles, self._states
-        if s["t"]:
-            t = np.array(s["t"])
-            arrays = {"x": np.array(s["x"]), "position": np.array(s["position"])}
-            pq, q = self.M._pose(arrays, self.nav.kind)
-            self.log.add_poses(self.ns, t, pq, q)
-            self._fields["state"] = self.log.add_signals(
-                self.ns, t, {**arrays, "u": np.array(s["u"]), "D": np.array(s["D"])},
-                topic="state")
-        if c["t"]:
-            t = np.array(c["t"])
-            self._fields["signals"] = self.log.add_signals(
-                self.ns, t, {k: np.array(v, dtype=np.float64) for k, v in c.items()
-                             if k != "t"}, topic="signals")
-        for d in (c, s):
-            for v in d.values():
-                v.clear()
-        self.log.flush()
+        self._cycles, self._states = self._new_cycles(), self._new_states()
+        kind = self.nav.kind
+
+        def job() -> None:
+            if s["t"]:
+                t = np.array(s["t"])
+                arrays = {"x": np.array(s["x"]), "position": np.array(s["position"])}
+                pq, q = self.M._pose(arrays, kind)
+                self.log.add_poses(self.ns, t, pq, q)
+                self._fields["state"] = self.log.add_signals(
+                    self.ns, t, {**arrays, "u": np.array(s["u"]), "D": np.array(s["D"])},
+                    topic="state")
+            if c["t"]:
+                t = np.array(c["t"])
+                self._fields["signals"] = self.log.add_signals(
+                    self.ns, t, {k: np.array(v, dtype=np.float64) for k, v in c.items()
+                                 if k != "t"}, topic="signals")
+            self.log.flush()
+
+        self._submit(job)
 
     def close(self, summary: dict[str, Any]) -> str:
         """Write what is buffered, the summary and the metadata, and give the file its name."""
         from .. import __version__
 
         self.flush()
+        self._join()               # the writer has written everything handed to it
+        if self._error is not None:
+            self.log.abort()
+            raise RuntimeError(f"recording failed: {self._error}") from self._error
         self.log.add_attachment("summary.json", json.dumps(summary, indent=2),
                                 "application/json", t=self._t_last)
         sc = self.nav.scenario
@@ -1232,6 +1303,7 @@ class _Recorder:
 
     def abort(self) -> None:
         """Discard the log (the node failed): no half-written file is left."""
+        self._join()
         self.log.abort()
 
 
