@@ -145,6 +145,14 @@ def test_ray_engine_gives_the_same_result_file(local_run: Path, tiny: Path, tmp_
     assert len(pd.read_parquet(out / "results.parquet")) == 4
 
 
+@pytest.mark.parametrize(("address", "loopback"), [
+    (None, True), ("127.0.0.1:6379", True), ("localhost:6379", True),
+    ("ray://127.0.0.1:10001", True), ("[::1]:6379", True), ("10.0.0.5:6379", False),
+    ("head.example:6379", False)])
+def test_ray_stays_on_loopback_for_a_cluster_on_this_machine(address, loopback) -> None:
+    assert sweep._loopback_host(address) is loopback
+
+
 def _free_port() -> int:
     import socket
 
