@@ -70,47 +70,6 @@ def test_quadcopters_on_the_knot_with_force_disturbances() -> None:
              model_k=lambda k: sim.Quadcopter(0.5, drag=0.05, force_disturbance=fd[k]))
 
 
-def test_quadcopters_on_the_knot_undisturbed_one_call_per_period() -> None:
-    # No disturbance: the controller and the model's steps run in one compiled call per
-    # control period (_quad_period). 0.503 s is not a whole number of control periods, so the
-    # last period is shorter (as in sim.simulate, a final command at the end).
-    fld = VectorField(curves.named("knot"), speed=4.0, gain=gains.atan(k_f=1.0))
-    ctl = control.Quadcopter(fld, mass=0.5, k_v=2.0, k_beta=5.0, drag=0.05)
-    model = sim.Quadcopter(0.5, drag=0.05)
-    rng = np.random.default_rng(4)
-    X0 = np.stack([model.make_state(rng.uniform(-3, 3, 3), rng.uniform(-1, 1, 3))
-                   for _ in range(4)])
-    _compare(model, ctl, X0, 0.503, 0.001, 0.005)
-
-
-def test_compiled_quadcopter_model_step_equals_quadcopter_step() -> None:
-    # _quad_model_row against the one numpy implementation, on random attitudes, rates large
-    # and below the small-angle switch (1e-3 rad per half step), negative thrust (clipped) and
-    # a force; 1e-13 is rounding of O(1) states (the exponential takes scipy's route there,
-    # the same formulas in another order elsewhere)
-    from scipy.spatial.transform import Rotation
-
-    from vfnav.sim.batch import _quad_model_rows
-    from vfnav.sim.models import quadcopter_step
-
-    rng = np.random.default_rng(5)
-    K = 400
-    model = sim.Quadcopter(0.7, drag=0.3)
-    R = Rotation.random(K, random_state=6).as_matrix().reshape(K, 9)
-    X = np.c_[rng.uniform(-3, 3, (K, 3)), rng.uniform(-2, 2, (K, 3)), R]
-    rates = rng.normal(0, 1, (K, 3)) * np.repeat([[20.0], [1e-3], [0.1], [0.0]], K // 4, 0)
-    U = np.c_[rng.uniform(-2, 15, K), rates]
-    F = rng.normal(0, 0.5, (K, 3))
-    dt = 0.01
-    out = np.empty((K, 15))
-    _quad_model_rows(X, U, dt, F, model.mass, model.g, model.k_d, out)
-    ref = quadcopter_step(X, U, dt, F, model)
-    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-13)
-    U[0, 0] = np.nan                    # a NaN command gives a NaN state, as numpy's
-    _quad_model_rows(X, U, dt, F, model.mass, model.g, model.k_d, out)
-    assert np.all(np.isnan(out[0, :6]))
-
-
 def test_quadcopters_on_the_floor_numpy_path() -> None:
     # The ESPcopter's floor and the numpy controller path (local search is refused, so the
     # global search on a user's parametric curve, which the compiled step does not cover).

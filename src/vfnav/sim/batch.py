@@ -12,11 +12,7 @@ K single runs to rounding (the tests ask 1e-9):
   the quadcopter's thrust and body rates come from :meth:`vfnav.control.Quadcopter.commands`
   (its compiled step for the K vehicles in one compiled loop, rows shared between threads);
 - the model's step is the single run's, on arrays (RK4 for the integrators, exact arcs for
-  ground robots, :func:`vfnav.sim.models.quadcopter_step` for the quadcopter). With linear
-  drag and no floor the quadcopter's step runs compiled (:func:`_quad_model_row`, the same
-  operations for one row); with the compiled controller and no disturbance, one compiled call
-  per control period runs the controller and the model's steps of every row
-  (:func:`_quad_period`), so that nothing of size K passes through numpy.
+  ground robots, :func:`vfnav.sim.models.quadcopter_step` for the quadcopter).
 
 Covered: :class:`vfnav.control.SingleIntegrator` on :class:`SingleIntegrator`,
 :class:`vfnav.control.DifferentialDrive` on :class:`Unicycle`, :class:`vfnav.control.SkidSteer`
@@ -35,9 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from vfnav._jit import njit, prange, run_parallel
 from vfnav._validation import as_finite_array, as_positive, expected
-from vfnav.control._quad_fast import quad_step
 from vfnav.sim.models import Quadcopter, SingleIntegrator, SkidSteer, Unicycle, quadcopter_step
 from vfnav.sim.simulate import MAX_LOG_BYTES, STEP_RATIO_TOLERANCE
 
@@ -64,115 +58,6 @@ class BatchResult:
     x: np.ndarray
     u: np.ndarray
     u_command: np.ndarray
-
-
-#: Below this rotation angle (rad) the unit quaternion of a rotation vector uses the series
-#: sin(a/2)/a = 1/2 - a^2/48 + a^4/3840 (its next term, a^6/645120 ~ 1.6e-24 there, is below
-#: rounding), as scipy's ``Rotation.from_rotvec`` that :func:`quadcopter_step` calls.
-_SMALL_ROTATION = 1e-3
-
-
-@njit(cache=True)
-def _quad_model_row(x, u, dt, f, m, g, k_d, w, out):
-    """:func:`vfnav.sim.models.quadcopter_step` for one state with linear drag ``-k_d v`` and
-    no floor, compiled, in the same order of operations (the attitude by the exact rotation of
-    the half step twice and one Newton step towards SO(3); RK4 on the velocity with the
-    attitude at each substep; (4.1)). ``w`` is 36 entries of scratch; ``out`` may not be ``x``.
-    """
-    # E = exp(hat(omega) dt / 2) from the unit quaternion of the rotation vector
-    h = 0.5 * dt
-    r0, r1, r2 = u[1] * h, u[2] * h, u[3] * h
-    angle = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    if angle <= _SMALL_ROTATION:
-        a2 = angle * angle
-        scale = 0.5 - a2 / 48.0 + a2 * a2 / 3840.0
-    else:
-        scale = math.sin(0.5 * angle) / angle
-    qx, qy, qz, qw = scale * r0, scale * r1, scale * r2, math.cos(0.5 * angle)
-    E = w[0:9]
-    E[0] = qx * qx - qy * qy - qz * qz + qw * qw
-    E[1] = 2.0 * (qx * qy - qz * qw)
-    E[2] = 2.0 * (qx * qz + qy * qw)
-    E[3] = 2.0 * (qx * qy + qz * qw)
-    E[4] = -qx * qx + qy * qy - qz * qz + qw * qw
-    E[5] = 2.0 * (qy * qz - qx * qw)
-    E[6] = 2.0 * (qx * qz - qy * qw)
-    E[7] = 2.0 * (qy * qz + qx * qw)
-    E[8] = -qx * qx - qy * qy + qz * qz + qw * qw
-    Rh = w[9:18]           # R0 E
-    Rf = w[18:27]          # R0 E E
-    M = w[27:36]           # 1.5 I - 0.5 Rf^T Rf
-    for i in range(3):
-        for j in range(3):
-            Rh[3 * i + j] = (x[6 + 3 * i] * E[j] + x[7 + 3 * i] * E[3 + j]) \
-                + x[8 + 3 * i] * E[6 + j]
-    for i in range(3):
-        for j in range(3):
-            Rf[3 * i + j] = (Rh[3 * i] * E[j] + Rh[3 * i + 1] * E[3 + j]) \
-                + Rh[3 * i + 2] * E[6 + j]
-    for i in range(3):
-        for j in range(3):
-            RtR = (Rf[i] * Rf[j] + Rf[3 + i] * Rf[3 + j]) + Rf[6 + i] * Rf[6 + j]
-            M[3 * i + j] = (1.5 if i == j else 0.0) - 0.5 * RtR
-    for i in range(3):
-        for j in range(3):
-            out[6 + 3 * i + j] = (Rf[3 * i] * M[j] + Rf[3 * i + 1] * M[3 + j]) \
-                + Rf[3 * i + 2] * M[6 + j]
-    tau = u[0] if not u[0] < 0.0 else 0.0      # rotors only push along body +z (NaN stays)
-    c = tau / m
-    inv_m = 1.0 / m
-    for i in range(3):
-        gi = g if i == 2 else 0.0
-        v0 = x[3 + i]
-        k1 = c * x[8 + 3 * i] - gi + (-k_d * v0 + f[i]) * inv_m
-        v2 = v0 + h * k1
-        k2 = c * Rh[3 * i + 2] - gi + (-k_d * v2 + f[i]) * inv_m
-        v3 = v0 + h * k2
-        k3 = c * Rh[3 * i + 2] - gi + (-k_d * v3 + f[i]) * inv_m
-        v4 = v0 + dt * k3
-        k4 = c * out[8 + 3 * i] - gi + (-k_d * v4 + f[i]) * inv_m
-        out[i] = x[i] + (dt / 6.0) * (((v0 + 2.0 * v2) + 2.0 * v3) + v4)
-        out[3 + i] = v0 + (dt / 6.0) * (((k1 + 2.0 * k2) + 2.0 * k3) + k4)
-
-
-@njit(cache=True, parallel=True)
-def _quad_model_rows(X, U, dt, F, m, g, k_d, out):
-    """:func:`_quad_model_row` for each row of ``X`` (K, 15) into ``out`` (K, 15)."""
-    for k in prange(X.shape[0]):
-        w = np.empty(36)
-        _quad_model_row(X[k], U[k], dt, F[k], m, g, k_d, w, out[k])
-
-
-@njit(cache=True, parallel=True)
-def _quad_period(t, X, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
-                 node_capsule, grid_f, grid_i, substeps, dt, m, g, k_d, U, X_next):
-    """One control period of K undisturbed quadcopters: the compiled controller step
-    (:func:`vfnav.control._quad_fast.quad_step`) at time ``t`` into ``U`` (K, 4; NaN for a
-    state that is not finite), then ``substeps`` model steps of ``dt`` with that command held,
-    from ``X`` (K, 15) into ``X_next``. Rows are independent: the threads share them out."""
-    for k in prange(X.shape[0]):
-        state = np.empty(16)
-        res = np.empty(48)
-        w = np.empty(36)
-        f = np.zeros(3)
-        a = np.empty(15)
-        b = np.empty(15)
-        state[0] = t
-        for i in range(15):
-            state[1 + i] = X[k, i]
-            a[i] = X[k, i]
-        if quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
-                     node_capsule, grid_f, grid_i, res) != 0:
-            for i in range(4):
-                U[k, i] = np.nan
-        else:
-            for i in range(4):
-                U[k, i] = res[i]          # thrust, body rates (layout of quad_step's output)
-        for _ in range(substeps):
-            _quad_model_row(a, U[k], dt, f, m, g, k_d, w, b)
-            a, b = b, a
-        for i in range(15):
-            X_next[k, i] = a[i]
 
 
 def _command_fn(model: Any, controller: Any) -> Callable[[float, np.ndarray], np.ndarray]:
@@ -319,9 +204,6 @@ def simulate_batch(
                 W[k] = np.asarray(f(t, X[k]), dtype=np.float64)
         return U + W
 
-    compiled_model = is_quad and not model.floor
-    m_g_kd = (float(model.mass), float(model.g), float(model.k_d)) if is_quad else ()
-
     def step(t: float, X: np.ndarray, U: np.ndarray) -> np.ndarray:
         if not is_quad:
             return model.step(t, X, U, dt)
@@ -331,28 +213,7 @@ def simulate_batch(
             for k, f in enumerate(force):
                 if f is not None:
                     F[k] = np.asarray(f(t, X[k]), dtype=np.float64)
-        if not compiled_model:
-            return quadcopter_step(X, U, dt, F, model)
-        out = np.empty((K, 15))
-        run_parallel(_quad_model_rows, X, np.ascontiguousarray(U, dtype=np.float64), dt, F,
-                     *m_g_kd, out)
-        return out
-
-    kernel = getattr(controller, "_kernel", None) if is_quad else None
-    if kernel is not None and compiled_model and dist is None and force is None:
-        # One compiled call per control period: the controller's step and the model's steps.
-        X = np.ascontiguousarray(X)
-        i = 0
-        for k in range(N):
-            sub = min(ratio, n_steps - i)
-            U_cmd = np.empty((K, m))
-            X_next = np.empty((K, n))
-            run_parallel(_quad_period, i * dt, X, kernel.fpar, kernel.ipar, *kernel.arrays,
-                         sub, dt, *m_g_kd, U_cmd, X_next)
-            T[k], XS[k], US[k], UC[k] = i * dt, X, U_cmd, U_cmd
-            X = X_next
-            i += sub
-        return BatchResult(t=T, x=XS, u=US, u_command=UC)
+        return quadcopter_step(X, U, dt, F, model)
 
     k = 0
     i = 0
