@@ -277,3 +277,22 @@ def test_a_replayed_run_equals_its_row(local_run: Path, tmp_path: Path) -> None:
     scn = scenarios.load(local_run / "runs" / f"{row['run_id']}.yaml")
     again = scenarios.simulate_scenario(scn).metrics
     assert again["distance_final"] == row["distance_final"]
+
+
+def test_ray_address_where_no_head_listens_is_refused_before_any_run(tiny: Path,
+                                                                     tmp_path: Path) -> None:
+    # ray.init on such an address neither fails nor returns; the command refuses it at once
+    out = tmp_path / "camp"
+    argv = [sys.executable, "-m", "vfnav.cli", "sweep", str(tiny), *ARGS, "--out", str(out),
+            "--engine", "ray", "--address", f"127.0.0.1:{_free_port()}", "--quiet"]
+    proc = subprocess.run(argv, env={**os.environ, "PYTHONPATH": SRC}, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "--address" in proc.stderr and "no Ray head answers" in proc.stderr, proc.stderr
+    assert not (out / "parts").exists()
+
+
+@pytest.mark.parametrize("address", ["nohost", "127.0.0.1:notaport", "127.0.0.1:70000", ":6379"])
+def test_ray_address_that_is_not_host_port_is_refused(address: str) -> None:
+    with pytest.raises(scenarios.ScenarioError, match="--address"):
+        sweep._check_reachable(address)

@@ -61,6 +61,7 @@ import json
 import math
 import os
 import re
+import socket
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -915,6 +916,32 @@ def _loopback_host(address: str | None) -> bool:
     return host in ("127.0.0.1", "localhost", "::1")
 
 
+ADDRESS_TIMEOUT = 10.0
+"""Seconds to wait for a TCP connection to ``--address`` before refusing it."""
+
+
+def _check_reachable(address: str) -> None:
+    """Refuse an ``--address`` whose head does not accept a TCP connection.
+
+    ``ray.init`` on an address where nothing listens neither fails nor returns; this check
+    makes that a clear error before any work. ``auto`` (Ray's own lookup) is left to Ray.
+    """
+    if address == "auto":
+        return
+    hostport = address.split("://")[-1]
+    host, sep, port = hostport.rpartition(":")
+    host = host.strip("[]")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ScenarioError([("--address", f"expected HOST:PORT of a Ray head (or 'auto'), "
+                                           f"got {address!r}")])
+    try:
+        socket.create_connection((host, int(port)), timeout=ADDRESS_TIMEOUT).close()
+    except OSError as exc:
+        raise ScenarioError([("--address", f"no Ray head answers at {host}:{port} "
+                                           f"({exc.strerror or exc}); start one with "
+                                           f"`ray start --head` or check the address")]) from None
+
+
 def _engine_ray(tasks: Sequence[SweepTask], workers: int, address: str | None,
                 on_row: Callable[[dict[str, Any]], None]) -> None:
     """Runs as Ray tasks: on the cluster at ``address``, or on a local one started here.
@@ -1054,6 +1081,8 @@ def run_sweep(data: dict[str, Any], spec: SweepSpec, out: str | Path, *, source:
                                           f"{engine!r}")])
     if engine != "ray" and address:
         raise ScenarioError([("--address", "is for --engine ray")])
+    if address:
+        _check_reachable(address)
     n_workers = workers if workers is not None else (os.cpu_count() or 1)
     if isinstance(n_workers, bool) or n_workers < 1:
         raise ScenarioError([("--workers", f"must be >= 1, got {n_workers}")])
