@@ -3,7 +3,8 @@
 Models (state / input layouts in each docstring): :class:`SingleIntegrator`,
 :class:`DoubleIntegrator`, :class:`Quadcopter` (4.1), :class:`Unicycle`, :class:`SkidSteer` (5.9),
 :class:`JointArm`. Disturbances live in :mod:`vfnav.sim.disturbances`. :func:`simulate` runs a
-policy ``policy(t, x, memory) -> Step`` against a model and returns a :class:`SimResult`.
+policy ``policy(t, x, memory) -> Step`` against a model and returns a :class:`SimResult`; a
+:class:`Measurement` makes the policy see a sampled pose stream with an estimated velocity.
 """
 
 from vfnav.sim import disturbances
@@ -20,6 +21,7 @@ from vfnav.sim.models import (
     skid_steer_body_velocity,
     skid_steer_wheel_speeds,
 )
+from vfnav.sim.sensing import Measurement
 from vfnav.sim.simulate import MAX_LOG_BYTES, MAX_STEPS, simulate
 
 __all__ = [
@@ -31,6 +33,7 @@ __all__ = [
     "StopReason",
     "rk4_step",
     "simulate",
+    "Measurement",
     "MAX_STEPS",
     "MAX_LOG_BYTES",
     "SingleIntegrator",

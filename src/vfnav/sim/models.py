@@ -145,6 +145,9 @@ class DoubleIntegrator(ModelBase):
         self.dim = _as_dim(dim, "dim")
         self.state_dim = 2 * self.dim
         self.input_dim = self.dim
+        #: The state entries that are the velocity (for an estimated velocity, see
+        #: :class:`vfnav.sim.Measurement`).
+        self.velocity_slice = slice(self.dim, 2 * self.dim)
 
     def __repr__(self) -> str:
         return f"DoubleIntegrator(dim={self.dim})"
@@ -234,6 +237,9 @@ class Quadcopter(ModelBase):
 
     state_dim = 15
     input_dim = 4
+    #: The state entries that are the velocity (for an estimated velocity, see
+    #: :class:`vfnav.sim.Measurement`).
+    velocity_slice = slice(3, 6)
 
     def __init__(
         self,

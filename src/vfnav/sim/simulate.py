@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
 from types import MappingProxyType
 from typing import Any
@@ -11,6 +12,7 @@ import numpy as np
 
 from vfnav._validation import as_finite_array, as_positive, check_interval, expected
 from vfnav.sim._types import Model, ModelBase, Policy, SimResult, Step, StopReason
+from vfnav.sim.sensing import Measurement
 
 __all__ = ["simulate"]
 
@@ -85,6 +87,15 @@ def _make_saturation(
     return box_clip
 
 
+def _step_ratio(period: float, dt: float, name: str) -> int:
+    """``period / dt`` as an integer >= 1, or the error naming ``name``."""
+    r = period / dt
+    ratio = round(r)
+    if ratio < 1 or abs(r - ratio) > STEP_RATIO_TOLERANCE * ratio:
+        raise expected(name, f"be an integer multiple of dt = {dt:g}", period)
+    return ratio
+
+
 def _check_model(model: Any) -> None:
     if not isinstance(model, Model):
         raise expected(
@@ -147,6 +158,8 @@ def simulate(
     divergence_radius: float = 1e6,
     divergence_center: Any = None,
     progress: Callable[[float], Any] | None = None,
+    measurement: Measurement | None = None,
+    delay: float = 0.0,
 ) -> SimResult:
     """Simulate ``model`` under ``policy`` with fixed steps and a zero-order-hold controller.
 
@@ -164,6 +177,13 @@ def simulate(
     :meth:`~vfnav.sim.ModelBase.diverged`) returns a message (``DIVERGED``), or when the policy
     asks to (``STOPPED_BY_POLICY``). Logging is at the control
     rate; see :class:`SimResult` for the rows. Everything is deterministic.
+
+    With ``measurement``, the policy does not see the true state: it gets the state sampled at
+    the last measurement instant (``0, 1/rate, 2/rate, ...``), its velocity estimated from the
+    sampled positions if asked (:class:`~vfnav.sim.Measurement`). With ``delay``, a command
+    computed at ``t`` reaches the robot at the first integration step at or after
+    ``t + delay``; before the first one arrives the command is zero. The log keeps the true
+    state, the command as computed and the input as applied.
 
     Parameters
     ----------
@@ -203,6 +223,11 @@ def simulate(
     progress : callable, optional
         ``progress(fraction)`` with ``fraction`` in [0, 1], called about once per thousandth
         of the run (e.g. to drive a progress bar).
+    measurement : Measurement, optional
+        Pose stream the policy sees (rate and velocity estimate); default ``None``: the policy
+        gets the true state at each of its calls.
+    delay : float, optional
+        Transport delay of the commands, s (>= 0, default 0), rounded up to whole steps ``dt``.
 
     Returns
     -------
@@ -232,10 +257,22 @@ def simulate(
         ratio = 1
     else:
         control_dt = as_positive(control_dt, "control_dt")
-        r = control_dt / dt
-        ratio = round(r)
-        if ratio < 1 or abs(r - ratio) > STEP_RATIO_TOLERANCE * ratio:
-            raise expected("control_dt", f"be an integer multiple of dt = {dt:g}", control_dt)
+        ratio = _step_ratio(control_dt, dt, "control_dt")
+    observe = None
+    m_ratio = 1
+    if measurement is not None:
+        if not isinstance(measurement, Measurement):
+            raise expected("measurement", "be a vfnav.sim.Measurement",
+                           type(measurement).__name__)
+        m_ratio = _step_ratio(measurement.period, dt, "measurement.rate (its period)")
+        observe = measurement.observer(model)
+    try:
+        delay = float(delay)
+    except (TypeError, ValueError) as exc:
+        raise expected("delay", "be a number of seconds", repr(delay)) from exc
+    if not (math.isfinite(delay) and delay >= 0.0):
+        raise expected("delay", "be finite and >= 0 s", delay)
+    delay_steps = max(0, math.ceil(delay / dt * (1.0 - STEP_RATIO_TOLERANCE)))
     if disturbance is not None and not callable(disturbance):
         raise expected("disturbance", "be callable (t, x) -> (input_dim,)", repr(disturbance))
     try:
@@ -311,22 +348,31 @@ def simulate(
         k += 1
 
     memory = memory0
-    u_cmd = zeros
+    u_cmd = zeros              # the command the robot executes (the last one that arrived)
+    in_transit: deque[tuple[int, np.ndarray]] = deque()   # (arrival step, command)
+    x_seen = x
     reason, message = StopReason.FINISHED, ""
     last_pct = -1
     i = 0
     while True:
         t = i * dt
+        if observe is None:
+            x_seen = x
+        elif i % m_ratio == 0:
+            x_seen = observe(t, x)
         if i % ratio == 0 or i == n_steps:
-            step = call_policy(t, x, memory)
-            memory, u_cmd = step.memory, step.u
+            step = call_policy(t, x_seen, memory)
+            memory, u_new = step.memory, step.u
+            in_transit.append((i + delay_steps, u_new))
+            while in_transit and in_transit[0][0] <= i:
+                u_cmd = in_transit.popleft()[1]
             log.add(step.signals, t)
             u_app = applied(t, x, u_cmd)
-            T[k], X[k], U[k], UC[k] = t, x, u_app, u_cmd
+            T[k], X[k], U[k], UC[k] = t, x, u_app, u_new
             k += 1
-            if not np.all(np.isfinite(u_cmd)):
+            if not np.all(np.isfinite(u_new)):
                 reason = StopReason.NON_FINITE
-                message = f"policy returned a non-finite command {u_cmd.tolist()} at t = {t:g} s"
+                message = f"policy returned a non-finite command {u_new.tolist()} at t = {t:g} s"
                 break
             if step.stop:
                 reason, message = StopReason.STOPPED_BY_POLICY, f"policy stopped at t = {t:g} s"
@@ -335,6 +381,8 @@ def simulate(
                 message = f"reached t = {t:g} s"
                 break
         else:
+            while in_transit and in_transit[0][0] <= i:
+                u_cmd = in_transit.popleft()[1]
             u_app = applied(t, x, u_cmd)
 
         x_new = np.asarray(model.step(t, x, u_app, dt), dtype=np.float64)
