@@ -26,6 +26,7 @@ TEST_DURATIONS = {
     "quad-eight": 19.0,
     "quad-saddle": 10.0,
     "quad-espcopter": 5.0,
+    "quad-espcopter-rig": 5.0,
     "quad-racing": 25.0,
     "integrator-letters": 6.0,
     "ellipse-singular": 4.0,
@@ -37,6 +38,7 @@ TEST_DURATIONS = {
     "manipulator-circle": 15.0,
     "path-vs-trajectory": 10.0,
     "integrator-moving-obstacle": 40.0,
+    "integrator-open-curve": 60.0,     # it stops at the end of its curve at about 16 s
 }
 
 REQUIRED_KEYS = ("distance_final", "distance_max_after_convergence", "distance_bound",
@@ -218,6 +220,18 @@ BAD_FILES = {
                                   "checks[0].metric: unknown metric 'distanse_final'"),
     "unknown figure": (_with(outputs={"figures": ["pth"]}),
                        "outputs.figures[0]: unknown figure 'pth'"),
+    "stop at the end of a closed curve": (_with(field__stop_at_end=0.02),
+                                          "field.stop_at_end: needs an open curve"),
+    "stop at the end with another controller": (
+        _with(curve={"type": "points", "points": [[0, 0], [1, 0], [2, 1]], "closed": False},
+              controller={"type": "trajectory_tracker"}, field__stop_at_end=0.02),
+        "field.stop_at_end: is for the velocity and acceleration controllers"),
+    "measurement between the steps": (
+        _with(measurement={"rate": 180.0}, time={"duration": 1.0, "control_rate": 100}),
+        "measurement.rate: 180 Hz: its period must be a whole number of integration steps"),
+    "estimated velocity of a pose-only robot": (
+        _with(measurement={"rate": 100.0, "velocity": "estimated"}),
+        "measurement.velocity: `estimated` needs a robot with a velocity in its state"),
 }
 
 

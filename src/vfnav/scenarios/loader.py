@@ -567,6 +567,24 @@ def _check_problems(scn: S.Scenario, runs: list[RunConfig]) -> list[tuple[str, s
     if scn.sensing is not None and any(len(r.obstacles) and r.robot.type not in (
             "unicycle", "skid_steer") for r in runs):
         probs.append(("sensing", "the range scanner is for ground robots (a pose x, y, yaw)"))
+    for rc in runs:
+        if rc.field.stop_at_end is not None and rc.controller.type not in ("velocity",
+                                                                            "acceleration"):
+            probs.append((f"{rc.paths['field']}.stop_at_end", "is for the velocity and "
+                          f"acceleration controllers, not {rc.controller.type!r}"))
+    if scn.measurement is not None:
+        dt = 1.0 / (scn.time.control_rate * scn.time.substeps)
+        r = 1.0 / (scn.measurement.rate * dt)
+        if round(r) < 1 or abs(r - round(r)) > 1e-9 * round(r):   # simulate's step tolerance
+            probs.append(("measurement.rate", f"{scn.measurement.rate:g} Hz: its period must be "
+                          f"a whole number of integration steps (dt = 1/(control_rate "
+                          f"substeps) = {dt:.6g} s)"))
+        if scn.measurement.velocity == "estimated" and any(
+                r.robot.type not in ("quadcopter", "double_integrator")
+                or getattr(r.robot, "dim", 3) > 3 for r in runs):
+            probs.append(("measurement.velocity", "`estimated` needs a robot with a velocity "
+                          "in its state of at most 3 dimensions (quadcopter, "
+                          "double_integrator)"))
     for i, fig in enumerate(scn.outputs.figures):
         if fig not in S.FIGURE_KINDS:
             probs.append((f"outputs.figures[{i}]", f"unknown figure {fig!r}; expected one of "
@@ -607,6 +625,9 @@ def validate(scn: S.Scenario) -> list[tuple[str, str]]:
             dims.add(dim)
             probs += _dims_problems(rc, dim)
         probs += _physics_problems(rc, scn, built.curve if built is not None else None)
+        if rc.field.stop_at_end is not None and built is not None and built.curve.closed:
+            probs.append((f"{rc.paths['field']}.stop_at_end", "needs an open curve "
+                          "(`closed: false`): a closed curve has no end"))
     for rc in runs:
         if rc.robot.type == "rotorpy":
             probs += _rotorpy_problems(rc, scn)

@@ -20,8 +20,8 @@ from . import schema as S
 from .build import BuiltRun
 from .records import Trace
 
-__all__ = ["METRICS", "MetricDef", "trace_metrics", "aggregate", "evaluate_checks",
-           "scenario_metrics",
+__all__ = ["METRICS", "MetricDef", "reached_end", "completed", "trace_metrics", "aggregate",
+           "evaluate_checks", "scenario_metrics",
            "global_distance", "obstacle_distance", "contour_directions"]
 
 @dataclass(frozen=True)
@@ -76,8 +76,13 @@ METRICS: dict[str, MetricDef] = {
                  "no NaN or infinity in positions, distances, inputs and signals"),
     "converged": _M("all", "", "D(t_k) <= threshold for some k and at the end",
                     "reached the curve and is still there at the end", full_run=True),
-    "finished": _M("all", "", "stop reason == finished",
-                   "the simulation reached its duration (it did not diverge)"),
+    "finished": _M("all", "", "stop reason == finished, or reached_end",
+                   "the run completed: it reached its duration or stopped at the end of its "
+                   "open curve (it did not diverge)"),
+    "time_end": _M("max", "s", "t_K", "time of the last logged row: the duration, or earlier "
+                   "where the run stopped (at the end of an open curve)", full_run=True),
+    "reached_end": _M("all", "", "stopped by the policy with the signal finished = 1",
+                      "stopped at the final end of an open curve (`field.stop_at_end`)"),
     "time_to_converge": _M("max", "s", "t_c = min t_k with D(t_k) <= threshold",
                            "first time the robot came within the convergence distance",
                            full_run=True),
@@ -151,6 +156,41 @@ def _all_finite(tr: Trace) -> bool:
     return True
 
 
+def reached_end(tr: Trace) -> bool:
+    """Whether the run stopped at the final end of its open curve (the policy's ``finished``
+    signal, see ``field.stop_at_end``).
+
+    Parameters
+    ----------
+    tr : Trace
+        One simulated start.
+
+    Returns
+    -------
+    bool
+        True for a stop by the policy whose last ``finished`` signal is 1.
+    """
+    f = tr.signals.get("finished")
+    return (tr.reason == "stopped_by_policy" and f is not None and len(f) > 0
+            and bool(np.asarray(f)[-1] == 1.0))
+
+
+def completed(tr: Trace) -> bool:
+    """Whether a run ended as planned: at its duration, or at the end of its open curve.
+
+    Parameters
+    ----------
+    tr : Trace
+        One simulated start.
+
+    Returns
+    -------
+    bool
+        False for a diverged, non-finite or otherwise stopped run.
+    """
+    return tr.reason == "finished" or reached_end(tr)
+
+
 def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     """The metrics of one trace.
 
@@ -177,7 +217,9 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     pos = tr.position[ok]
     thr = float(ctx["threshold"])
     out: dict[str, Any] = {}
-    out["finished"] = tr.reason == "finished"
+    out["reached_end"] = reached_end(tr)
+    out["time_end"] = _f(tr.t[-1]) if len(tr.t) else None
+    out["finished"] = tr.reason == "finished" or out["reached_end"]
     out["distance_final"] = _f(D[-1]) if len(D) else None
     out["distance_max"] = _f(D.max()) if len(D) else None
     below = np.nonzero(D <= thr)[0]
@@ -613,7 +655,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
     for k in ("stop_reasons", "starts", "role", "title"):
         top.pop(k, None)
     checks = evaluate_checks(scn.checks, top, per_run, scn.time.duration, full_duration)
-    diverged = [tr.label for tr in traces if tr.reason != "finished"]
+    diverged = [tr.label for tr in traces if not completed(tr)]
     failed = [k for k, v in checks.items() if v["passed"] is False]
     if diverged:
         status = "diverged"
@@ -624,7 +666,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
     why = []
     if diverged:
         why += [f"{tr.label}: {tr.reason} ({tr.message})" for tr in traces
-                if tr.reason != "finished"]
+                if not completed(tr)]
     why += [f"check {k} failed: {v['value']} {v['op']} {v['limit']} is false"
             for k, v in checks.items() if v["passed"] is False]
     out: dict[str, Any] = {

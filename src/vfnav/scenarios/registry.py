@@ -591,12 +591,13 @@ def _search(fs: S.FieldSpec) -> dict[str, Any]:
 
 
 def _velocity(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any) -> Policy:
-    return Policy(control.SingleIntegrator(fld, **_search(fs)).policy())
+    return Policy(control.SingleIntegrator(fld, **_search(fs)).policy(settle=fs.stop_at_end))
 
 
 def _acceleration(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any
                   ) -> Policy:
-    return Policy(control.DoubleIntegrator(fld, c.k_v, **_search(fs)).policy())
+    return Policy(control.DoubleIntegrator(fld, c.k_v, **_search(fs)).policy(
+        settle=fs.stop_at_end))
 
 
 def _quadcopter(c: S.QuadcopterController, robot: Any, fld: Any, fs: S.FieldSpec,

@@ -70,13 +70,18 @@ def _simulate_run(b: BuiltRun, scn: S.Scenario, duration: float, bar: Progress
     for k, x0 in enumerate(b.states):
         policy, memory0 = make_policy(b, scn, x0)
         sat = rc.saturation
+        ms = scn.measurement
+        seen = None if ms is None else sim.Measurement(ms.rate, ms.velocity, ms.time_constant)
         res = sim.simulate(b.model, policy, x0, duration, dt=dt, control_dt=control_dt,
                            memory0=memory0, disturbance=b.disturbance,
                            failures=list(rc.failures), saturation=sat,
                            divergence_radius=DIVERGENCE_RADIUS, divergence_center=center,
-                           progress=bar.callback(duration))
+                           progress=bar.callback(duration), measurement=seen,
+                           delay=0.0 if ms is None else ms.delay)
         pos = np.asarray(res.position(), dtype=np.float64)
+        # the logged D is the field's, at the measured state when the policy sees a pose stream
         pure = (rc.field.closest == "global" and not (rc.field.avoidance and b.obstacle_specs)
+                and ms is None
                 and rc.controller.type not in ("trajectory_tracker",) and "D" in res.signals)
         if pure:   # the field's own closest point is the global one: D is already logged
             D = np.asarray(res.signals["D"], dtype=np.float64).copy()

@@ -10,7 +10,7 @@ the thesis section as checks; outputs. :func:`vfnav.scenarios.parse` turns a map
 Top-level keys
 --------------
 ``name``, ``title``, ``thesis``, ``description``, ``curve``, ``obstacles``, ``sensing``,
-``gates``, ``robot``, ``field``, ``controller``, ``disturbances``, ``failures``,
+``measurement``, ``gates``, ``robot``, ``field``, ``controller``, ``disturbances``, ``failures``,
 ``saturation``, ``initial``, ``time``, ``convergence``, ``bound``, ``runs``, ``checks``,
 ``outputs``, ``sweep`` (a campaign, for ``vfnav sweep``). Sections that take a ``type:`` pick
 their constructor from :mod:`vfnav.scenarios.registry`.
@@ -27,7 +27,7 @@ __all__ = [
     "Scenario", "RunCase", "CurveSpec", "GainSpec", "RobotSpec", "ControllerSpec",
     "DisturbanceSpec", "ObstacleSpec", "RotorPyRobot", "SE3Controller", "WindSpec", "FieldSpec",
     "Avoidance",
-    "InitialSpec", "TimeSpec",
+    "InitialSpec", "TimeSpec", "MeasurementSpec",
     "ConvergenceSpec", "BoundSpec", "CheckSpec", "OutputSpec", "Gate", "ScannerSpec",
     "SECTION_OVERRIDES", "ExpressionCurve", "FormulaMotion",
     "WaypointsMotion", "DEFAULT_FIGURES", "DEFAULT_CHECKS", "SweepSection",
@@ -156,7 +156,12 @@ class Avoidance(_Model):
 
 
 class FieldSpec(_Model):
-    """The vector field: speed ``v_r``, gain, direction and closest-point search."""
+    """The vector field: speed ``v_r``, gain, direction and closest-point search.
+
+    ``stop_at_end`` (m, open curves, ``velocity`` and ``acceleration`` controllers): the run
+    ends when the robot is within it of the curve's final end (``VectorField.finished``; the
+    double integrator also at a speed of at most that many m/s), with the signal
+    ``finished`` = 1; the metrics count such a run as completed."""
 
     speed: Pos
     gain: GainSpec = AtanGain(type="atan", k_f=1.0)
@@ -164,6 +169,7 @@ class FieldSpec(_Model):
     closest: Literal["global", "local"] = "global"
     window: Pos | None = None
     avoidance: Avoidance | None = None
+    stop_at_end: Pos | None = None
 
 
 # ---------------------------------------------------------------------------- robots
@@ -455,6 +461,21 @@ class ScannerSpec(_Model):
     seed: Annotated[int, Field(ge=0)] = 0
 
 
+class MeasurementSpec(_Model):
+    """What the controller sees and when its commands arrive (the rig of Fig. 5.11).
+
+    ``rate``: pose measurements per second (``1 / rate`` a multiple of the integration step);
+    ``velocity``: ``exact``, or ``estimated`` from the pose stream by the ROS node's filter
+    with ``time_constant`` s; ``delay``: transport delay of each command, s (rounded up to
+    whole integration steps). The command rate is ``time.control_rate``.
+    """
+
+    rate: Annotated[float, Field(gt=0, le=100000, allow_inf_nan=False)]
+    velocity: Literal["exact", "estimated"] = "exact"
+    time_constant: NonNeg = 0.02
+    delay: NonNeg = 0.0
+
+
 class Gate(_Model):
     """A racing gate: a rectangle centred on the path (for the figures and the pass check)."""
 
@@ -637,6 +658,7 @@ class Scenario(_Model):
     curve: CurveSpec
     obstacles: list[ObstacleSpec] = []
     sensing: ScannerSpec | None = None
+    measurement: MeasurementSpec | None = None
     gates: list[Gate] = []
     robot: RobotSpec
     field: FieldSpec
