@@ -295,6 +295,33 @@ def test_joint_space_circle_two_laps_repeats_the_joint_curve(kr5):
     assert np.max(np.abs(two.q[:120:2] - one.q[::2])) < 1e-8
 
 
+@pytest.mark.parametrize("laps", [1, 2])
+def test_rolling_tool_makes_the_joint_curve_wind(kr5, laps):
+    curve = joint_space_circle(kr5, n_samples=180 * laps, laps=laps, roll_turns=1)
+    _check_circle_samples(kr5, curve)
+    # the tool x axis turns with the roll s / laps about the normal: cos(roll) e_z +
+    # sin(roll) (n x e_z), written out here, against the arm's own forward kinematics
+    roll = curve.s / laps
+    n, ez = curve.tool_axis, np.array([0.0, 0.0, 1.0])
+    x_axis = np.cos(roll)[:, None] * ez + np.sin(roll)[:, None] * np.cross(n, ez)
+    assert np.max(np.abs(kr5.fkine(curve.q)[:, :3, 0] - x_axis)) < CIRCLE_AXIS_TOL
+    # closed on the torus only: joint 6 (about the tool axis) turns once round per lap
+    assert curve.closed and curve.roll_turns == 1
+    assert np.array_equal(np.abs(curve.winding), [0, 0, 0, 0, 0, 1])
+    if laps == 2:   # the 2:1 case: the second circle is the first with joint 6 half a turn on
+        half = len(curve.q) // 2
+        d = curve.q[half:] - curve.q[:half]
+        assert np.max(np.abs(d[:, :5])) < 1e-8           # a few IK tolerances
+        assert np.max(np.abs(np.abs(d[:, 5]) - np.pi)) < 1e-8
+
+
+def test_rolling_tool_needs_a_roll(kr5):
+    with pytest.raises(ValueError, match="Expected `roll`"):
+        joint_space_circle(kr5, roll=None, roll_turns=1)
+    with pytest.raises(ValueError, match="Expected `roll_turns`"):
+        joint_space_circle(kr5, roll_turns=0.5)
+
+
 def test_joint_space_circle_axis_only_and_other_circle(kr5):
     curve = joint_space_circle(
         kr5,

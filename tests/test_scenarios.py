@@ -36,6 +36,7 @@ TEST_DURATIONS = {
     "skidsteer-cones": 40.0,
     "skidsteer-outdoor": 60.0,
     "manipulator-circle": 15.0,
+    "manipulator-winding": 60.0,    # the laps ratio needs the full run (slow: about 90 s)
     "path-vs-trajectory": 10.0,
     "integrator-moving-obstacle": 40.0,
     "integrator-open-curve": 60.0,     # it stops at the end of its curve at about 16 s
@@ -55,7 +56,12 @@ def test_catalogue_has_every_row_of_the_design() -> None:
     assert set(scenarios.names()) == CATALOGUE
 
 
-@pytest.mark.parametrize("name", sorted(TEST_DURATIONS))
+#: Scenarios whose end-to-end test takes more than a minute on a loaded 2-core machine.
+SLOW_SCENARIOS = {"manipulator-winding"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_SCENARIOS
+                                  else n for n in sorted(TEST_DURATIONS)])
 def test_builtin_scenario_meets_its_claim(name: str, tmp_path: Path) -> None:
     scn = scenarios.load(name)
     out = tmp_path / name

@@ -116,6 +116,8 @@ class JointCurve:
         included (rad).
     within_limits : bool
         Whether every sample lies in the arm's joint limits (True without limits).
+    roll_turns : int
+        Whole turns of the tool roll about its axis over the curve (0: constant roll).
     """
 
     q: np.ndarray
@@ -132,6 +134,7 @@ class JointCurve:
     closed: bool
     max_joint_step: float
     within_limits: bool
+    roll_turns: int = 0
 
 
 def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -203,9 +206,12 @@ def _check_circle(
     return c, r, n
 
 
-def _circle_pose(c: np.ndarray, r: float, n: np.ndarray, s: np.ndarray, roll: float) -> np.ndarray:
+def _circle_pose(c: np.ndarray, r: float, n: np.ndarray, s: np.ndarray,
+                 roll: float | np.ndarray) -> np.ndarray:
+    """Poses at the angles ``s`` with the roll ``roll`` (one number, or one per angle)."""
     u, w = _plane_basis(n)
-    x_tool = np.cos(roll) * w + np.sin(roll) * np.cross(n, w)
+    rl = np.broadcast_to(np.asarray(roll, dtype=np.float64), s.shape)[:, None]
+    x_tool = np.cos(rl) * w + np.sin(rl) * np.cross(n, w)
     y_tool = np.cross(n, x_tool)
     T = np.zeros((s.shape[0], 4, 4))
     T[:, :3, 0] = x_tool
@@ -232,6 +238,7 @@ def joint_space_circle(
     laps: int = 1,
     roll: float | None = 0.0,
     max_joint_step: float = DEFAULT_MAX_JOINT_STEP,
+    roll_turns: int = 0,
 ) -> JointCurve:
     """Joint-space curve whose tool draws a vertical circle (Section 5.3.3).
 
@@ -264,6 +271,10 @@ def joint_space_circle(
         tool axis and leaves the redundant roll to the damped least-squares step.
     max_joint_step : float, optional
         Largest joint change allowed between consecutive samples (rad), ``> 0``.
+    roll_turns : int, optional
+        Whole turns of the tool roll over the curve (default 0): the roll at circle angle ``s``
+        is ``roll + roll_turns s / laps``, so the pose comes back only after all ``laps`` and
+        the joint about the tool axis winds (``winding != 0``). Needs a number ``roll``.
 
     Returns
     -------
@@ -285,6 +296,12 @@ def joint_space_circle(
     n_laps = _check_int(laps, "laps", 1)
     step_max = as_positive(max_joint_step, "max_joint_step")
     rl = None if roll is None else as_finite_scalar(roll, "roll")
+    if isinstance(roll_turns, bool) or not isinstance(roll_turns, (int, np.integer)):
+        raise expected("roll_turns", "be an integer", repr(roll_turns))
+    turns = int(roll_turns)
+    if turns and rl is None:
+        raise expected("roll", "be a number when roll_turns != 0 (the roll is constrained)",
+                       None)
     nj = arm.n_joints
     if q_seed is None:
         q_prev = np.zeros(nj)
@@ -296,7 +313,7 @@ def joint_space_circle(
         restarts = 0
 
     s = TWO_PI * n_laps * np.arange(m + 1) / m  # the last one closes the curve
-    poses = _circle_pose(c, r, n, s, 0.0 if rl is None else rl)
+    poses = _circle_pose(c, r, n, s, 0.0 if rl is None else rl + turns * s / n_laps)
     mode = "full" if rl is not None else "axis"
     q = np.empty((m + 1, nj))
     for k in range(m + 1):
@@ -352,6 +369,7 @@ def joint_space_circle(
         closed=closure_error <= CLOSURE_TOL,
         max_joint_step=float(np.max(steps)),
         within_limits=inside,
+        roll_turns=turns,
     )
 
 

@@ -115,6 +115,13 @@ METRICS: dict[str, MetricDef] = {
                                     full_run=True),
     "thrust_max_used": _M("max", "N", "max tau(t_k) for t_k >= t_c",
                           "largest thrust once converged", full_run=True),
+    "tool_laps_per_lap": _M(
+        "min", "", "turns of the tool about its circle's centre / laps of s*, for t_k >= t_c",
+        "how many times the tool draws its circle per lap of the joint curve (the thesis: 2)",
+        full_run=True),
+    "winding_max": _M("const", "", "max_i |k_i|, k_i the turns of joint i per lap (App. B)",
+                      "how many times the joint curve winds round the torus; null without "
+                      "one"),
     "tool_error_max_after_convergence": _M(
         "max", "m", "max distance of the tool point from its target circle for t_k >= t_c",
         "how far the arm's tool drew from the circle", full_run=True),
@@ -323,9 +330,35 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
         err = circle_position_error(np.asarray(tr.extras["tool"])[ok], c, r, n)
         sel = err[after] if np.any(after) else err
         out["tool_error_max_after_convergence"] = _f(sel.max()) if len(sel) else None
+        out["tool_laps_per_lap"] = _tool_laps_per_lap(tr, ok, after, circle, L)
     else:
         out["tool_error_max_after_convergence"] = None
+        out["tool_laps_per_lap"] = None
     return out
+
+
+#: Fewest laps of the joint curve over which ``tool_laps_per_lap`` is measured.
+_MIN_JOINT_LAPS = 0.25
+
+
+def _tool_laps_per_lap(tr: Trace, ok: np.ndarray, after: np.ndarray, circle: Any,
+                       period: float) -> float | None:
+    """Turns of the tool about the circle's centre (unwrapped angle in the circle's plane) over
+    laps of the closest parameter, both counted from convergence on."""
+    if "s" not in tr.signals or not np.any(after):
+        return None
+    c, _, n = circle
+    w = np.array([0.0, 0.0, 1.0])
+    u = np.cross(w, n)
+    u = u / np.linalg.norm(u)
+    rel = np.asarray(tr.extras["tool"])[ok][after] - c
+    ang = np.unwrap(np.arctan2(rel @ w, rel @ u))
+    s = np.asarray(tr.signals["s"], dtype=np.float64)[ok][after]
+    ds = (np.diff(s) + 0.5 * period) % period - 0.5 * period
+    joint_laps = abs(float(ds.sum())) / period
+    if joint_laps < _MIN_JOINT_LAPS:
+        return None
+    return _f(abs(float(ang[-1] - ang[0])) / (2.0 * np.pi) / joint_laps)
 
 
 def aggregate(items: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -639,6 +672,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
             ctx["circle"] = (np.asarray(jc.center), float(jc.radius), np.asarray(jc.tool_axis))
         mine = [trace_metrics(tr, ctx) for tr in traces if tr.run == rc.label]
         m = aggregate(mine)
+        m["winding_max"] = int(np.max(np.abs(jc.winding))) if jc is not None else None
         m["distance_bound"] = b.bound
         m["v_m"] = b.v_m
         m["stop_reasons"] = sorted({tr.reason for tr in traces if tr.run == rc.label})

@@ -80,7 +80,8 @@ def _joint_circle_curve(spec: S.JointCircleCurve) -> BuiltCurve:
 
     arm = SerialArm.kr5()
     jc = joint_space_circle(arm, center=spec.center, radius=spec.radius, normal=spec.normal,
-                            n_samples=spec.n_samples, laps=spec.laps, roll=spec.roll)
+                            n_samples=spec.n_samples, laps=spec.laps, roll=spec.roll,
+                            roll_turns=spec.roll_turns)
     return BuiltCurve(joint_torus_curve(jc, "polyline"), joint_curve=jc, arm=arm)
 
 

@@ -81,7 +81,12 @@ class WaypointsCurve(_Model):
 
 
 class JointCircleCurve(_Model):
-    """A closed curve in joint space whose tool draws a vertical circle (Section 5.3.3)."""
+    """A closed curve in joint space whose tool draws a vertical circle (Section 5.3.3).
+
+    ``laps`` turns of the circle make one lap of the joint curve; with ``roll_turns`` the tool
+    also rolls that many whole turns about its axis over the curve (the joint about the tool
+    axis then winds round the torus).
+    """
 
     type: Literal["joint_circle"]
     arm: Literal["kr5"] = "kr5"
@@ -91,6 +96,7 @@ class JointCircleCurve(_Model):
     n_samples: Annotated[int, Field(ge=16, le=5000)] = 360
     laps: Annotated[int, Field(ge=1, le=4)] = 1
     roll: Real | None = 0.0
+    roll_turns: Annotated[int, Field(ge=-4, le=4)] = 0
 
 
 class ExpressionCurve(_Model):
