@@ -28,6 +28,7 @@ TEST_DURATIONS = {
     "quad-espcopter": 5.0,
     "quad-espcopter-rig": 5.0,
     "quad-racing": 25.0,
+    "quad-racing-c1": 25.0,          # two runs of quad-racing (slow)
     "integrator-letters": 6.0,
     "ellipse-singular": 4.0,
     "trefoil-augmented": 20.0,
@@ -39,6 +40,7 @@ TEST_DURATIONS = {
     "manipulator-winding": 60.0,    # the laps ratio needs the full run (slow: about 90 s)
     "path-vs-trajectory": 10.0,
     "integrator-moving-obstacle": 40.0,
+    "integrator-contouring": 45.0,   # the laps of the passing runs need the full run (slow)
     "integrator-open-curve": 60.0,     # it stops at the end of its curve at about 16 s
 }
 
@@ -57,7 +59,7 @@ def test_catalogue_has_every_row_of_the_design() -> None:
 
 
 #: Scenarios whose end-to-end test takes more than a minute on a loaded 2-core machine.
-SLOW_SCENARIOS = {"manipulator-winding"}
+SLOW_SCENARIOS = {"manipulator-winding", "integrator-contouring", "quad-racing-c1"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_SCENARIOS
@@ -226,6 +228,11 @@ BAD_FILES = {
                                   "checks[0].metric: unknown metric 'distanse_final'"),
     "unknown figure": (_with(outputs={"figures": ["pth"]}),
                        "outputs.figures[0]: unknown figure 'pth'"),
+    "constant auxiliary field of another dimension": (
+        _with(field={"speed": 1.0, "avoidance": {"lam": 0.3, "D_in": 0.5, "D_in0": 0.6,
+                                                 "auxiliary": [1.0, 0.0, 0.0]}},
+              obstacles=[{"type": "sphere", "center": [1.0, 0.0], "radius": 0.2}]),
+        "field.avoidance.auxiliary: must have 2 coordinates"),
     "stop at the end of a closed curve": (_with(field__stop_at_end=0.02),
                                           "field.stop_at_end: needs an open curve"),
     "stop at the end with another controller": (

@@ -105,3 +105,15 @@ def test_bad_sensing_arguments_are_named(kwargs: dict, name: str) -> None:
 def test_bad_measurement_is_named(kwargs: dict, name: str) -> None:
     with pytest.raises(ValueError, match=name):
         sim.Measurement(**kwargs)
+
+
+def test_net_speed_of_a_straight_run_and_of_a_chatter() -> None:
+    from vfnav.scenarios.metrics import net_speed
+
+    t = np.arange(0.0, 3.0 + 1e-9, 0.02)
+    straight = np.stack([0.7 * t, 0.0 * t], axis=-1)          # 0.7 m/s along x
+    ns = net_speed(t, straight, 1.0)
+    assert np.all(np.isnan(ns[t < 1.0 - 1e-9]))
+    np.testing.assert_allclose(ns[t >= 1.0], 0.7, rtol=1e-9)  # a few roundings of t
+    chatter = np.stack([0.02 * (np.arange(len(t)) % 2), 0.0 * t], axis=-1)   # +-1 m/s
+    assert np.nanmax(net_speed(t, chatter, 1.0)) <= 0.02 + 1e-12   # at most one step apart

@@ -31,6 +31,7 @@ from ..plotting.primitives import (
     plot_tube,
     xyz_labels,
 )
+from .metrics import NET_SPEED_WINDOW, net_speed
 from .schema import FIGURE_KINDS
 
 __all__ = ["FIGURE_KINDS", "BUILDERS", "scenario_figure", "save_scenario_figures",
@@ -419,6 +420,27 @@ def fig_controls(outcome: Any) -> Any:
     return fig
 
 
+def fig_controls_comparison(outcome: Any) -> Any:
+    """Body rates and thrust as commanded, every follower run on the same axes: where one
+    path is less smooth its commands jump [5.17]."""
+    trs = [tr for tr in _followers(outcome) if tr.start == 0]
+    fig, axs = _subplots(4, 1, figsize=(8, 8), sharex=True)
+    names = ["omega_x (rad/s)", "omega_y (rad/s)", "omega_z (rad/s)", "tau (N)"]
+    cols = [1, 2, 3, 0]
+    palette = matplotlib.colormaps["tab10"]
+    for ax, n, c in zip(axs, names, cols, strict=True):
+        for i, tr in enumerate(trs):
+            ax.plot(tr.t, tr.u_command[:, c], color=palette(i % 10), lw=0.9,
+                    label=_run_title(outcome, tr.run))
+        ax.set_ylabel(n)
+        ax.grid(alpha=0.3)
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("time (s)")
+    fig.suptitle(f"{outcome.scenario.title}: commands", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def fig_augmented(outcome: Any) -> Any:
     """D (global, blue) and D_v (the field's own distance, red) for each run."""
     runs = [rc.label for rc in outcome.runs if rc.role == "follower"]
@@ -549,6 +571,60 @@ def fig_field_grid(outcome: Any) -> Any:
     return fig
 
 
+#: Colours of the cases of (3.72) in Fig. 3.6: Phi blue, the blend green, Psi yellow.
+REGION_COLORS = ("#c6dbef", "#c7e9c0", "#fff3b0")
+def fig_field_regions(outcome: Any) -> Any:
+    """Per run: the regions of (3.72) under the field's arrows, with the obstacles, the curve
+    and the trajectory [Fig. 3.5, 3.6]; below, the robot's speed and net speed over time."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    runs = [rc.label for rc in outcome.runs]
+    g = outcome.geometry
+    ncol = len(runs)
+    fig, axs = _subplots(2, ncol, figsize=(max(3.6 * ncol, 8.0), 5.2), squeeze=False,
+                         gridspec_kw={"height_ratios": [2.2, 1.2]})
+    cmap = ListedColormap(REGION_COLORS)
+    for j, lab in enumerate(runs):
+        ax = axs[0, j]
+        reg = g.regions.get(lab)
+        if reg is not None:
+            ax.pcolormesh(reg[0], reg[1], reg[2], cmap=cmap, vmin=-0.5, vmax=2.5,
+                          shading="auto", rasterized=True)
+        q = g.quiver.get(lab)
+        if q is not None:
+            plot_quiver(*q, ax=ax)
+        plot_curve(g.curves[lab], ax)
+        plot_obstacles(g.obstacles.get(lab, []), ax)
+        for tr in [tr for tr in outcome.traces if tr.run == lab][:MAX_TRACES]:
+            plot_trajectory(tr.position[:, :2], ax, label="trajectory" if tr.start == 0 else None)
+            # over each logging interval: a robot that chatters shows its full speed here
+            speed = np.linalg.norm(np.diff(tr.position, axis=0), axis=-1) / np.diff(tr.t)
+            axs[1, j].plot(tr.t[:-1], speed, color=TRAJ_COLOR, lw=0.7, alpha=0.6,
+                           label="speed" if tr.start == 0 else None)
+            axs[1, j].plot(tr.t, net_speed(tr.t, tr.position), color="k", lw=1.0,
+                           label=f"net speed ({NET_SPEED_WINDOW:g} s)" if tr.start == 0 else None)
+        ax.set_aspect("equal", adjustable="box")
+        if q is not None:
+            ax.set_xlim(q[0].min(), q[0].max())
+            ax.set_ylim(q[1].min(), q[1].max())
+        ax.set_title(_run_title(outcome, lab), fontsize=8)
+        ax.set_xlabel("x (m)")
+        axs[1, j].set_xlabel("time (s)")
+        axs[1, j].grid(alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("y (m)")
+            handles, _ = ax.get_legend_handles_labels()
+            handles += [Patch(color=c, label=n) for c, n in
+                        zip(REGION_COLORS, ("Phi", "blend", "Psi"), strict=True)]
+            ax.legend(handles=handles, fontsize=7, loc="upper left")
+            axs[1, j].set_ylabel("m/s")
+            axs[1, j].legend(fontsize=7)
+    fig.suptitle(outcome.scenario.title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def fig_distance_comparison(outcome: Any) -> Any:
     """D over time of every run on the same axes: path followers solid, baselines dashed;
     the lower panel on a log scale with the start of the transient window."""
@@ -596,8 +672,10 @@ BUILDERS: dict[str, Callable[[Any], Any]] = {
     "feedforward": fig_feedforward,
     "attitude": fig_attitude,
     "controls": fig_controls,
+    "controls_comparison": fig_controls_comparison,
     "augmented": fig_augmented,
     "comparison": fig_comparison,
+    "field_regions": fig_field_regions,
     "tool_path": fig_tool_path,
     "field_grid": fig_field_grid,
 }

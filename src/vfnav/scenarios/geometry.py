@@ -20,6 +20,8 @@ __all__ = ["scenario_geometry", "sample_curve", "field_data"]
 CURVE_SAMPLES = 800
 #: Arrows per side of the 2D quiver grid.
 QUIVER_SIDE = 21
+#: Cells per side of the grid on which the regions of (3.72) are drawn.
+REGIONS_SIDE = 160
 
 
 def _snapshot_times(scn: S.Scenario) -> list[float]:
@@ -53,6 +55,7 @@ def scenario_geometry(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace
     obst: dict[str, list[dict[str, Any]]] = {}
     sing: dict[str, np.ndarray] = {}
     quiv: dict[str, tuple[np.ndarray, ...]] = {}
+    regions: dict[str, tuple[np.ndarray, ...]] = {}
     T = scn.time.duration
     tv = any(b.curve.time_varying for b in built)
     frame_times = list(np.linspace(0.0, T, scn.outputs.frames))
@@ -69,6 +72,8 @@ def scenario_geometry(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace
         if c.dim == 2:
             quiv[lab] = _quiver(b.field if b.field is not b.base_field else b.base_field,
                                 c, [tr.position for tr in traces if tr.run == lab])
+            if "field_regions" in scn.outputs.figures and b.field is not b.base_field:
+                regions[lab] = _regions(b.field, quiv[lab])
     primary = next((b for b in built if b.config.role == "follower"), built[0])
     jc = primary.built_curve.joint_curve
     circle = (np.asarray(jc.center), float(jc.radius), np.asarray(jc.tool_axis)) \
@@ -79,7 +84,8 @@ def scenario_geometry(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace
         obstacles=obst, gates=[g.model_dump(mode="json") for g in scn.gates], singular=sing,
         quiver=quiv, tube=primary.bound if scn.outputs.tube else None, circle=circle,
         avoidance=av.model_dump(mode="json") if av is not None else None,
-        v_m=primary.v_m, speed=primary.config.field.speed, snapshots=_snapshot_times(scn))
+        v_m=primary.v_m, speed=primary.config.field.speed, snapshots=_snapshot_times(scn),
+        regions=regions)
 
 
 def sample_curve(curve: Any, t: float, m: int = CURVE_SAMPLES) -> np.ndarray:
@@ -124,6 +130,17 @@ def _quiver(fld: Any, curve: Any, paths: list[np.ndarray]) -> tuple[np.ndarray, 
     n = np.linalg.norm(V, axis=-1, keepdims=True)
     V = V / np.where(n > 0, n, 1.0)
     return X, Y, V[..., 0], V[..., 1]
+
+
+def _regions(fld: Any, quiver: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """The case of (3.72) that the navigation field ``fld`` takes over the quiver's box."""
+    X0, Y0 = quiver[0], quiver[1]
+    xs = np.linspace(X0.min(), X0.max(), REGIONS_SIDE)
+    ys = np.linspace(Y0.min(), Y0.max(), REGIONS_SIDE)
+    X, Y = np.meshgrid(xs, ys)
+    P = np.stack([X, Y], axis=-1).reshape(-1, 2)
+    mode = np.asarray(fld.evaluate(P, 0.0).mode).reshape(X.shape)
+    return X, Y, mode
 
 
 def _safe_velocity(fld: Any, p: np.ndarray) -> np.ndarray:

@@ -625,6 +625,10 @@ def validate(scn: S.Scenario) -> list[tuple[str, str]]:
             dims.add(dim)
             probs += _dims_problems(rc, dim)
         probs += _physics_problems(rc, scn, built.curve if built is not None else None)
+        aux = rc.field.avoidance.auxiliary if rc.field.avoidance is not None else "field"
+        if not isinstance(aux, str) and dim is not None and len(aux) != dim:
+            probs.append((f"{rc.paths['field']}.avoidance.auxiliary", f"must have {dim} "
+                          f"coordinates (the curve's dimension), got {len(aux)}"))
         if rc.field.stop_at_end is not None and built is not None and built.curve.closed:
             probs.append((f"{rc.paths['field']}.stop_at_end", "needs an open curve "
                           "(`closed: false`): a closed curve has no end"))

@@ -20,8 +20,8 @@ from . import schema as S
 from .build import BuiltRun
 from .records import Trace
 
-__all__ = ["METRICS", "MetricDef", "reached_end", "completed", "trace_metrics", "aggregate",
-           "evaluate_checks", "scenario_metrics",
+__all__ = ["METRICS", "MetricDef", "NET_SPEED_WINDOW", "net_speed", "reached_end", "completed",
+           "trace_metrics", "aggregate", "evaluate_checks", "scenario_metrics",
            "global_distance", "obstacle_distance", "contour_directions"]
 
 @dataclass(frozen=True)
@@ -93,6 +93,14 @@ METRICS: dict[str, MetricDef] = {
         "max", "m/s", "max ||Phi - v|| for t_k >= t_c", "largest velocity-tracking error once "
         "converged", full_run=True),
     "speed_max": _M("max", "m/s", "max ||v_k||", "largest speed of the guided point"),
+    "command_step_max": _M("max", "", "max ||u_c(t_k) - u_c(t_k-1)|| for t_k >= t_c",
+                           "largest change of the command between two control steps once "
+                           "converged (in the command's units: N and rad/s for a "
+                           "quadcopter): the spikes of a path that is not smooth enough",
+                           full_run=True),
+    "net_speed_final": _M("max", "m/s", "|p(t_K) - p(t_K - 1 s)| / 1 s",
+                          "how fast the robot got anywhere in its last second: near 0 for a "
+                          "stalled robot, even one that chatters", full_run=True),
     "obstacle_clearance_min": _M("min", "m", "min D_o(t_k)",
                                  "closest approach to an obstacle; null without obstacles"),
     "contour_directions": _M("union", "", "sign of (p - c) x v near each obstacle",
@@ -161,6 +169,37 @@ def _all_finite(tr: Trace) -> bool:
         if a.dtype.kind in "fc" and not bool(np.all(np.isfinite(a))):
             return False
     return True
+
+
+#: Window of the net speed ``|p(t) - p(t - w)| / w`` (the metric ``net_speed_final`` and
+#: the field-regions figure), s.
+NET_SPEED_WINDOW = 1.0
+
+
+def net_speed(t: np.ndarray, p: np.ndarray, window: float = NET_SPEED_WINDOW) -> np.ndarray:
+    """``|p(t_k) - p(t_k - window)| / window`` (NaN for the first ``window`` s): how fast the
+    robot gets anywhere, near zero for a robot that stalls even while it chatters.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (K,)
+        Times, s (increasing).
+    p : numpy.ndarray, shape (K, n)
+        Positions.
+    window : float
+        Window, s.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,)
+        The net speed, units/s.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    p = np.asarray(p, dtype=np.float64)
+    j = np.searchsorted(t, t - window * (1.0 + 1e-9))   # the row ``window`` s earlier
+    out = np.linalg.norm(p - p[j], axis=-1) / window
+    out[t < t[0] + window * (1.0 - 1e-9)] = np.nan
+    return out
 
 
 def reached_end(tr: Trace) -> bool:
@@ -253,6 +292,12 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     vel = _velocity_fd(t, pos)
     speed = np.linalg.norm(vel, axis=-1)
     out["speed_max"] = _f(speed[1:].max()) if len(speed) > 1 else None
+    uc = np.asarray(tr.u_command, dtype=np.float64)[ok]
+    steps = np.linalg.norm(np.diff(uc, axis=0), axis=-1) if len(uc) > 1 else np.array([])
+    steps = steps[after[1:]] if len(steps) else steps
+    out["command_step_max"] = _f(steps.max()) if len(steps) else None
+    ns = net_speed(t, pos) if len(t) else np.array([])
+    out["net_speed_final"] = _f(ns[-1]) if len(ns) and np.isfinite(ns[-1]) else None
     if "speed_error" in tr.signals:
         se = np.asarray(tr.signals["speed_error"], dtype=np.float64)[ok]
     elif "Phi" in tr.signals and tr.role != "baseline":

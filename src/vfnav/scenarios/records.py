@@ -98,6 +98,9 @@ class Geometry:
         ``lam``, ``D_in``, ``D_in0``.
     v_m : float or None
         Largest normal speed of the curve.
+    regions : dict
+        Per run label with obstacles to contour in 2D: ``(X, Y, mode)``, the case of (3.72)
+        (:class:`vfnav.field.NavigationMode`: 0 ``Phi``, 1 the blend, 2 ``Psi``) on a grid.
     """
 
     dim: int
@@ -114,6 +117,7 @@ class Geometry:
     v_m: float | None
     speed: float
     snapshots: list[float] = field(default_factory=list)
+    regions: dict[str, tuple[np.ndarray, ...]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -70,6 +70,9 @@ def _points_curve(spec: S.PointsCurve) -> BuiltCurve:
 
 
 def _waypoints_curve(spec: S.WaypointsCurve) -> BuiltCurve:
+    if spec.continuity == "c1":
+        return BuiltCurve(curves.Spline.c1_through(np.array(spec.waypoints), closed=spec.closed,
+                                                   parametrization=spec.parametrization))
     return BuiltCurve(curves.Spline.through(np.array(spec.waypoints), closed=spec.closed,
                                             degree=spec.degree,
                                             parametrization=spec.parametrization))
@@ -185,8 +188,15 @@ def build_field(spec: S.FieldSpec, curve: Any, obstacle_set: Any = None,
         return base, base
     a = spec.avoidance
     axis = None if a.fallback_axis is None else np.array(a.fallback_axis)
+    aux: Any = a.auxiliary
+    if not isinstance(aux, str):   # a constant A (Fig. 3.5, top)
+        const = np.array(aux, dtype=np.float64)
+
+        def aux(p: np.ndarray, t: float) -> np.ndarray:
+            return const
+
     return NavigationField(base, obstacle_set, lam=a.lam, D_in=a.D_in, D_in0=a.D_in0,
-               auxiliary=a.auxiliary, fallback_axis=axis), base
+               auxiliary=aux, fallback_axis=axis), base
 
 
 # ----------------------------------------------------------------------------- robots

@@ -71,12 +71,15 @@ class PointsCurve(_Model):
 
 
 class WaypointsCurve(_Model):
-    """A C4 quintic (or C3 quartic) spline through waypoints (``Spline.through``)."""
+    """A C4 quintic (or C3 quartic) spline through waypoints (``Spline.through``), or with
+    ``continuity: c1`` the thesis' racing path's kind: cubic pieces joined with continuous
+    tangents only (``Spline.c1_through``; ``degree`` is then unused)."""
 
     type: Literal["waypoints"]
     waypoints: Annotated[list[Vector], Field(min_length=3)]
     closed: bool = True
     degree: Literal[4, 5] = 5
+    continuity: Literal["smooth", "c1"] = "smooth"
     parametrization: Literal["centripetal", "chord", "uniform"] = "centripetal"
 
 
@@ -152,12 +155,17 @@ GainSpec = Annotated[AtanGain | RationalGain | ReachGain | SingularGain,
 
 # ---------------------------------------------------------------------------- field
 class Avoidance(_Model):
-    """Obstacle contouring of Section 3.4 (the navigation field (3.72))."""
+    """Obstacle contouring of Section 3.4 (the navigation field (3.72)).
+
+    ``auxiliary``: the field ``A`` of (3.67) that picks the direction of contour: ``field``
+    (``A = Phi``, as (3.72) prescribes), ``tangent`` (the curve's tangent at the closest point)
+    or a constant vector (Fig. 3.5, top).
+    """
 
     lam: Pos
     D_in: Pos
     D_in0: Pos
-    auxiliary: Literal["field", "tangent"] = "field"
+    auxiliary: Literal["field", "tangent"] | Vector = "field"
     fallback_axis: Vector | None = None
 
 
@@ -576,8 +584,11 @@ FIGURE_KINDS: dict[str, str] = {
     "feedforward": "D with its bound; ||Phi_T|| under v_m [5.9]",
     "attitude": "roll, pitch, yaw: reference from R_r (red) and executed (blue) [5.16]",
     "controls": "omega and tau: commanded (red) and applied (blue) [5.17]",
+    "controls_comparison": "omega and tau as commanded, every run on the same axes [5.17]",
     "augmented": "D (global) and D_v (the field's own distance) over time [5.20, 5.22]",
     "comparison": "path follower against trajectory tracker, per case [2.2]",
+    "field_regions": "per run, the navigation field's arrows over the regions of (3.72): "
+                     "Phi (blue), the blend (green), Psi (yellow); speed over time [3.5, 3.6]",
     "tool_path": "path of the arm's tool and its target circle [5.29]",
     "field_grid": "field arrows, singular set (green) and trajectories per curve; distances "
                   "[3.2, 5.18]",
