@@ -117,3 +117,19 @@ def test_net_speed_of_a_straight_run_and_of_a_chatter() -> None:
     np.testing.assert_allclose(ns[t >= 1.0], 0.7, rtol=1e-9)  # a few roundings of t
     chatter = np.stack([0.02 * (np.arange(len(t)) % 2), 0.0 * t], axis=-1)   # +-1 m/s
     assert np.nanmax(net_speed(t, chatter, 1.0)) <= 0.02 + 1e-12   # at most one step apart
+
+
+def test_the_rig_scenario_feeds_the_measurement_to_the_loop() -> None:
+    from vfnav import scenarios
+
+    rig = scenarios.load("quad-espcopter-rig").with_duration(1.5)
+    exact = rig.model_copy(update={"measurement": None})
+    a = scenarios.simulate_scenario(rig).traces[0]
+    b = scenarios.simulate_scenario(exact).traces[0]
+    # the same drone, disturbances and commands rate: only what the controller sees and when
+    # its commands arrive differ, and with them the flight
+    assert a.x.shape == b.x.shape
+    assert np.max(np.abs(a.position - b.position)) > 1e-3
+    # the delayed command: no thrust reaches the drone at t = 0 (the first command arrives
+    # 4 steps of 1/720 s later; the body rates logged there are the disturbance alone)
+    assert a.u[0, 0] == 0.0 and b.u[0, 0] > 0.0
