@@ -9,8 +9,10 @@ description: >
   gives the pose at 180 Hz; the ground computer estimates the velocity from it (the ROS node's
   filter, vfnav.adapters.ros.VelocityEstimator, time constant 20 ms, so the estimate lags by
   about 20 ms); the Acro commands reach the drone at 90 Hz after a delay of 5 ms (the thesis:
-  "in the order of 5 ms"; here rounded up to 4 steps of 1/720 s, 5.6 ms). Everything else is
-  quad-espcopter:
+  "in the order of 5 ms"; here rounded up to 4 steps of 1/720 s, 5.6 ms). Over the 57 s the
+  largest D after convergence grows from 0.033 m (quad-espcopter, exact state) to 0.042 m,
+  still far inside the 0.21 m of (4.29), which does not model these effects. Everything else
+  is quad-espcopter:
   A 39.5 g quadcopter starts resting on the floor at [-0.45, 0.78, 0.02] and takes off by itself.
   The curve (5.7) as printed, [-1.2 cos s - 0.3, 0.75 sin 2s + 0.1, 0.6], crosses itself at
   [-0.3, 0.1, 0.6] (a figure eight, not the ellipse the text calls it), so the closest point is
