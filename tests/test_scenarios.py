@@ -26,7 +26,9 @@ TEST_DURATIONS = {
     "quad-eight": 19.0,
     "quad-saddle": 10.0,
     "quad-espcopter": 5.0,
+    "quad-espcopter-rig": 5.0,
     "quad-racing": 25.0,
+    "quad-racing-c1": 25.0,          # two runs of quad-racing (slow)
     "integrator-letters": 6.0,
     "ellipse-singular": 4.0,
     "trefoil-augmented": 20.0,
@@ -35,8 +37,11 @@ TEST_DURATIONS = {
     "skidsteer-cones": 40.0,
     "skidsteer-outdoor": 60.0,
     "manipulator-circle": 15.0,
+    "manipulator-winding": 60.0,    # the laps ratio needs the full run (slow: about 90 s)
     "path-vs-trajectory": 10.0,
     "integrator-moving-obstacle": 40.0,
+    "integrator-contouring": 45.0,   # the laps of the passing runs need the full run (slow)
+    "integrator-open-curve": 60.0,     # it stops at the end of its curve at about 16 s
 }
 
 REQUIRED_KEYS = ("distance_final", "distance_max_after_convergence", "distance_bound",
@@ -53,7 +58,12 @@ def test_catalogue_has_every_row_of_the_design() -> None:
     assert set(scenarios.names()) == CATALOGUE
 
 
-@pytest.mark.parametrize("name", sorted(TEST_DURATIONS))
+#: Scenarios whose end-to-end test takes more than a minute on a loaded 2-core machine.
+SLOW_SCENARIOS = {"manipulator-winding", "integrator-contouring", "quad-racing-c1"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_SCENARIOS
+                                  else n for n in sorted(TEST_DURATIONS)])
 def test_builtin_scenario_meets_its_claim(name: str, tmp_path: Path) -> None:
     scn = scenarios.load(name)
     out = tmp_path / name
@@ -218,6 +228,23 @@ BAD_FILES = {
                                   "checks[0].metric: unknown metric 'distanse_final'"),
     "unknown figure": (_with(outputs={"figures": ["pth"]}),
                        "outputs.figures[0]: unknown figure 'pth'"),
+    "constant auxiliary field of another dimension": (
+        _with(field={"speed": 1.0, "avoidance": {"lam": 0.3, "D_in": 0.5, "D_in0": 0.6,
+                                                 "auxiliary": [1.0, 0.0, 0.0]}},
+              obstacles=[{"type": "sphere", "center": [1.0, 0.0], "radius": 0.2}]),
+        "field.avoidance.auxiliary: must have 2 coordinates"),
+    "stop at the end of a closed curve": (_with(field__stop_at_end=0.02),
+                                          "field.stop_at_end: needs an open curve"),
+    "stop at the end with another controller": (
+        _with(curve={"type": "points", "points": [[0, 0], [1, 0], [2, 1]], "closed": False},
+              controller={"type": "trajectory_tracker"}, field__stop_at_end=0.02),
+        "field.stop_at_end: is for the velocity and acceleration controllers"),
+    "measurement between the steps": (
+        _with(measurement={"rate": 180.0}, time={"duration": 1.0, "control_rate": 100}),
+        "measurement.rate: 180 Hz: its period must be a whole number of integration steps"),
+    "estimated velocity of a pose-only robot": (
+        _with(measurement={"rate": 100.0, "velocity": "estimated"}),
+        "measurement.velocity: `estimated` needs a robot with a velocity in its state"),
 }
 
 

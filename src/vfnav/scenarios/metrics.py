@@ -20,8 +20,8 @@ from . import schema as S
 from .build import BuiltRun
 from .records import Trace
 
-__all__ = ["METRICS", "MetricDef", "trace_metrics", "aggregate", "evaluate_checks",
-           "scenario_metrics",
+__all__ = ["METRICS", "MetricDef", "NET_SPEED_WINDOW", "net_speed", "reached_end", "completed",
+           "trace_metrics", "aggregate", "evaluate_checks", "scenario_metrics",
            "global_distance", "obstacle_distance", "contour_directions"]
 
 @dataclass(frozen=True)
@@ -76,8 +76,13 @@ METRICS: dict[str, MetricDef] = {
                  "no NaN or infinity in positions, distances, inputs and signals"),
     "converged": _M("all", "", "D(t_k) <= threshold for some k and at the end",
                     "reached the curve and is still there at the end", full_run=True),
-    "finished": _M("all", "", "stop reason == finished",
-                   "the simulation reached its duration (it did not diverge)"),
+    "finished": _M("all", "", "stop reason == finished, or reached_end",
+                   "the run completed: it reached its duration or stopped at the end of its "
+                   "open curve (it did not diverge)"),
+    "time_end": _M("max", "s", "t_K", "time of the last logged row: the duration, or earlier "
+                   "where the run stopped (at the end of an open curve)", full_run=True),
+    "reached_end": _M("all", "", "stopped by the policy with the signal finished = 1",
+                      "stopped at the final end of an open curve (`field.stop_at_end`)"),
     "time_to_converge": _M("max", "s", "t_c = min t_k with D(t_k) <= threshold",
                            "first time the robot came within the convergence distance",
                            full_run=True),
@@ -88,6 +93,14 @@ METRICS: dict[str, MetricDef] = {
         "max", "m/s", "max ||Phi - v|| for t_k >= t_c", "largest velocity-tracking error once "
         "converged", full_run=True),
     "speed_max": _M("max", "m/s", "max ||v_k||", "largest speed of the guided point"),
+    "command_step_max": _M("max", "", "max ||u_c(t_k) - u_c(t_k-1)|| for t_k >= t_c",
+                           "largest change of the command between two control steps once "
+                           "converged (in the command's units: N and rad/s for a "
+                           "quadcopter): the spikes of a path that is not smooth enough",
+                           full_run=True),
+    "net_speed_final": _M("max", "m/s", "|p(t_K) - p(t_K - 1 s)| / 1 s",
+                          "how fast the robot got anywhere in its last second: near 0 for a "
+                          "stalled robot, even one that chatters", full_run=True),
     "obstacle_clearance_min": _M("min", "m", "min D_o(t_k)",
                                  "closest approach to an obstacle; null without obstacles"),
     "contour_directions": _M("union", "", "sign of (p - c) x v near each obstacle",
@@ -110,6 +123,13 @@ METRICS: dict[str, MetricDef] = {
                                     full_run=True),
     "thrust_max_used": _M("max", "N", "max tau(t_k) for t_k >= t_c",
                           "largest thrust once converged", full_run=True),
+    "tool_laps_per_lap": _M(
+        "min", "", "turns of the tool about its circle's centre / laps of s*, for t_k >= t_c",
+        "how many times the tool draws its circle per lap of the joint curve (the thesis: 2)",
+        full_run=True),
+    "winding_max": _M("const", "", "max_i |k_i|, k_i the turns of joint i per lap (App. B)",
+                      "how many times the joint curve winds round the torus; null without "
+                      "one"),
     "tool_error_max_after_convergence": _M(
         "max", "m", "max distance of the tool point from its target circle for t_k >= t_c",
         "how far the arm's tool drew from the circle", full_run=True),
@@ -151,6 +171,72 @@ def _all_finite(tr: Trace) -> bool:
     return True
 
 
+#: Window of the net speed ``|p(t) - p(t - w)| / w`` (the metric ``net_speed_final`` and
+#: the field-regions figure), s.
+NET_SPEED_WINDOW = 1.0
+
+
+def net_speed(t: np.ndarray, p: np.ndarray, window: float = NET_SPEED_WINDOW) -> np.ndarray:
+    """``|p(t_k) - p(t_k - window)| / window`` (NaN for the first ``window`` s): how fast the
+    robot gets anywhere, near zero for a robot that stalls even while it chatters.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (K,)
+        Times, s (increasing).
+    p : numpy.ndarray, shape (K, n)
+        Positions.
+    window : float
+        Window, s.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,)
+        The net speed, units/s.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    p = np.asarray(p, dtype=np.float64)
+    j = np.searchsorted(t, t - window * (1.0 + 1e-9))   # the row ``window`` s earlier
+    out = np.linalg.norm(p - p[j], axis=-1) / window
+    out[t < t[0] + window * (1.0 - 1e-9)] = np.nan
+    return out
+
+
+def reached_end(tr: Trace) -> bool:
+    """Whether the run stopped at the final end of its open curve (the policy's ``finished``
+    signal, see ``field.stop_at_end``).
+
+    Parameters
+    ----------
+    tr : Trace
+        One simulated start.
+
+    Returns
+    -------
+    bool
+        True for a stop by the policy whose last ``finished`` signal is 1.
+    """
+    f = tr.signals.get("finished")
+    return (tr.reason == "stopped_by_policy" and f is not None and len(f) > 0
+            and bool(np.asarray(f)[-1] == 1.0))
+
+
+def completed(tr: Trace) -> bool:
+    """Whether a run ended as planned: at its duration, or at the end of its open curve.
+
+    Parameters
+    ----------
+    tr : Trace
+        One simulated start.
+
+    Returns
+    -------
+    bool
+        False for a diverged, non-finite or otherwise stopped run.
+    """
+    return tr.reason == "finished" or reached_end(tr)
+
+
 def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     """The metrics of one trace.
 
@@ -177,7 +263,9 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     pos = tr.position[ok]
     thr = float(ctx["threshold"])
     out: dict[str, Any] = {}
-    out["finished"] = tr.reason == "finished"
+    out["reached_end"] = reached_end(tr)
+    out["time_end"] = _f(tr.t[-1]) if len(tr.t) else None
+    out["finished"] = tr.reason == "finished" or out["reached_end"]
     out["distance_final"] = _f(D[-1]) if len(D) else None
     out["distance_max"] = _f(D.max()) if len(D) else None
     below = np.nonzero(D <= thr)[0]
@@ -204,6 +292,12 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     vel = _velocity_fd(t, pos)
     speed = np.linalg.norm(vel, axis=-1)
     out["speed_max"] = _f(speed[1:].max()) if len(speed) > 1 else None
+    uc = np.asarray(tr.u_command, dtype=np.float64)[ok]
+    steps = np.linalg.norm(np.diff(uc, axis=0), axis=-1) if len(uc) > 1 else np.array([])
+    steps = steps[after[1:]] if len(steps) else steps
+    out["command_step_max"] = _f(steps.max()) if len(steps) else None
+    ns = net_speed(t, pos) if len(t) else np.array([])
+    out["net_speed_final"] = _f(ns[-1]) if len(ns) and np.isfinite(ns[-1]) else None
     if "speed_error" in tr.signals:
         se = np.asarray(tr.signals["speed_error"], dtype=np.float64)[ok]
     elif "Phi" in tr.signals and tr.role != "baseline":
@@ -281,9 +375,35 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
         err = circle_position_error(np.asarray(tr.extras["tool"])[ok], c, r, n)
         sel = err[after] if np.any(after) else err
         out["tool_error_max_after_convergence"] = _f(sel.max()) if len(sel) else None
+        out["tool_laps_per_lap"] = _tool_laps_per_lap(tr, ok, after, circle, L)
     else:
         out["tool_error_max_after_convergence"] = None
+        out["tool_laps_per_lap"] = None
     return out
+
+
+#: Fewest laps of the joint curve over which ``tool_laps_per_lap`` is measured.
+_MIN_JOINT_LAPS = 0.25
+
+
+def _tool_laps_per_lap(tr: Trace, ok: np.ndarray, after: np.ndarray, circle: Any,
+                       period: float) -> float | None:
+    """Turns of the tool about the circle's centre (unwrapped angle in the circle's plane) over
+    laps of the closest parameter, both counted from convergence on."""
+    if "s" not in tr.signals or not np.any(after):
+        return None
+    c, _, n = circle
+    w = np.array([0.0, 0.0, 1.0])
+    u = np.cross(w, n)
+    u = u / np.linalg.norm(u)
+    rel = np.asarray(tr.extras["tool"])[ok][after] - c
+    ang = np.unwrap(np.arctan2(rel @ w, rel @ u))
+    s = np.asarray(tr.signals["s"], dtype=np.float64)[ok][after]
+    ds = (np.diff(s) + 0.5 * period) % period - 0.5 * period
+    joint_laps = abs(float(ds.sum())) / period
+    if joint_laps < _MIN_JOINT_LAPS:
+        return None
+    return _f(abs(float(ang[-1] - ang[0])) / (2.0 * np.pi) / joint_laps)
 
 
 def aggregate(items: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -597,6 +717,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
             ctx["circle"] = (np.asarray(jc.center), float(jc.radius), np.asarray(jc.tool_axis))
         mine = [trace_metrics(tr, ctx) for tr in traces if tr.run == rc.label]
         m = aggregate(mine)
+        m["winding_max"] = int(np.max(np.abs(jc.winding))) if jc is not None else None
         m["distance_bound"] = b.bound
         m["v_m"] = b.v_m
         m["stop_reasons"] = sorted({tr.reason for tr in traces if tr.run == rc.label})
@@ -613,7 +734,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
     for k in ("stop_reasons", "starts", "role", "title"):
         top.pop(k, None)
     checks = evaluate_checks(scn.checks, top, per_run, scn.time.duration, full_duration)
-    diverged = [tr.label for tr in traces if tr.reason != "finished"]
+    diverged = [tr.label for tr in traces if not completed(tr)]
     failed = [k for k, v in checks.items() if v["passed"] is False]
     if diverged:
         status = "diverged"
@@ -624,7 +745,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
     why = []
     if diverged:
         why += [f"{tr.label}: {tr.reason} ({tr.message})" for tr in traces
-                if tr.reason != "finished"]
+                if not completed(tr)]
     why += [f"check {k} failed: {v['value']} {v['op']} {v['limit']} is false"
             for k, v in checks.items() if v["passed"] is False]
     out: dict[str, Any] = {

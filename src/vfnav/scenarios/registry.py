@@ -70,6 +70,9 @@ def _points_curve(spec: S.PointsCurve) -> BuiltCurve:
 
 
 def _waypoints_curve(spec: S.WaypointsCurve) -> BuiltCurve:
+    if spec.continuity == "c1":
+        return BuiltCurve(curves.Spline.c1_through(np.array(spec.waypoints), closed=spec.closed,
+                                                   parametrization=spec.parametrization))
     return BuiltCurve(curves.Spline.through(np.array(spec.waypoints), closed=spec.closed,
                                             degree=spec.degree,
                                             parametrization=spec.parametrization))
@@ -80,7 +83,8 @@ def _joint_circle_curve(spec: S.JointCircleCurve) -> BuiltCurve:
 
     arm = SerialArm.kr5()
     jc = joint_space_circle(arm, center=spec.center, radius=spec.radius, normal=spec.normal,
-                            n_samples=spec.n_samples, laps=spec.laps, roll=spec.roll)
+                            n_samples=spec.n_samples, laps=spec.laps, roll=spec.roll,
+                            roll_turns=spec.roll_turns)
     return BuiltCurve(joint_torus_curve(jc, "polyline"), joint_curve=jc, arm=arm)
 
 
@@ -184,8 +188,15 @@ def build_field(spec: S.FieldSpec, curve: Any, obstacle_set: Any = None,
         return base, base
     a = spec.avoidance
     axis = None if a.fallback_axis is None else np.array(a.fallback_axis)
+    aux: Any = a.auxiliary
+    if not isinstance(aux, str):   # a constant A (Fig. 3.5, top)
+        const = np.array(aux, dtype=np.float64)
+
+        def aux(p: np.ndarray, t: float) -> np.ndarray:
+            return const
+
     return NavigationField(base, obstacle_set, lam=a.lam, D_in=a.D_in, D_in0=a.D_in0,
-               auxiliary=a.auxiliary, fallback_axis=axis), base
+               auxiliary=aux, fallback_axis=axis), base
 
 
 # ----------------------------------------------------------------------------- robots
@@ -591,12 +602,13 @@ def _search(fs: S.FieldSpec) -> dict[str, Any]:
 
 
 def _velocity(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any) -> Policy:
-    return Policy(control.SingleIntegrator(fld, **_search(fs)).policy())
+    return Policy(control.SingleIntegrator(fld, **_search(fs)).policy(settle=fs.stop_at_end))
 
 
 def _acceleration(c: Any, robot: Any, fld: Any, fs: S.FieldSpec, curve: Any, x0: Any
                   ) -> Policy:
-    return Policy(control.DoubleIntegrator(fld, c.k_v, **_search(fs)).policy())
+    return Policy(control.DoubleIntegrator(fld, c.k_v, **_search(fs)).policy(
+        settle=fs.stop_at_end))
 
 
 def _quadcopter(c: S.QuadcopterController, robot: Any, fld: Any, fs: S.FieldSpec,

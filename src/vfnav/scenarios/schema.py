@@ -10,7 +10,7 @@ the thesis section as checks; outputs. :func:`vfnav.scenarios.parse` turns a map
 Top-level keys
 --------------
 ``name``, ``title``, ``thesis``, ``description``, ``curve``, ``obstacles``, ``sensing``,
-``gates``, ``robot``, ``field``, ``controller``, ``disturbances``, ``failures``,
+``measurement``, ``gates``, ``robot``, ``field``, ``controller``, ``disturbances``, ``failures``,
 ``saturation``, ``initial``, ``time``, ``convergence``, ``bound``, ``runs``, ``checks``,
 ``outputs``, ``sweep`` (a campaign, for ``vfnav sweep``). Sections that take a ``type:`` pick
 their constructor from :mod:`vfnav.scenarios.registry`.
@@ -27,7 +27,7 @@ __all__ = [
     "Scenario", "RunCase", "CurveSpec", "GainSpec", "RobotSpec", "ControllerSpec",
     "DisturbanceSpec", "ObstacleSpec", "RotorPyRobot", "SE3Controller", "WindSpec", "FieldSpec",
     "Avoidance",
-    "InitialSpec", "TimeSpec",
+    "InitialSpec", "TimeSpec", "MeasurementSpec",
     "ConvergenceSpec", "BoundSpec", "CheckSpec", "OutputSpec", "Gate", "ScannerSpec",
     "SECTION_OVERRIDES", "ExpressionCurve", "FormulaMotion",
     "WaypointsMotion", "DEFAULT_FIGURES", "DEFAULT_CHECKS", "SweepSection",
@@ -71,17 +71,25 @@ class PointsCurve(_Model):
 
 
 class WaypointsCurve(_Model):
-    """A C4 quintic (or C3 quartic) spline through waypoints (``Spline.through``)."""
+    """A C4 quintic (or C3 quartic) spline through waypoints (``Spline.through``), or with
+    ``continuity: c1`` the thesis' racing path's kind: cubic pieces joined with continuous
+    tangents only (``Spline.c1_through``; ``degree`` is then unused)."""
 
     type: Literal["waypoints"]
     waypoints: Annotated[list[Vector], Field(min_length=3)]
     closed: bool = True
     degree: Literal[4, 5] = 5
+    continuity: Literal["smooth", "c1"] = "smooth"
     parametrization: Literal["centripetal", "chord", "uniform"] = "centripetal"
 
 
 class JointCircleCurve(_Model):
-    """A closed curve in joint space whose tool draws a vertical circle (Section 5.3.3)."""
+    """A closed curve in joint space whose tool draws a vertical circle (Section 5.3.3).
+
+    ``laps`` turns of the circle make one lap of the joint curve; with ``roll_turns`` the tool
+    also rolls that many whole turns about its axis over the curve (the joint about the tool
+    axis then winds round the torus).
+    """
 
     type: Literal["joint_circle"]
     arm: Literal["kr5"] = "kr5"
@@ -91,6 +99,7 @@ class JointCircleCurve(_Model):
     n_samples: Annotated[int, Field(ge=16, le=5000)] = 360
     laps: Annotated[int, Field(ge=1, le=4)] = 1
     roll: Real | None = 0.0
+    roll_turns: Annotated[int, Field(ge=-4, le=4)] = 0
 
 
 class ExpressionCurve(_Model):
@@ -146,17 +155,27 @@ GainSpec = Annotated[AtanGain | RationalGain | ReachGain | SingularGain,
 
 # ---------------------------------------------------------------------------- field
 class Avoidance(_Model):
-    """Obstacle contouring of Section 3.4 (the navigation field (3.72))."""
+    """Obstacle contouring of Section 3.4 (the navigation field (3.72)).
+
+    ``auxiliary``: the field ``A`` of (3.67) that picks the direction of contour: ``field``
+    (``A = Phi``, as (3.72) prescribes), ``tangent`` (the curve's tangent at the closest point)
+    or a constant vector (Fig. 3.5, top).
+    """
 
     lam: Pos
     D_in: Pos
     D_in0: Pos
-    auxiliary: Literal["field", "tangent"] = "field"
+    auxiliary: Literal["field", "tangent"] | Vector = "field"
     fallback_axis: Vector | None = None
 
 
 class FieldSpec(_Model):
-    """The vector field: speed ``v_r``, gain, direction and closest-point search."""
+    """The vector field: speed ``v_r``, gain, direction and closest-point search.
+
+    ``stop_at_end`` (m, open curves, ``velocity`` and ``acceleration`` controllers): the run
+    ends when the robot is within it of the curve's final end (``VectorField.finished``; the
+    double integrator also at a speed of at most that many m/s), with the signal
+    ``finished`` = 1; the metrics count such a run as completed."""
 
     speed: Pos
     gain: GainSpec = AtanGain(type="atan", k_f=1.0)
@@ -164,6 +183,7 @@ class FieldSpec(_Model):
     closest: Literal["global", "local"] = "global"
     window: Pos | None = None
     avoidance: Avoidance | None = None
+    stop_at_end: Pos | None = None
 
 
 # ---------------------------------------------------------------------------- robots
@@ -455,6 +475,21 @@ class ScannerSpec(_Model):
     seed: Annotated[int, Field(ge=0)] = 0
 
 
+class MeasurementSpec(_Model):
+    """What the controller sees and when its commands arrive (the rig of Fig. 5.11).
+
+    ``rate``: pose measurements per second (``1 / rate`` a multiple of the integration step);
+    ``velocity``: ``exact``, or ``estimated`` from the pose stream by the ROS node's filter
+    with ``time_constant`` s; ``delay``: transport delay of each command, s (rounded up to
+    whole integration steps). The command rate is ``time.control_rate``.
+    """
+
+    rate: Annotated[float, Field(gt=0, le=100000, allow_inf_nan=False)]
+    velocity: Literal["exact", "estimated"] = "exact"
+    time_constant: NonNeg = 0.02
+    delay: NonNeg = 0.0
+
+
 class Gate(_Model):
     """A racing gate: a rectangle centred on the path (for the figures and the pass check)."""
 
@@ -549,8 +584,11 @@ FIGURE_KINDS: dict[str, str] = {
     "feedforward": "D with its bound; ||Phi_T|| under v_m [5.9]",
     "attitude": "roll, pitch, yaw: reference from R_r (red) and executed (blue) [5.16]",
     "controls": "omega and tau: commanded (red) and applied (blue) [5.17]",
+    "controls_comparison": "omega and tau as commanded, every run on the same axes [5.17]",
     "augmented": "D (global) and D_v (the field's own distance) over time [5.20, 5.22]",
     "comparison": "path follower against trajectory tracker, per case [2.2]",
+    "field_regions": "per run, the navigation field's arrows over the regions of (3.72): "
+                     "Phi (blue), the blend (green), Psi (yellow); speed over time [3.5, 3.6]",
     "tool_path": "path of the arm's tool and its target circle [5.29]",
     "field_grid": "field arrows, singular set (green) and trajectories per curve; distances "
                   "[3.2, 5.18]",
@@ -637,6 +675,7 @@ class Scenario(_Model):
     curve: CurveSpec
     obstacles: list[ObstacleSpec] = []
     sensing: ScannerSpec | None = None
+    measurement: MeasurementSpec | None = None
     gates: list[Gate] = []
     robot: RobotSpec
     field: FieldSpec
