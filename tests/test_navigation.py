@@ -257,24 +257,22 @@ def test_head_on_approach_where_pi_a_vanishes():
     assert x[-1, 0] > 2.0 and abs(x[-1, 1]) < 0.1         # past it, back within 10 cm (0.09)
 
 
-def test_head_on_with_a_strong_gain_stalls_with_A_phi_but_not_with_the_tangent():
-    """The open issue of Section 3.4.2, measured. With A = Phi, near the point of S_o where Phi
-    points at the obstacle, T_lambda turns back towards it when (2/pi) k_f rho > 1 (here
-    (2/pi) 4 0.7 = 1.8): the robot stops there, T_lambda flipping, F finite. With A = T*
-    (what the thesis' ROS library does) it goes round."""
+def test_head_on_with_a_strong_gain_goes_round_with_A_phi_and_with_the_tangent():
+    """The open issue of Section 3.4.2. With A = Phi, near the point of S_o where Phi points
+    at the obstacle, T_lambda turns back towards it when (2/pi) k_f rho > 1 (here (2/pi) 4 0.7
+    = 1.8): evaluated afresh each step the robot stops there (tests/test_obstacle_safety.py
+    shows it). The controller carries the obstacle pass, whose side does not turn back: with
+    A = Phi and with A = T* (the default) the robot goes round."""
     line = curves.Polyline.from_points([[-10.0, 0.0], [10.0, 0.0]], closed=False)
     ob = Sphere([0.0, 0.0], 0.3)
     phi = VectorField(line, 1.0, gains.atan(4.0))
-    end = {}
     for aux in ("field", "tangent"):
         nav = NavigationField(phi, ob, LAM, 0.6, 0.8, auxiliary=aux)
         res = sim.simulate(sim.SingleIntegrator(2), SingleIntegrator(nav).policy(),
                            [-2.0, 0.0], 6.0, dt=DT)
         assert np.all(np.isfinite(res.u))
         assert ob.closest(res.x).distance.min() > LAM - SINGLE_MARGIN
-        end[aux] = res.x[-1]
-    assert end["field"][0] < -0.6                      # stuck in front of the obstacle
-    assert end["tangent"][0] > 2.0                     # went round
+        assert res.x[-1][0] > 2.0, aux                  # went round
 
 
 # ------------------------------------------------------------------ closed loop

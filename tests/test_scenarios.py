@@ -37,6 +37,7 @@ TEST_DURATIONS = {
     "manipulator-circle": 15.0,
     "path-vs-trajectory": 10.0,
     "integrator-moving-obstacle": 40.0,
+    "integrator-narrow-gap": 15.0,
 }
 
 REQUIRED_KEYS = ("distance_final", "distance_max_after_convergence", "distance_bound",

@@ -61,8 +61,9 @@ SUPPORTED_ROBOTS = {"single_integrator": "integrator", "unicycle": "differential
 
 #: Modes published on ``vfnav/mode``: ``waiting`` (no state yet), ``stale`` (watchdog: state too
 #: old or not finite, stop output), ``following`` (converging to / along the curve),
-#: ``contouring`` (the navigation field contours an obstacle), ``blocked`` (the field is
-#: nearly zero away from the end of the curve, e.g. between obstacles), ``finished`` (at the
+#: ``contouring`` (the navigation field contours an obstacle), ``blocked`` (the navigation
+#: field is blocked, see :data:`vfnav.field.navigation.BLOCK_MARGIN`, or the field is nearly
+#: zero away from the end of the curve), ``finished`` (at the
 #: final end of an open curve, where the field's stop ramp brings the robot to rest).
 MODES = ("waiting", "stale", "following", "contouring", "blocked", "finished")
 
@@ -668,7 +669,10 @@ class Navigator:
         closest = np.full(3, np.nan)
         if s is not None and np.isfinite(float(np.asarray(s))):
             closest = _pad3(np.asarray(self.curve.point(float(np.asarray(s))), dtype=np.float64))
-        mode = self._mode(t, x, float(np.linalg.norm(phi)), s)
+        if float(np.asarray(sig.get("blocked", 0.0))) > 0.0:
+            mode = "blocked"                     # the navigation field says so
+        else:
+            mode = self._mode(t, x, float(np.linalg.norm(phi)), s)
         z3 = np.zeros(3)
         if self.kind == "single_integrator":
             return Output(u, (_pad3(u), z3), None, None, None, mode, D, closest, _pad3(phi))

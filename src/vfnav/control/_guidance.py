@@ -10,7 +10,8 @@ import numpy as np
 from .._validation import as_finite_array, expected
 from ..field import FieldRecord
 
-__all__ = ["Guidance", "acceleration_reference", "check_field", "state_vector"]
+__all__ = ["FieldMemory", "Guidance", "is_blocked", "acceleration_reference", "check_field",
+           "state_vector"]
 
 
 def state_vector(x: Any, name: str, dim: int) -> np.ndarray:
@@ -91,6 +92,45 @@ def acceleration_reference(phi: np.ndarray, J: np.ndarray, dphi_dt: np.ndarray, 
     return np.einsum("...ij,...j->...i", J, v) + k_v * (phi - v) + dphi_dt
 
 
+def is_blocked(rec: Any) -> bool:
+    """Whether the field's record says the robot is blocked (a navigation field's
+    ``blocked``; never for a field without obstacles).
+
+    Parameters
+    ----------
+    rec : FieldRecord or NavigationRecord
+        The field at the robot's control point.
+
+    Returns
+    -------
+    bool
+        The record's ``blocked`` flag, False where it has none.
+    """
+    return bool(np.any(getattr(rec, "blocked", False)))
+
+
+@dataclass(frozen=True)
+class FieldMemory:
+    """The guidance memory of a field that keeps an obstacle pass (a navigation field).
+
+    Attributes
+    ----------
+    s : float or None
+        Previous ``s*`` (local search), else None.
+    contour : ContourPass or None
+        The obstacle pass of the previous step (:class:`vfnav.field.ContourPass`).
+    """
+
+    s: float | None
+    contour: Any
+
+
+def _keeps_pass(field: Any) -> bool:
+    from ..field import NavigationField
+
+    return isinstance(field, NavigationField)
+
+
 @dataclass(frozen=True)
 class Guidance:
     """A field plus the way its closest point is found.
@@ -98,7 +138,8 @@ class Guidance:
     With ``local_search`` the closest point is searched near the previous one (Section 5.1),
     so a robot keeps its branch where a curve crosses itself. The previous ``s*`` is the
     memory: it goes in and comes out of every call explicitly; ``None`` starts with a global
-    query (3.54).
+    query (3.54). With a navigation field the memory is a :class:`FieldMemory`, which also
+    carries the obstacle pass (:class:`vfnav.field.ContourPass`) from step to step.
 
     Parameters
     ----------
@@ -123,16 +164,27 @@ class Guidance:
             Position.
         t : float
             Time, s.
-        memory : float or None
-            Previous ``s*`` (local search only).
+        memory : float, FieldMemory or None
+            Previous ``s*`` (local search only); a :class:`FieldMemory` with a navigation
+            field.
 
         Returns
         -------
         record : FieldRecord
             The field.
-        memory : float or None
-            ``s*`` to pass next time (local search), else None.
+        memory : float, FieldMemory or None
+            ``s*`` to pass next time (local search), else None; a :class:`FieldMemory` with a
+            navigation field.
         """
+        if _keeps_pass(self.field):
+            if memory is not None and not isinstance(memory, FieldMemory):
+                memory = FieldMemory(float(memory), None)      # a starting s*
+            s, contour = (None, None) if memory is None else (memory.s, memory.contour)
+            if self.local_search and s is not None:
+                rec = self.field.evaluate_local(p, s, t, window=self.window, contour=contour)
+            else:
+                rec = self.field.evaluate(p, t, contour=contour)
+            return rec, FieldMemory(float(rec.s) if self.local_search else None, rec.contour)
         if self.local_search and memory is not None:
             rec = self.field.evaluate_local(p, memory, t, window=self.window)
         else:

@@ -9,7 +9,13 @@ import numpy as np
 
 from .._validation import as_finite_scalar, as_positive, expected
 from ..field import VectorField
-from ._guidance import Guidance, acceleration_reference, check_field, state_vector
+from ._guidance import (
+    Guidance,
+    acceleration_reference,
+    check_field,
+    is_blocked,
+    state_vector,
+)
 
 __all__ = ["SingleIntegrator", "DoubleIntegrator", "field_signals", "field_policy"]
 
@@ -27,10 +33,13 @@ def field_signals(rec: Any, v: np.ndarray | None = None) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``D``, ``s``, ``eta``, ``Phi``, ``unique``, ``Phi_T_norm`` and maybe ``speed_error``.
+        ``D``, ``s``, ``eta``, ``Phi``, ``unique``, ``Phi_T_norm``, maybe ``speed_error``, and
+        for a navigation field ``blocked`` (1 where it is blocked, see :func:`is_blocked`).
     """
     out = {"D": rec.distance, "s": rec.s, "eta": rec.eta, "Phi": rec.velocity,
            "unique": float(rec.unique), "Phi_T_norm": float(np.linalg.norm(rec.feedforward))}
+    if hasattr(rec, "blocked"):
+        out["blocked"] = float(is_blocked(rec))
     if v is not None:
         out["speed_error"] = float(np.linalg.norm(rec.velocity - v))
     return out
@@ -91,7 +100,7 @@ def field_policy(controller: Callable[..., Any], log_command: bool = False,
         if finished is not None:
             stop = finished(rec, t)
             sig["finished"] = float(stop)
-        return Step(u=u, memory=memory, signals=sig, stop=stop)
+        return Step(u=u, memory=memory, signals=sig, stop=stop, blocked=is_blocked(rec))
 
     return policy
 
@@ -235,6 +244,6 @@ class DoubleIntegrator:
             if finished is not None:
                 stop = finished(rec, t) and float(np.linalg.norm(x[n:])) <= settle
                 sig["finished"] = float(stop)
-            return Step(u=a, memory=memory, signals=sig, stop=stop)
+            return Step(u=a, memory=memory, signals=sig, stop=stop, blocked=is_blocked(rec))
 
         return policy

@@ -17,7 +17,7 @@ from .._validation import (
 )
 from ..field import FieldRecord, VectorField
 from ..rotations import _log_so3, _vee
-from ._guidance import Guidance, acceleration_reference, check_field
+from ._guidance import Guidance, acceleration_reference, check_field, is_blocked
 
 __all__ = ["Quadcopter", "QuadcopterCommand", "heading_along_field", "reference_attitude"]
 
@@ -325,12 +325,16 @@ class Quadcopter:
                         for i in range(len(ts))])
         return a_d, a_r, psi, reference_attitude(a_r, psi, z_b)
 
-    def _near(self, P: np.ndarray, t: float, s: np.ndarray) -> FieldRecord:
-        """The field at P on the branch of the closest parameters s (no global search)."""
+    def _near(self, P: np.ndarray, t: float, s: np.ndarray, rec: FieldRecord) -> FieldRecord:
+        """The field at P on the branch of the closest parameters s (no global search), and
+        in the obstacle pass of ``rec`` for a navigation field."""
         field = self.field
         if isinstance(field, VectorField):
             return field.from_closest(P, t, field.curve.closest_near(P, s, t))
-        return field.evaluate_local(P, s, t, window=self.guidance.window)
+        contour = getattr(rec, "contour", None)
+        if contour is None:
+            return field.evaluate_local(P, s, t, window=self.guidance.window)
+        return field.evaluate_local(P, s, t, window=self.guidance.window, contour=contour)
 
     def _reference_rate(self, t: float, p: np.ndarray, v: np.ndarray, acc: np.ndarray,
                         rec: FieldRecord, z_b: np.ndarray) -> np.ndarray:
@@ -341,13 +345,13 @@ class Quadcopter:
         V = np.stack([v + h * acc, v - h * acc])
         s = np.full(2, float(rec.s))
         if self._static:   # one batched query; the time of a static field is irrelevant
-            rec2 = self._near(P, t, s)
+            rec2 = self._near(P, t, s, rec)
             J2, dphi2 = self.field.derivatives_from(P, t, rec2)
             _, _, _, R2 = self._references(ts, P, V, rec2.velocity, J2, dphi2, z_b)
         else:
             R2 = np.empty((2, 3, 3))
             for i in range(2):
-                rec_i = self._near(P[i:i + 1], float(ts[i]), s[i:i + 1])
+                rec_i = self._near(P[i:i + 1], float(ts[i]), s[i:i + 1], rec)
                 J_i, dphi_i = self.field.derivatives_from(P[i:i + 1], float(ts[i]), rec_i)
                 R2[i] = self._references(ts[i:i + 1], P[i:i + 1], V[i:i + 1], rec_i.velocity,
                                          J_i, dphi_i, z_b)[3][0]
@@ -537,6 +541,7 @@ class Quadcopter:
                     "thrust_saturated": cmd.thrust_saturated,
                     "rates_saturated": cmd.rates_saturated,
                 },
+                blocked=is_blocked(rec),
             )
 
         return policy

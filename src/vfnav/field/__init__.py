@@ -10,6 +10,7 @@ from .augmented import AugmentedField, AugmentedRecord  # noqa: E402
 __all__ += ["AugmentedField", "AugmentedRecord"]
 
 from .navigation import (  # noqa: E402
+    ContourPass,
     ContourRecord,
     NavigationField,
     NavigationMode,
@@ -18,4 +19,4 @@ from .navigation import (  # noqa: E402
 )
 
 __all__ += ["NavigationField", "NavigationRecord", "NavigationMode", "ContourRecord",
-            "contouring_field"]
+            "ContourPass", "contouring_field"]

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -45,8 +45,9 @@ from ..obstacles import (
 from ._field import FieldRecord, VectorField
 from .gains import Gain
 
-__all__ = ["NavigationField", "NavigationRecord", "ContourRecord", "NavigationMode",
-           "contouring_field", "PI_A_RTOL", "BLEND_RTOL"]
+__all__ = ["NavigationField", "NavigationRecord", "ContourRecord", "ContourPass",
+           "NavigationMode", "contouring_field", "PI_A_RTOL", "BLEND_RTOL", "MEMBER_HYSTERESIS",
+           "BLOCK_MARGIN"]
 
 #: ``Pi A`` counts as vanished, and the fallback direction is used for ``T_lambda``, where
 #: ``||Pi A|| <= PI_A_RTOL * v_r`` (the thesis leaves this case open, Section 3.4.2). With
@@ -67,6 +68,21 @@ _FD_TIME = 1e-5
 #: the level set of ``D_o`` is shorter than this.
 _AXIS_MIN = 0.1
 
+#: During an obstacle pass the member of an :class:`~vfnav.obstacles.ObstacleSet` being
+#: contoured is kept until another one is nearer by more than ``MEMBER_HYSTERESIS * lambda``,
+#: so that two members at nearly the same distance do not alternate from step to step.
+MEMBER_HYSTERESIS = 0.05
+#: Members other than the contoured one count as near within ``(1 + BLOCK_MARGIN) * lambda``:
+#: ``F`` may not point towards a near member (it slides along its clearance instead), and where
+#: no such direction is left the robot is blocked (see :meth:`NavigationField._keep_clear`).
+#: The margin (1.5 cm for lambda = 0.3 m) covers the travel of one control step (1 cm at
+#: 0.5 m/s and 50 Hz), so the stop comes before the clearance is crossed; gaps narrower than
+#: ``2 (1 + BLOCK_MARGIN) lambda`` block.
+BLOCK_MARGIN = 0.05
+#: A committed direction whose projection on the level set of ``D_o`` is shorter than this is
+#: not used (``Pi A`` decides, as without a pass).
+_REF_MIN = 1e-6
+
 _AUXILIARY = ("field", "tangent")
 _STATIC_KINDS = (Sphere, Box, Capsule, Polygon, PointCloud)
 
@@ -78,6 +94,33 @@ def _time_varying(ob: Obstacle | None) -> bool:
     if isinstance(ob, ObstacleSet):
         return any(_time_varying(m) for m in ob.members)
     return True   # Moving, and any kind this module does not know
+
+
+def _members(ob: Obstacle) -> tuple[Obstacle, ...] | None:
+    """The members of an obstacle set of several, or None (one obstacle, or a set of one)."""
+    if isinstance(ob, ObstacleSet) and len(ob) > 1:
+        return ob.members
+    return None
+
+
+def _pick(recs: list[ObstacleClosest], k: np.ndarray) -> ObstacleClosest:
+    """The query of member ``k`` (shape ``...``) at each point, as an obstacle set's query."""
+    out: dict[str, Any] = {}
+    for f in fields(ObstacleClosest):
+        if f.name == "index":
+            continue
+        a = np.stack([np.asarray(getattr(r, f.name)) for r in recs])
+        idx = k.reshape((1,) + k.shape + (1,) * (a.ndim - 1 - k.ndim))
+        out[f.name] = np.take_along_axis(a, idx, axis=0)[0]
+    return ObstacleClosest(index=k.astype(np.intp), **out)
+
+
+def _closest_of(ob: Obstacle, P: np.ndarray, t: float, index: np.ndarray) -> ObstacleClosest:
+    """The query of ``ob`` at flat points ``P`` on the members ``index`` (one per point)."""
+    members = _members(ob)
+    if members is None:
+        return ob.closest(P, t)
+    return _pick([mb.closest(P, t) for mb in members], np.asarray(index))
 
 
 class NavigationMode(enum.IntEnum):
@@ -122,6 +165,9 @@ class ContourRecord:
     speed_ok : numpy.ndarray of bool, shape (...)
         False where the obstacle moves faster than ``v_r`` along the normal (``||Psi_T|| >=
         v_r``) and ``Psi`` is the clipped feed-forward alone.
+    held : numpy.ndarray of bool, shape (...)
+        True where ``T_lambda`` is the committed direction of the pass and not that of
+        ``Pi A`` (see :class:`ContourPass`).
     """
 
     velocity: np.ndarray
@@ -135,6 +181,32 @@ class ContourRecord:
     G: np.ndarray
     fallback: np.ndarray
     speed_ok: np.ndarray
+    held: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class ContourPass:
+    """One obstacle pass, carried from one control step to the next (a controller's memory).
+
+    A pass starts at the first step where ``F`` contours (mode blend or ``Psi``) and ends where
+    the robot leaves the influence of the obstacle it contours (``D_o > D_in0``). During it the
+    member of an obstacle set is kept (:data:`MEMBER_HYSTERESIS`) and the turning direction is
+    kept: ``T_lambda`` is the direction of ``Pi A`` unless that points against the previous
+    step's ``T_lambda``, and then the projection of the previous ``T_lambda`` (in 2D: the side
+    chosen when the pass started is never left). This changes the thesis' (3.67), whose
+    ``T_lambda`` follows ``A`` wherever it points: with ``A = Phi`` it flips from side to side
+    across the line where ``Phi`` points at the obstacle, and a robot stalls there.
+
+    Attributes
+    ----------
+    member : int
+        Index of the member of the obstacle set contoured (-1 for a single obstacle).
+    tangent : numpy.ndarray, shape (n,)
+        ``T_lambda`` of the last step, unit.
+    """
+
+    member: int
+    tangent: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -186,6 +258,13 @@ class NavigationRecord:
     obstacle : Obstacle or None
         The obstacle set queried (the one returned by a callable ``obstacles``), reused by the
         derivatives.
+    blocked : numpy.ndarray of bool, shape (...)
+        True where the robot is blocked (:data:`BLOCK_MARGIN`): ``F`` is zero there.
+    contour : ContourPass or None
+        The pass after this step, to give to the next query of a single point (None outside a
+        pass and for several points).
+    reference : numpy.ndarray or None, shape (n,)
+        The committed direction used at this step (the ``tangent`` of the pass given).
     """
 
     velocity: np.ndarray
@@ -206,6 +285,9 @@ class NavigationRecord:
     blend_degenerate: np.ndarray
     obstacle_closest: ObstacleClosest | None
     obstacle: Obstacle | None
+    blocked: np.ndarray
+    contour: ContourPass | None = None
+    reference: np.ndarray | None = None
 
 
 # ---------------------------------------------------------------------- the contouring field
@@ -234,7 +316,7 @@ def _fallback_tangent(nhat: np.ndarray, axis: np.ndarray | None) -> np.ndarray:
 
 
 def contouring_field(obstacle: ObstacleClosest, A: Any, lam: float, speed: float, gain: Gain,
-                     fallback_axis: Any = None) -> ContourRecord:
+                     fallback_axis: Any = None, reference: Any = None) -> ContourRecord:
     """The contouring field ``Psi`` (3.65)-(3.70) from an obstacle query and an auxiliary field.
 
     The unit normal and the signed distance of the query are used, so the field is defined
@@ -262,6 +344,10 @@ def contouring_field(obstacle: ObstacleClosest, A: Any, lam: float, speed: float
         G-type function of ``D_lambda``.
     fallback_axis : array_like, shape (n,), optional
         Turning direction where ``Pi A`` vanishes (see above).
+    reference : array_like, shape (..., n), optional
+        The committed direction of an obstacle pass (:class:`ContourPass`): where ``Pi A``
+        points against its projection ``Pi reference``, or vanishes, ``T_lambda`` is
+        ``Pi reference`` normalized instead (flagged in ``held``).
 
     Returns
     -------
@@ -273,16 +359,19 @@ def contouring_field(obstacle: ObstacleClosest, A: Any, lam: float, speed: float
     lead = nrm.shape[:-1]
     A = np.broadcast_to(np.asarray(A, dtype=np.float64), lead + (n,))
     axis = None if fallback_axis is None else np.asarray(fallback_axis, dtype=np.float64)
+    ref = (None if reference is None else
+           np.broadcast_to(np.asarray(reference, dtype=np.float64), lead + (n,)).reshape(-1, n))
     out = _contour_flat(nrm.reshape(-1, n), np.reshape(obstacle.signed_distance, -1),
                         np.reshape(obstacle.distance, -1),
                         np.reshape(obstacle.velocity, (-1, n)), A.reshape(-1, n),
-                        float(lam), float(speed), gain, axis)
+                        float(lam), float(speed), gain, axis, ref)
     return ContourRecord(**{k: v.reshape(lead + v.shape[1:]) for k, v in out.items()})
 
 
 def _contour_flat(nhat: np.ndarray, sd: np.ndarray, D_o: np.ndarray, x_o_dot: np.ndarray,
                   A: np.ndarray, lam: float, speed: float, gain: Gain,
-                  axis: np.ndarray | None) -> dict[str, np.ndarray]:
+                  axis: np.ndarray | None, ref: np.ndarray | None = None
+                  ) -> dict[str, np.ndarray]:
     """(3.65)-(3.70) on flat arrays; see :func:`contouring_field`."""
     e = sd - lam                                   # signed distance to S_o
     D_lam = np.abs(e)
@@ -294,6 +383,13 @@ def _contour_flat(nhat: np.ndarray, sd: np.ndarray, D_o: np.ndarray, x_o_dot: np
     pn = np.linalg.norm(PiA, axis=-1)
     fallback = pn <= PI_A_RTOL * speed
     T_lam = PiA / np.where(fallback, 1.0, pn)[:, None]
+    held = np.zeros(len(pn), dtype=bool)
+    if ref is not None:                            # the committed direction of the pass
+        Pr = ref - np.sum(ref * nhat, axis=-1, keepdims=True) * nhat
+        prn = np.linalg.norm(Pr, axis=-1)
+        held = (prn > _REF_MIN) & (fallback | (np.sum(PiA * Pr, axis=-1) < 0))
+        T_lam[held] = Pr[held] / prn[held, None]
+        fallback = fallback & ~held
     if np.any(fallback):
         T_lam[fallback] = _fallback_tangent(nhat[fallback], axis)
     # dD_lambda/dt at fixed x: dD_o/dt = -x_o_dot; the normal part of D_lambda moves with it
@@ -314,7 +410,7 @@ def _contour_flat(nhat: np.ndarray, sd: np.ndarray, D_o: np.ndarray, x_o_dot: np
     trav = (eta * H)[:, None] * T_lam
     return {"velocity": conv + trav + psi_t_used, "distance": D_lam, "vector": vec,
             "tangent": T_lam, "convergent": conv, "traversal": trav, "feedforward": psi_t_used,
-            "eta": eta, "G": G, "fallback": fallback, "speed_ok": speed_ok}
+            "eta": eta, "G": G, "fallback": fallback, "speed_ok": speed_ok, "held": held}
 
 
 # ---------------------------------------------------------------------- the navigation field
@@ -342,11 +438,13 @@ class NavigationField:
         ``D_in0 = D_in`` suppresses the blend.
     gain : Gain, optional
         G-type function of ``D_lambda`` for ``Psi``; the original field's gain by default.
-    auxiliary : {"field", "tangent"} or callable
-        The auxiliary field ``A`` of (3.67) that chooses the direction of contour. ``"field"``:
-        ``A = Phi``, as (3.72) prescribes. ``"tangent"``: ``A = T*``, the curve's unit tangent
-        at the closest point in the direction of travel (what the thesis' own ROS library
-        ``vectorfield_stack`` does). A callable ``A(p, t) -> (..., n)`` for anything else.
+    auxiliary : {"tangent", "field"} or callable
+        The auxiliary field ``A`` of (3.67) that chooses the direction of contour.
+        ``"tangent"`` (default): ``A = T*``, the curve's unit tangent at the closest point in
+        the direction of travel (what the thesis' own ROS library ``vectorfield_stack``
+        does). ``"field"``: ``A = Phi``, as (3.72) prescribes. A callable ``A(p, t) -> (...,
+        n)`` for anything else. See the notes for when each is safe: the default differs from
+        (3.72) because ``"tangent"`` is safe whether or not the obstacle pass is carried.
     fallback_axis : array_like, shape (n,), optional
         Turning direction where ``Pi A`` vanishes; see :func:`contouring_field` (default: a
         counter-clockwise contour in 2D, over the obstacle (``+z``) in 3D).
@@ -365,13 +463,34 @@ class NavigationField:
     record queried again; see :meth:`derivatives_from`), exact to ``O(h^2)`` inside each
     piece; they are meaningless across a switch.
 
-    With ``A = Phi`` and an obstacle on the curve, the direction of ``T_lambda`` near the point
-    of ``S_o`` where ``Phi`` points at the obstacle is decided by a competition between the
-    convergence of ``Phi`` back to the curve and the curvature of ``S_o``: for ``G = (2/pi)
-    atan(k_f D)`` and a circle of radius ``rho`` around the obstacle's centre, ``T_lambda``
-    turns back towards that point when ``(2/pi) k_f rho > 1``, and a robot that reaches ``S_o``
-    near it stays there (``T_lambda`` flips from side to side). ``auxiliary="tangent"`` has no
-    such point: the curve's tangent does not turn back towards the curve.
+    Obstacle passes (a change to the thesis). A robot's controller carries a
+    :class:`ContourPass` from step to step (:meth:`evaluate` and :meth:`evaluate_local` take
+    the previous record's ``contour``; the controllers of :mod:`vfnav.control` keep it in their
+    memory): the side of the contour is chosen when the pass starts and kept until the robot
+    leaves the obstacle's influence (``D_o > D_in0``), and so is the member of an obstacle set
+    (until another is nearer by :data:`MEMBER_HYSTERESIS` ``lambda``). Queries without a pass
+    (``contour=None``, several points) are the thesis' (3.72).
+
+    When each ``auxiliary`` is safe. With ``A = Phi`` and an obstacle on the curve, the direction
+    of ``T_lambda`` near the point of ``S_o`` where ``Phi`` points at the obstacle is decided by
+    a competition between the convergence of ``Phi`` back to the curve and the curvature of
+    ``S_o``: for ``G = (2/pi) atan(k_f D)`` and a circle of radius ``rho = R + lambda`` around
+    the centre of a disc of radius ``R`` centred on the curve, ``T_lambda`` turns back towards
+    that point when ``(2/pi) k_f rho > 1`` (``k_f rho > pi/2``, e.g. 2.5 or 4), and a robot
+    that reaches ``S_o`` near it without a pass stays there for good (``T_lambda`` flips from
+    side to side). So ``"field"`` is safe only where the pass is carried (the committed side
+    never turns back), or where ``k_f rho <= pi/2``. ``"tangent"`` has no such point (the
+    curve's tangent does not turn back towards the curve) and goes round with or without a
+    pass; it is the default.
+
+    Narrow gaps (a change to the thesis). With an obstacle set, ``F`` is kept clear of the
+    members other than the contoured one (:data:`BLOCK_MARGIN`): it slides along a near
+    member's clearance, and where no direction keeps every near member at ``lambda`` (a gap
+    narrower than about ``2 lambda``) ``F = 0`` and the record's ``blocked`` is set; the
+    controllers' policies then stop the simulation with
+    :attr:`vfnav.sim.StopReason.BLOCKED`. (3.72) alone takes the robot through such a gap,
+    below its clearance. A point cloud is one obstacle: a gap inside one cloud is not
+    detected.
 
     Examples
     --------
@@ -395,7 +514,7 @@ class NavigationField:
         D_in0: float,
         *,
         gain: Gain | None = None,
-        auxiliary: str | Callable[[np.ndarray, float], Any] = "field",
+        auxiliary: str | Callable[[np.ndarray, float], Any] = "tangent",
         fallback_axis: Any = None,
     ) -> None:
         if not isinstance(field, VectorField):
@@ -495,7 +614,8 @@ class NavigationField:
         return got
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, p: Any, t: float = 0.0, previous: Any = None) -> NavigationRecord:
+    def evaluate(self, p: Any, t: float = 0.0, previous: Any = None, *,
+                 contour: ContourPass | None = None) -> NavigationRecord:
         """The navigation field (3.72) and its parts, with the global closest curve point.
 
         Parameters
@@ -507,6 +627,9 @@ class NavigationField:
         previous : array_like, shape (..., n), optional
             Previous velocity for the original field's tie-break at points with several
             closest points (:meth:`vfnav.VectorField.evaluate`).
+        contour : ContourPass, optional
+            The pass of the previous step (the previous record's ``contour``), applied to
+            every point; None starts without one (the thesis' (3.72)).
 
         Returns
         -------
@@ -515,10 +638,11 @@ class NavigationField:
         """
         phi = self.field.evaluate(p, t, previous)       # checks p, t and previous
         p, t = np.asarray(p, dtype=np.float64), float(t)
-        return self._compose(p, t, phi, self.obstacles_at(p, t))
+        return self._compose(p, t, phi, self.obstacles_at(p, t), self._check_pass(contour))
 
     def evaluate_local(self, p: Any, s_previous: Any, t: float = 0.0,
-                       window: float | None = None) -> NavigationRecord:
+                       window: float | None = None, *, contour: ContourPass | None = None
+                       ) -> NavigationRecord:
         """The navigation field with the closest curve point searched near ``s_previous`` (5.1).
 
         Parameters
@@ -531,6 +655,8 @@ class NavigationField:
             Time, s.
         window : float, optional
             Half width of the search window, in the curve's parameter.
+        contour : ContourPass, optional
+            The pass of the previous step; see :meth:`evaluate`.
 
         Returns
         -------
@@ -539,7 +665,18 @@ class NavigationField:
         """
         phi = self.field.evaluate_local(p, s_previous, t, window)  # checks its arguments
         p, t = np.asarray(p, dtype=np.float64), float(t)
-        return self._compose(p, t, phi, self.obstacles_at(p, t))
+        return self._compose(p, t, phi, self.obstacles_at(p, t), self._check_pass(contour))
+
+    def _check_pass(self, contour: Any) -> ContourPass | None:
+        if contour is None:
+            return None
+        if not isinstance(contour, ContourPass):
+            raise expected("contour", "be the ContourPass of a previous record, or None",
+                           type(contour).__name__)
+        if np.shape(contour.tangent) != (self.dim,) or not np.all(np.isfinite(contour.tangent)):
+            raise expected("contour.tangent", f"be a finite vector of shape ({self.dim},)",
+                           np.shape(contour.tangent))
+        return contour
 
     def velocity(self, p: Any, t: float = 0.0) -> np.ndarray:
         """The navigation field ``F(x, t)`` (3.72).
@@ -569,27 +706,47 @@ class NavigationField:
         except ValueError as exc:
             raise expected("auxiliary(p, t)", f"return shape {p.shape}", A.shape) from exc
 
-    def _compose(self, p: np.ndarray, t: float, phi: FieldRecord, ob: Obstacle | None
-                 ) -> NavigationRecord:
+    def _compose(self, p: np.ndarray, t: float, phi: FieldRecord, ob: Obstacle | None,
+                 contour: ContourPass | None = None) -> NavigationRecord:
         n = self.dim
         lead = p.shape[:-1]
         Phi = np.asarray(phi.velocity)
+        falses = np.zeros(lead, dtype=bool)
         if ob is None:
             zeros = np.zeros(lead + (n,))
-            falses = np.zeros(lead, dtype=bool)
             psi = ContourRecord(
                 velocity=zeros, distance=np.full(lead, np.inf), vector=zeros, tangent=zeros,
                 convergent=zeros, traversal=zeros, feedforward=zeros, eta=np.zeros(lead),
-                G=np.ones(lead), fallback=falses, speed_ok=np.ones(lead, dtype=bool))
+                G=np.ones(lead), fallback=falses, speed_ok=np.ones(lead, dtype=bool),
+                held=falses)
             return NavigationRecord(
                 velocity=Phi, mode=np.zeros(lead, dtype=np.int64), distance=phi.distance,
                 s=phi.s, eta=phi.eta, unique=phi.unique, feedforward=phi.feedforward,
                 obstacle_distance=np.full(lead, np.inf), obstacle_vector=zeros,
                 obstacle_point=p.copy(), obstacle_index=np.full(lead, -1, dtype=np.int64),
                 theta=np.ones(lead), phi=phi, psi=psi, fallback=falses, blend_degenerate=falses,
-                obstacle_closest=None, obstacle=None)
-        oc = ob.closest(p, t)
-        F, mode, theta, psi, degenerate = self._mix(Phi, self._auxiliary(p, t, phi), oc)
+                obstacle_closest=None, obstacle=None, blocked=falses)
+        members = _members(ob)
+        if members is None:
+            oc, recs = ob.closest(p, t), None
+        else:
+            recs = [m.closest(p, t) for m in members]
+            sd = np.stack([np.asarray(r.signed_distance) for r in recs])
+            k = np.argmin(sd, axis=0)                   # the nearest member (3.61)
+            if contour is not None and 0 <= contour.member < len(recs):
+                kept = contour.member                   # the pass keeps its member
+                k = np.where(np.take_along_axis(sd, k[None], 0)[0]
+                             < sd[kept] - MEMBER_HYSTERESIS * self.lam, k, kept)
+            oc = _pick(recs, np.asarray(k))
+        ref = None if contour is None else np.asarray(contour.tangent, dtype=np.float64)
+        F, mode, theta, psi, degenerate = self._mix(Phi, self._auxiliary(p, t, phi), oc, ref)
+        blocked = falses
+        if recs is not None:
+            F, blocked = self._keep_clear(F, recs, np.asarray(oc.index))
+        new_pass = None
+        if lead == () and float(oc.signed_distance) <= self.D_in0 and (
+                contour is not None or int(mode) != NavigationMode.PHI):
+            new_pass = ContourPass(int(oc.index), np.array(psi.tangent, dtype=np.float64))
         return NavigationRecord(
             velocity=F, mode=mode, distance=phi.distance, s=phi.s, eta=phi.eta,
             unique=phi.unique, feedforward=phi.feedforward,
@@ -597,13 +754,49 @@ class NavigationField:
             obstacle_point=np.asarray(oc.point), obstacle_index=np.asarray(oc.index),
             theta=theta, phi=phi, psi=psi,
             fallback=psi.fallback & (mode != NavigationMode.PHI), blend_degenerate=degenerate,
-            obstacle_closest=oc, obstacle=ob)
+            obstacle_closest=oc, obstacle=ob, blocked=blocked, contour=new_pass, reference=ref)
 
-    def _mix(self, Phi: np.ndarray, A: np.ndarray, oc: ObstacleClosest
+    def _keep_clear(self, F: np.ndarray, recs: list[ObstacleClosest], k: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """``F`` kept clear of the members other than the contoured one: ``(F, blocked)``.
+
+        Where ``F`` points towards another member within ``(1 + BLOCK_MARGIN) lambda``, it is
+        projected on that member's level set (the robot slides along its clearance) and scaled
+        back to ``v_r``; where the slid direction still points towards a member within that
+        distance (the contoured one included), or vanishes, there is no way on that keeps the
+        clearance: ``F = 0`` and ``blocked``. Without this, a robot between two members whose
+        gap is narrower than ``2 lambda`` goes through it, the nearest member alternating.
+        """
+        n = self.dim
+        lead = F.shape[:-1]
+        u = np.array(F, dtype=np.float64).reshape(-1, n)
+        kk = np.reshape(k, -1)
+        near_lim = (1.0 + BLOCK_MARGIN) * self.lam
+        sd = [np.reshape(r.signed_distance, -1) for r in recs]
+        nr = [np.reshape(r.normal, (-1, n)) for r in recs]
+        slid = np.zeros(len(u), dtype=bool)
+        for j in range(len(recs)):
+            d = np.sum(u * nr[j], axis=-1)
+            fix = (kk != j) & (sd[j] <= near_lim) & (d < 0)
+            u[fix] -= d[fix, None] * nr[j][fix]
+            slid |= fix
+        un = np.linalg.norm(u, axis=-1)
+        ok = un > BLEND_RTOL * self.speed
+        for j in range(len(recs)):
+            into = np.sum(u * nr[j], axis=-1) < -BLEND_RTOL * self.speed
+            ok &= ~((sd[j] <= near_lim) & into)
+        blocked = slid & ~ok
+        out = np.where(slid[:, None], self.speed * u / np.where(ok, un, 1.0)[:, None],
+                       np.reshape(F, (-1, n)))
+        out[blocked] = 0.0
+        return out.reshape(lead + (n,)), blocked.reshape(lead)
+
+    def _mix(self, Phi: np.ndarray, A: np.ndarray, oc: ObstacleClosest,
+             reference: np.ndarray | None = None
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, ContourRecord, np.ndarray]:
         """``Psi`` (3.70) and the cases of (3.72): ``(F, mode, theta, psi, degenerate)``."""
         v = self.speed
-        psi = contouring_field(oc, A, self.lam, v, self.gain, self.fallback_axis)
+        psi = contouring_field(oc, A, self.lam, v, self.gain, self.fallback_axis, reference)
         nhat = np.asarray(oc.normal)
         sd = np.asarray(oc.signed_distance)
         approach = np.sum(nhat * Phi, axis=-1) < 0          # D_o^T Phi < 0
@@ -720,8 +913,10 @@ class NavigationField:
         else:
             A_p = np.asarray(self.auxiliary(pts.reshape(-1, n), t),  # type: ignore[operator]
                              dtype=np.float64).reshape(pts.shape)
-        oc = ob.closest(pts.reshape(-1, n), t)
-        F = self._mix(Phi_p.reshape(-1, n), A_p.reshape(-1, n), oc)[0].reshape(2, n, m, n)
+        idx = np.reshape(rec.obstacle_index, -1)       # the member of the record's pass
+        ref = rec.reference
+        oc = _closest_of(ob, pts.reshape(-1, n), t, np.broadcast_to(idx, (2, n, m)).reshape(-1))
+        F = self._mix(Phi_p.reshape(-1, n), A_p.reshape(-1, n), oc, ref)[0].reshape(2, n, m, n)
         J = np.moveaxis((F[0] - F[1]) / (2 * h), 0, -1)            # (m, n, n)
         # Time: F at t +- ht with the original field expanded in time.
         if self.field.curve.time_varying or _time_varying(ob):
@@ -735,10 +930,12 @@ class NavigationField:
                     A_t = A0 + sgn * ht * dAt
                 else:
                     A_t = self._auxiliary(q, t + sgn * ht, rec.phi)
-                Fs.append(self._mix(Phi_t, A_t, ob.closest(q, t + sgn * ht))[0])
+                Fs.append(self._mix(Phi_t, A_t, _closest_of(ob, q, t + sgn * ht, idx), ref)[0])
             dt = (Fs[0] - Fs[1]) / (2 * ht)
         else:
             dt = np.zeros((m, n))           # nothing moves: F does not depend on t
+        stopped = np.reshape(rec.blocked, -1)           # F = 0 there: the robot holds still
+        J[stopped], dt[stopped] = 0.0, 0.0
         return J.reshape(lead + (n, n)), dt.reshape(lead + (n,))
 
     def derivatives(self, p: Any, t: float = 0.0

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 
 from vfnav._validation import as_finite_scalar, as_nonnegative, as_positive, expected
 
-from ._base import Obstacle, as_vector
+from ._base import Obstacle, as_vector, readonly
 from .cloud import PointCloud
 from .composite import ObstacleSet
 
@@ -42,7 +42,8 @@ class ScanResult:
     hit : numpy.ndarray of bool, shape (n_beams,)
         Which beams gave a point (``ranges < max_range``).
     pose : numpy.ndarray, shape (3,)
-        Sensor pose ``(x, y, theta)`` in the world frame, m, m, rad.
+        Sensor pose ``(x, y, theta)`` in the world frame, m, m, rad: the robot's pose composed
+        with the scanner's mount.
     max_range : float
         Largest reading of the scanner, m.
     """
@@ -73,7 +74,11 @@ class ScanResult:
 class RangeScanner:
     """Simulated planar range scanner: exact ray casting with optional seeded Gaussian noise.
 
-    Beams are spread over the field of view about the heading: for the full circle, ``n_beams``
+    The scanner is mounted on the robot at ``mount = (x, y, yaw)`` in the body frame (x ahead,
+    y to the left): a scan from the robot's pose ``(x_r, y_r, theta_r)`` casts from
+    ``(x_r, y_r) + R(theta_r) (x, y)`` with heading ``theta_r + yaw``, so a field of view under
+    360 degrees looks where the robot looks. Beams are spread over the field of view about the
+    sensor's heading: for the full circle, ``n_beams``
     angles ``-pi + 2 pi i / n_beams``; otherwise ``n_beams`` evenly spaced angles from ``-fov/2``
     to ``fov/2`` inclusive (a single beam looks straight ahead). The noise of a scan is a pure
     function of ``(seed, t)``: the same seed and time give the same noise, different times give
@@ -92,6 +97,9 @@ class RangeScanner:
         noisy ranges are clipped to [0, max_range].
     seed : int or None, optional
         Seed (>= 0) of the noise; ``None`` draws fresh entropy for every scan.
+    mount : array_like, shape (3,), optional
+        Pose ``(x, y, yaw)`` of the scanner in the robot's body frame, m, m, rad (default at
+        the robot's origin, looking ahead).
     """
 
     def __init__(
@@ -101,6 +109,7 @@ class RangeScanner:
         fov: float = 2.0 * np.pi,
         noise_std: float = 0.0,
         seed: int | None = None,
+        mount: ArrayLike = (0.0, 0.0, 0.0),
     ) -> None:
         try:
             nb = operator.index(n_beams)
@@ -122,6 +131,7 @@ class RangeScanner:
             if seed < 0:
                 raise expected("seed", "be a non-negative integer or None", seed)
         self._seed = seed
+        self._mount = readonly(as_vector(mount, "mount", 3))
         if abs(self._fov - 2.0 * np.pi) <= FULL_CIRCLE_RTOL * 2.0 * np.pi:
             a = -np.pi + 2.0 * np.pi * np.arange(nb) / nb
         elif nb == 1:
@@ -157,6 +167,29 @@ class RangeScanner:
         return self._seed
 
     @property
+    def mount(self) -> np.ndarray:
+        """Pose ``(x, y, yaw)`` of the scanner in the body frame, m, m, rad."""
+        return self._mount
+
+    def sensor_pose(self, pose: ArrayLike) -> np.ndarray:
+        """The scanner's pose in the world frame for a robot pose.
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            Robot pose ``(x, y, theta)`` in the world frame, m, m, rad.
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            ``(x, y, theta)`` of the scanner: the pose composed with :attr:`mount`.
+        """
+        ps = as_vector(pose, "pose", 3)
+        c, s = np.cos(ps[2]), np.sin(ps[2])
+        mx, my, myaw = self._mount
+        return np.array([ps[0] + c * mx - s * my, ps[1] + s * mx + c * my, ps[2] + myaw])
+
+    @property
     def angles(self) -> np.ndarray:
         """Beam angles in the sensor frame, shape (n_beams,), rad."""
         return self._angles
@@ -164,7 +197,7 @@ class RangeScanner:
     def __repr__(self) -> str:
         return (
             f"RangeScanner(n_beams={self._n}, max_range={self._max}, fov={self._fov}, "
-            f"noise_std={self._noise}, seed={self._seed})"
+            f"noise_std={self._noise}, seed={self._seed}, mount={self._mount.tolist()})"
         )
 
     def _generator(self, t: float) -> np.random.Generator:
@@ -180,12 +213,13 @@ class RangeScanner:
         t: float = 0.0,
         rng: np.random.Generator | None = None,
     ) -> ScanResult:
-        """Cast every beam from ``pose`` against the obstacles at time ``t``.
+        """Cast every beam from the scanner on a robot at ``pose`` against the obstacles.
 
         Parameters
         ----------
         pose : array_like, shape (3,)
-            Sensor pose ``(x, y, theta)`` in the world frame: position, m, and heading, rad.
+            Robot pose ``(x, y, theta)`` in the world frame: position, m, and heading, rad
+            (the scanner sits at :attr:`mount` on it; see :meth:`sensor_pose`).
         obstacles : Obstacle or iterable of Obstacle
             Planar obstacles (dim 2) that can be ray cast: `Sphere` (circle), `Box`, `Capsule`,
             `Polygon`, and `Moving` / `ObstacleSet` of these. An empty iterable is an empty
@@ -205,7 +239,7 @@ class RangeScanner:
         TypeError
             If an obstacle cannot be ray cast (a `PointCloud`).
         """
-        ps = as_vector(pose, "pose", 3)
+        ps = self.sensor_pose(pose)
         tt = as_finite_scalar(t, "t")
         if isinstance(obstacles, Obstacle):
             ob: Obstacle | None = obstacles

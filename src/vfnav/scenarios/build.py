@@ -139,9 +139,34 @@ def build_run(rc: RunConfig, scn: S.Scenario, cache: dict[str, Any]) -> BuiltRun
                     singular=singular, v_m=v_m, bound=bound, gain=gain)
 
 
+class _PoseScan:
+    """The obstacles a ground robot sees through its range scanner.
+
+    The policy calls :meth:`look` with the robot's pose once per control step (the scanner
+    casts from the pose and its mount, looking where the robot looks); the navigation field's
+    queries of that step get the scan's points as obstacles.
+    """
+
+    def __init__(self, scanner: Any, built: list[tuple[float, Any]]) -> None:
+        self.scanner, self.built = scanner, built
+        self.cloud: Any = None
+
+    def look(self, t: float, pose: np.ndarray) -> None:
+        world = [ob for t0, ob in self.built if t0 <= t]
+        if not world:
+            self.cloud = None
+            return
+        scan = self.scanner.scan(pose, world, t)
+        self.cloud = scan.as_point_cloud() if len(scan.points) else None
+
+    def __call__(self, t: float, p: np.ndarray) -> Any:
+        return self.cloud
+
+
 def _obstacle_argument(b: BuiltRun, scn: S.Scenario) -> Any:
     """What the navigation field gets as obstacles: a set, or a callable ``(t, p)`` when
-    obstacles appear during the run or are seen through the range scanner."""
+    obstacles appear during the run or are seen through the range scanner (a
+    :class:`_PoseScan`)."""
     specs = b.obstacle_specs
     if not specs:
         return None
@@ -149,16 +174,9 @@ def _obstacle_argument(b: BuiltRun, scn: S.Scenario) -> Any:
     if scn.sensing is not None:
         sc = scn.sensing
         scanner = _obstacles.RangeScanner(n_beams=sc.n_beams, max_range=sc.max_range,
-                                          fov=sc.fov, noise_std=sc.noise_std, seed=sc.seed)
-
-        def scanned(t: float, p: np.ndarray) -> Any:
-            world = [ob for t0, ob in built if t0 <= t]
-            if not world:
-                return None
-            scan = scanner.scan([float(p[0]), float(p[1]), 0.0], world, t)
-            return scan.as_point_cloud() if len(scan.points) else None
-
-        return scanned
+                                          fov=sc.fov, noise_std=sc.noise_std, seed=sc.seed,
+                                          mount=sc.mount)
+        return _PoseScan(scanner, built)
     times = sorted({t0 for t0, _ in built})
     if times == [0.0]:
         return _obstacles.ObstacleSet([ob for _, ob in built])
@@ -192,7 +210,18 @@ def make_policy(b: BuiltRun, scn: S.Scenario, x0: np.ndarray) -> tuple[Callable[
     rc = b.config
     p0 = np.asarray(b.model.position(x0), dtype=np.float64)
     fld = b.field
+    sensor = None
     if rc.field.avoidance is not None and b.obstacle_specs:
-        fld, _ = R.build_field(rc.field, b.curve, _obstacle_argument(b, scn))
+        obstacles = _obstacle_argument(b, scn)
+        sensor = obstacles if isinstance(obstacles, _PoseScan) else None
+        fld, _ = R.build_field(rc.field, b.curve, obstacles)
     pol = R.build_policy(rc.controller, rc.robot, fld, rc.field, b.curve, p0)
-    return pol.policy, pol.memory0
+    if sensor is None:
+        return pol.policy, pol.memory0
+    inner = pol.policy
+
+    def scanning(t: float, x: np.ndarray, memory: Any) -> Any:
+        sensor.look(t, x[:3])            # a ground robot's state is its pose (x, y, psi)
+        return inner(t, x, memory)
+
+    return scanning, pol.memory0

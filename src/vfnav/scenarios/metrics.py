@@ -58,6 +58,11 @@ _M = MetricDef
 #: D is the distance to the curve's global closest point (rad on the torus for the arm; for
 #: the augmented field, D_v to the virtual point s_v); t_c is ``time_to_converge``; K the
 #: control steps; ``threshold`` the scenario's convergence distance.
+#: Stop reasons that are no divergence: the full duration, and a safe stop before obstacles
+#: that leave no way on (whether a scenario expects it is for its checks: ``finished`` or
+#: ``blocked``).
+_SAFE_ENDS = ("finished", "blocked")
+
 METRICS: dict[str, MetricDef] = {
     "distance_final": _M("max", "m", "D(t_K)", "distance to the curve at the end", full_run=True),
     "distance_max": _M("max", "m", "max_k D(t_k)", "largest distance over the run"),
@@ -78,6 +83,10 @@ METRICS: dict[str, MetricDef] = {
                     "reached the curve and is still there at the end", full_run=True),
     "finished": _M("all", "", "stop reason == finished",
                    "the simulation reached its duration (it did not diverge)"),
+    "blocked": _M("all", "", "stop reason == blocked",
+                  "the navigation field found no way on that keeps the clearance lambda and the "
+                  "robot stopped before the obstacles (the expected end before a too-narrow "
+                  "gap)"),
     "time_to_converge": _M("max", "s", "t_c = min t_k with D(t_k) <= threshold",
                            "first time the robot came within the convergence distance",
                            full_run=True),
@@ -178,6 +187,7 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     thr = float(ctx["threshold"])
     out: dict[str, Any] = {}
     out["finished"] = tr.reason == "finished"
+    out["blocked"] = tr.reason == "blocked"
     out["distance_final"] = _f(D[-1]) if len(D) else None
     out["distance_max"] = _f(D.max()) if len(D) else None
     below = np.nonzero(D <= thr)[0]
@@ -199,7 +209,8 @@ def trace_metrics(tr: Trace, ctx: Mapping[str, Any]) -> dict[str, Any]:
     else:
         out["distance_rms_after_transient"] = None
         out["distance_max_after_transient"] = None
-    out["finite"] = bool(out["finished"] and np.all(ok) and _all_finite(tr))
+    out["finite"] = bool((out["finished"] or out["blocked"]) and np.all(ok)
+                         and _all_finite(tr))
     out["converged"] = bool(t_conv is not None and D[-1] <= thr and out["finished"])
     vel = _velocity_fd(t, pos)
     speed = np.linalg.norm(vel, axis=-1)
@@ -613,7 +624,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
     for k in ("stop_reasons", "starts", "role", "title"):
         top.pop(k, None)
     checks = evaluate_checks(scn.checks, top, per_run, scn.time.duration, full_duration)
-    diverged = [tr.label for tr in traces if tr.reason != "finished"]
+    diverged = [tr.label for tr in traces if tr.reason not in _SAFE_ENDS]
     failed = [k for k, v in checks.items() if v["passed"] is False]
     if diverged:
         status = "diverged"
@@ -624,7 +635,7 @@ def scenario_metrics(scn: S.Scenario, built: list[BuiltRun], traces: list[Trace]
     why = []
     if diverged:
         why += [f"{tr.label}: {tr.reason} ({tr.message})" for tr in traces
-                if tr.reason != "finished"]
+                if tr.reason not in _SAFE_ENDS]
     why += [f"check {k} failed: {v['value']} {v['op']} {v['limit']} is false"
             for k, v in checks.items() if v["passed"] is False]
     out: dict[str, Any] = {

@@ -151,7 +151,7 @@ class Avoidance(_Model):
     lam: Pos
     D_in: Pos
     D_in0: Pos
-    auxiliary: Literal["field", "tangent"] = "field"
+    auxiliary: Literal["field", "tangent"] = "tangent"   # see NavigationField: safe without a pass
     fallback_axis: Vector | None = None
 
 
@@ -453,6 +453,8 @@ class ScannerSpec(_Model):
     fov: Annotated[float, Field(gt=0, le=_TWO_PI)] = _TWO_PI
     noise_std: NonNeg = 0.0
     seed: Annotated[int, Field(ge=0)] = 0
+    #: Pose (x, y, yaw) of the scanner in the robot's body frame, m, m, rad.
+    mount: Vector3 = [0.0, 0.0, 0.0]
 
 
 class Gate(_Model):

@@ -698,7 +698,7 @@ def plan(data: dict[str, Any], spec: SweepSpec, *, source: str,
 
 # ------------------------------------------------------------------------- one run
 #: Metrics that are not a number: their column types.
-_BOOL_METRICS = ("finite", "converged", "finished")
+_BOOL_METRICS = ("finite", "converged", "finished", "blocked")
 _INT_METRICS = ("branch_switches",)
 _STR_METRICS = ("contour_directions",)
 #: Metrics left out of the table: the wall time differs from one machine (and run) to another,

@@ -281,12 +281,17 @@ class Step:
     stop : bool, optional
         ``True`` ends the simulation after this call (reason
         :attr:`StopReason.STOPPED_BY_POLICY`), e.g. at the end of an open curve.
+    blocked : bool, optional
+        ``True`` ends the simulation after this call with :attr:`StopReason.BLOCKED`: the
+        field says the way on is blocked (a gap narrower than the clearance allows), and the
+        robot stopped before it.
     """
 
     u: Any
     memory: Any = None
     signals: Mapping[str, Any] = field(default_factory=dict)
     stop: bool = False
+    blocked: bool = False
 
 
 #: A policy ``policy(t, x, memory) -> Step``: time (s), state ``(state_dim,)`` and the memory of
@@ -306,6 +311,9 @@ class StopReason(enum.Enum):
     NON_FINITE = "non_finite"
     #: The policy returned ``Step(..., stop=True)``.
     STOPPED_BY_POLICY = "stopped_by_policy"
+    #: The policy returned ``Step(..., blocked=True)``: the navigation field found no way on
+    #: that keeps the clearance, and the robot stopped before the obstacles.
+    BLOCKED = "blocked"
 
 
 @dataclass(frozen=True)

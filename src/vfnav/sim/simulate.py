@@ -162,7 +162,8 @@ def simulate(
     ``divergence_radius`` or
     the model's own ``diverged(x)`` hook (if it has one, see
     :meth:`~vfnav.sim.ModelBase.diverged`) returns a message (``DIVERGED``), or when the policy
-    asks to (``STOPPED_BY_POLICY``). Logging is at the control
+    asks to (``STOPPED_BY_POLICY``, or ``BLOCKED`` when its field is blocked). Logging is at
+    the control
     rate; see :class:`SimResult` for the rows. Everything is deterministic.
 
     Parameters
@@ -302,7 +303,8 @@ def simulate(
             raise expected("policy", "return a numeric command u", repr(step.u)) from exc
         if u.shape != (m,):
             raise expected("policy", f"return a command u of shape ({m},)", u.shape)
-        return Step(u=u, memory=step.memory, signals=step.signals, stop=bool(step.stop))
+        return Step(u=u, memory=step.memory, signals=step.signals, stop=bool(step.stop),
+                    blocked=bool(step.blocked))
 
     def nan_row(t: float, x: np.ndarray) -> None:
         nonlocal k
@@ -327,6 +329,9 @@ def simulate(
             if not np.all(np.isfinite(u_cmd)):
                 reason = StopReason.NON_FINITE
                 message = f"policy returned a non-finite command {u_cmd.tolist()} at t = {t:g} s"
+                break
+            if step.blocked:
+                reason, message = StopReason.BLOCKED, f"blocked at t = {t:g} s"
                 break
             if step.stop:
                 reason, message = StopReason.STOPPED_BY_POLICY, f"policy stopped at t = {t:g} s"
