@@ -304,7 +304,9 @@ def test_double_integrator_in_3d_contours_from_below_and_from_above():
     phi = VectorField(c, 0.5, gains.atan(4.0))        # v_r = 0.5, k_f = 4 (the thesis')
     x1, x2 = c.point(np.array(0.8)), c.point(np.array(1.9))
     obs = ObstacleSet([Sphere(x1 + [0.0, 0.0, 0.15], 0.2), Sphere(x2 - [0.0, 0.0, 0.15], 0.2)])
-    nav = NavigationField(phi, obs, LAM, D_IN, D_IN0)
+    # A = Phi, as (3.72): Phi points back to the curve, so the side is the curve's (with the
+    # default A = T*, horizontal here, the second sphere is passed sideways: n_z = -0.23).
+    nav = NavigationField(phi, obs, LAM, D_IN, D_IN0, auxiliary="field")
     x0 = np.r_[c.point(np.array(0.0)), phi.velocity(c.point(np.array(0.0)))]
     # Guidance at 20 Hz (the double integrator's state is integrated at 100 Hz): the
     # trajectory differs from the one at 100 Hz by under 2 mm in D_o (measured).
