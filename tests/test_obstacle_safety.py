@@ -230,3 +230,19 @@ def test_scenario_scanner_casts_from_the_robot_pose():
                                atol=1e-9)            # hit points lie on the circle
     sensor.look(0.0, np.array([0.0, 0.0, -np.pi / 2]))   # facing away
     assert sensor(0.0, np.array([0.3, 0.0])) is None
+
+
+def test_ros_navigator_publishes_blocked_before_the_narrow_gap():
+    from vfnav.adapters import ros as vros
+
+    nav = vros.Navigator(scenarios.load("integrator-narrow-gap"))
+    x, modes = np.array([-3.0, 0.0]), []
+    for k in range(400):                              # 8 s at 50 Hz: the stop comes at 5.2 s
+        out = nav.command(k * DT, x)
+        modes.append(out.mode)
+        if out.mode == "blocked":
+            break
+        x = x + DT * np.asarray(out.u)                # the single integrator, exactly
+    assert modes[-1] == "blocked" and "contouring" in modes
+    np.testing.assert_array_equal(out.u, 0.0)
+    assert x[0] < 0.0

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -105,6 +105,8 @@ def _members(ob: Obstacle) -> tuple[Obstacle, ...] | None:
 
 def _pick(recs: list[ObstacleClosest], k: np.ndarray) -> ObstacleClosest:
     """The query of member ``k`` (shape ``...``) at each point, as an obstacle set's query."""
+    if k.size and np.all(k == k.flat[0]):              # one member for all (one point)
+        return replace(recs[int(k.flat[0])], index=k.astype(np.intp))
     out: dict[str, Any] = {}
     for f in fields(ObstacleClosest):
         if f.name == "index":
@@ -769,10 +771,12 @@ class NavigationField:
         """
         n = self.dim
         lead = F.shape[:-1]
-        u = np.array(F, dtype=np.float64).reshape(-1, n)
-        kk = np.reshape(k, -1)
         near_lim = (1.0 + BLOCK_MARGIN) * self.lam
         sd = [np.reshape(r.signed_distance, -1) for r in recs]
+        kk = np.reshape(k, -1)
+        if not any(np.any((kk != j) & (d <= near_lim)) for j, d in enumerate(sd)):
+            return F, np.zeros(lead, dtype=bool)        # no other member near: F as it is
+        u = np.array(F, dtype=np.float64).reshape(-1, n)
         nr = [np.reshape(r.normal, (-1, n)) for r in recs]
         slid = np.zeros(len(u), dtype=bool)
         for j in range(len(recs)):
