@@ -42,6 +42,7 @@ TEST_DURATIONS = {
     "integrator-moving-obstacle": 40.0,
     "integrator-contouring": 45.0,   # the laps of the passing runs need the full run (slow)
     "integrator-open-curve": 60.0,     # it stops at the end of its curve at about 16 s
+    "integrator-narrow-gap": 15.0,
 }
 
 REQUIRED_KEYS = ("distance_final", "distance_max_after_convergence", "distance_bound",

@@ -61,11 +61,11 @@ SUPPORTED_ROBOTS = {"single_integrator": "integrator", "unicycle": "differential
 
 #: Modes published on ``vfnav/mode``: ``waiting`` (no state yet), ``stale`` (watchdog: state too
 #: old or not finite, stop output), ``following`` (converging to / along the curve),
-#: ``contouring`` (the navigation field contours an obstacle), ``blocked`` (the field is
-#: nearly zero away from the end of the curve, e.g. between obstacles), ``finished`` (at the
-#: final end of an open curve, where the field's stop ramp brings the robot to rest:
-#: :meth:`vfnav.VectorField.finished` within the scenario's convergence distance; the node
-#: publishes the stop output there).
+#: ``contouring`` (the navigation field contours an obstacle), ``blocked`` (the navigation
+#: field is blocked, see :data:`vfnav.field.navigation.BLOCK_MARGIN`, or the field is nearly
+#: zero away from the end of the curve), ``finished`` (at the final end of an open curve,
+#: where the field's stop ramp brings the robot to rest: :meth:`vfnav.VectorField.finished`
+#: within the scenario's convergence distance; the node publishes the stop output there).
 MODES = ("waiting", "stale", "following", "contouring", "blocked", "finished")
 
 #: ``||field|| < SLOW_FRACTION * v_r`` counts as stopped (for ``blocked``).
@@ -682,7 +682,10 @@ class Navigator:
             stop = self.stop_command("finished")
             return Output(stop.u, stop.twist, stop.wheels, stop.thrust, stop.body_rates,
                           "finished", D, closest, _pad3(phi))
-        mode = self._mode(t, x, float(np.linalg.norm(phi)), end)
+        if float(np.asarray(sig.get("blocked", 0.0))) > 0.0:
+            mode = "blocked"                     # the navigation field says so
+        else:
+            mode = self._mode(t, x, float(np.linalg.norm(phi)), end)
         z3 = np.zeros(3)
         if self.kind == "single_integrator":
             return Output(u, (_pad3(u), z3), None, None, None, mode, D, closest, _pad3(phi))
