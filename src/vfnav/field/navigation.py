@@ -450,6 +450,10 @@ class NavigationField:
     fallback_axis : array_like, shape (n,), optional
         Turning direction where ``Pi A`` vanishes; see :func:`contouring_field` (default: a
         counter-clockwise contour in 2D, over the obstacle (``+z``) in 3D).
+    commit_side : bool, optional
+        Whether a query given the previous step's pass keeps its side and member (default
+        True; see the notes). False ignores every pass: the thesis' (3.72) at each step, e.g.
+        to show where ``A = Phi`` stalls.
 
     Notes
     -----
@@ -518,6 +522,7 @@ class NavigationField:
         gain: Gain | None = None,
         auxiliary: str | Callable[[np.ndarray, float], Any] = "tangent",
         fallback_axis: Any = None,
+        commit_side: bool = True,
     ) -> None:
         if not isinstance(field, VectorField):
             raise TypeError(f"Expected `field` to be a vfnav VectorField, got "
@@ -561,6 +566,9 @@ class NavigationField:
             raise TypeError("Expected `auxiliary` to be 'field', 'tangent' or a callable A(p, t),"
                             f" got {type(auxiliary).__name__}")
         self.auxiliary = auxiliary
+        if not isinstance(commit_side, (bool, np.bool_)):
+            raise expected("commit_side", "be True or False", repr(commit_side))
+        self.commit_side = bool(commit_side)
         if fallback_axis is None:
             self.fallback_axis = None
         else:
@@ -670,7 +678,7 @@ class NavigationField:
         return self._compose(p, t, phi, self.obstacles_at(p, t), self._check_pass(contour))
 
     def _check_pass(self, contour: Any) -> ContourPass | None:
-        if contour is None:
+        if contour is None or not self.commit_side:
             return None
         if not isinstance(contour, ContourPass):
             raise expected("contour", "be the ContourPass of a previous record, or None",
@@ -746,7 +754,7 @@ class NavigationField:
         if recs is not None:
             F, blocked = self._keep_clear(F, recs, np.asarray(oc.index))
         new_pass = None
-        if lead == () and float(oc.signed_distance) <= self.D_in0 and (
+        if self.commit_side and lead == () and float(oc.signed_distance) <= self.D_in0 and (
                 contour is not None or int(mode) != NavigationMode.PHI):
             new_pass = ContourPass(int(oc.index), np.array(psi.tangent, dtype=np.float64))
         return NavigationRecord(

@@ -196,7 +196,7 @@ def build_field(spec: S.FieldSpec, curve: Any, obstacle_set: Any = None,
             return const
 
     return NavigationField(base, obstacle_set, lam=a.lam, D_in=a.D_in, D_in0=a.D_in0,
-               auxiliary=aux, fallback_axis=axis), base
+                           auxiliary=aux, fallback_axis=axis, commit_side=a.commit_side), base
 
 
 # ----------------------------------------------------------------------------- robots

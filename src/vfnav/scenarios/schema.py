@@ -159,7 +159,9 @@ class Avoidance(_Model):
 
     ``auxiliary``: the field ``A`` of (3.67) that picks the direction of contour: ``field``
     (``A = Phi``, as (3.72) prescribes), ``tangent`` (the curve's tangent at the closest point)
-    or a constant vector (Fig. 3.5, top).
+    or a constant vector (Fig. 3.5, top). ``commit_side``: keep the side and obstacle of a
+    contour for the whole pass (default); false evaluates the thesis' (3.72) afresh at each
+    step (where ``A = Phi`` can stall, see :class:`vfnav.field.NavigationField`).
     """
 
     lam: Pos
@@ -167,6 +169,7 @@ class Avoidance(_Model):
     D_in0: Pos
     auxiliary: Literal["field", "tangent"] | Vector = "tangent"   # see NavigationField
     fallback_axis: Vector | None = None
+    commit_side: bool = True
 
 
 class FieldSpec(_Model):

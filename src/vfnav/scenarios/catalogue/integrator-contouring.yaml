@@ -7,22 +7,26 @@ thesis: "3.4, (3.64)-(3.72), Fig. 3.5-3.6"
 description: >
   A single integrator follows an ellipse (semi-axes 6 m and 3 m) counter-clockwise at v_r =
   1 m/s; a disc of radius R = 0.5 m sits centred on the path at (0, -3), where the path is
-  nearly straight, lambda = 0.5 m, D_in = 0.7 m, D_in0 = 1.0 m. The field_regions figure draws the field's arrows over the three regions of
-  (3.72): Phi (blue), the normalized blend (green), Psi (yellow), as in Fig. 3.6.
+  nearly straight, lambda = 0.5 m, D_in = 0.7 m, D_in0 = 1.0 m. The field_regions figure draws
+  the field's arrows over the three regions of (3.72): Phi (blue), the normalized blend
+  (green), Psi (yellow), as in Fig. 3.6.
   a-constant: A = [1, 0.5], a constant auxiliary field as in the top of Fig. 3.5: the contour
   direction is set by A alone, here over the inner side. a-phi: A = Phi with k_f = 1, so
   k_f (R + lambda) = 1 < pi/2: Phi's pull back to the curve is weaker than the curvature of the
   contour circle, T_lambda keeps its side and the robot goes round. a-phi-stall: A = Phi with
-  k_f = 2.5, k_f (R + lambda) = 2.5 > pi/2 (and a-phi-stall-4: k_f = 4): where Phi points at
-  the disc T_lambda turns back towards that point from both sides, and the robot that reaches
-  it stays there for good, chattering in front of the disc (its command flips from side to
-  side every control step: speed v_r, net speed about 0) (the thesis notes that A = Phi cannot ensure Pi A != 0 in (3.67)
-  and leaves it to future work). a-tangent: A = the curve's tangent at the closest point (the
-  thesis' ROS library), k_f = 2.5: no such point, the robot contours the disc and returns to
-  the curve. (On a circle of radius 3 m through the disc the curvature breaks the symmetry and
-  the A = Phi robot escapes after a pause: the stall needs the path to meet the disc nearly
-  straight.) The checks read the robot's progress (laps) and net speed at the end, not any
-  stall detection of the field.
+  k_f = 2.5, k_f (R + lambda) = 2.5 > pi/2 (and a-phi-stall-4: k_f = 4), evaluated as the
+  thesis writes (3.72), afresh at each step (`commit_side: false`): where Phi points at the
+  disc T_lambda turns back towards that point from both sides, and the robot that reaches it
+  stays there for good, chattering in front of the disc (its command flips from side to side
+  every control step: speed v_r, net speed about 0); the thesis notes that A = Phi cannot
+  ensure Pi A != 0 in (3.67) and leaves it to future work. a-phi-committed: the same k_f = 2.5
+  with vfnav's default obstacle pass, which keeps the side chosen when the contour starts until
+  the robot leaves the disc's influence: it goes round. a-tangent: A = the curve's tangent at
+  the closest point (the thesis' ROS library, vfnav's default), k_f = 2.5: no such point, the
+  robot contours the disc and returns to the curve. (On a circle of radius 3 m through the
+  disc the curvature breaks the symmetry and the A = Phi robot escapes after a pause: the
+  stall needs the path to meet the disc nearly straight.) The checks read the robot's
+  progress (laps) and net speed at the end, not any stall detection of the field.
 curve:
   type: named
   name: ellipse
@@ -52,12 +56,22 @@ runs:
       gain: {type: atan, k_f: 1.0}
       avoidance: {lam: 0.5, D_in: 0.7, D_in0: 1.0, auxiliary: field}
   - label: a-phi-stall
-    title: "A = Phi, k_f = 2.5: k_f (R + lambda) = 2.5 > pi/2, stalls"
+    title: "A = Phi, k_f = 2.5, (3.72) afresh each step: k_f (R + lambda) = 2.5 > pi/2, stalls"
+    field:
+      speed: 1.0
+      gain: {type: atan, k_f: 2.5}
+      avoidance: {lam: 0.5, D_in: 0.7, D_in0: 1.0, auxiliary: field, commit_side: false}
   - label: a-phi-stall-4
-    title: "A = Phi, k_f = 4: k_f (R + lambda) = 4, stalls"
+    title: "A = Phi, k_f = 4, (3.72) afresh each step: k_f (R + lambda) = 4, stalls"
     field:
       speed: 1.0
       gain: {type: atan, k_f: 4.0}
+      avoidance: {lam: 0.5, D_in: 0.7, D_in0: 1.0, auxiliary: field, commit_side: false}
+  - label: a-phi-committed
+    title: "A = Phi, k_f = 2.5, side kept for the pass (vfnav's default): goes round"
+    field:
+      speed: 1.0
+      gain: {type: atan, k_f: 2.5}
       avoidance: {lam: 0.5, D_in: 0.7, D_in0: 1.0, auxiliary: field}
   - label: a-tangent
     title: "A = tangent, k_f = 2.5"
@@ -93,6 +107,11 @@ checks:
     run: a-phi
     min: 1.2
     note: with k_f (R + lambda) < pi/2 the robot goes round the disc (1.5 laps in 45 s)
+  - metric: laps
+    name: a-phi-committed-passes
+    run: a-phi-committed
+    min: 1.2
+    note: the same gain as a-phi-stall, with the side kept for the pass, goes round
   - metric: laps
     name: tangent-passes
     run: a-tangent
