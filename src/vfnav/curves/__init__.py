@@ -15,13 +15,13 @@ from typing import Any
 from ._base import ClosestPoint, Curve
 from ._expression import Expression, FormulaError
 from ._named import NamedCurve
-from ._parametric import CurveEvaluationError, Parametric
+from ._parametric import CurveEvaluationError, NotCompiledWarning, Parametric
 from ._polyline import Polyline, PolylineGeometry
 from ._spline import Spline
 from ._torus import Torus
 
 __all__ = ["Curve", "ClosestPoint", "CurveEvaluationError", "Expression", "FormulaError",
-           "NamedCurve", "Parametric",
+           "NamedCurve", "NotCompiledWarning", "Parametric",
            "Polyline", "PolylineGeometry",
            "Spline", "Torus", "describe", "named", "names"]
 

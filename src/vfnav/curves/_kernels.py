@@ -68,13 +68,16 @@ from ._library import (
     trefoil_columns,
 )
 from ._named import NamedCurve
+from ._parametric import Parametric
+from ._spline import Spline
+from ._user_kernels import FORMULA_CALLABLE, FORMULA_SPLINE, NotCompiledError, user_derivatives
 
 __all__ = ["curve_derivatives", "closest_global", "closest_near", "wrap_closed", "MAX_CURVE_CODE",
            "pack_tape", "tape_views", "compiled_formula"]
 
-#: Codes ``0 .. MAX_CURVE_CODE`` have a compiled formula (the last, ``FORMULA_TAPE``, any
-#: formula curve's tape).
-MAX_CURVE_CODE = FORMULA_TAPE
+#: Codes ``0 .. MAX_CURVE_CODE`` have a compiled formula (``FORMULA_TAPE`` any formula
+#: curve's tape; after it, :mod:`vfnav.curves._user_kernels`' spline and user callable).
+MAX_CURVE_CODE = FORMULA_CALLABLE
 
 #: Floats before the packed tape's arrays: its number of slots and its dimension.
 _TAPE_HEADER = 2
@@ -198,6 +201,8 @@ def _derivatives(code, s, prm, tape, order, out):
         if code == FORMULA_TAPE:
             eval_tape(tape[0], tape[1], tape[2], tape[3], tape[4], s, 0.0,
                       (1 << (order + 1)) - 1, tape[5], out)
+        elif code == FORMULA_SPLINE or code == FORMULA_CALLABLE:
+            user_derivatives(code, s, prm, order, out)
         else:
             _named_derivatives(code, s, prm, order, out)
 
@@ -578,13 +583,20 @@ def compiled_formula(curve: Any) -> tuple[int, np.ndarray] | None:
         return int(formula[0]), np.ascontiguousarray(formula[1], dtype=np.float64)
     if isinstance(curve, Expression):
         return FORMULA_TAPE, pack_tape(curve.tape)
+    if isinstance(curve, Spline) or type(curve) is Parametric:
+        return curve._compiled_formula()   # None for a callable numba cannot compile
     return None
 
 
 def covers(curve: Any, tape: bool = False) -> bool:
     """Whether :func:`closest_global` covers ``curve``: a static closed named curve with a
     compiled formula, and with ``tape`` also a static closed formula curve
-    (:class:`vfnav.curves.Expression`, whose kernels must pass :func:`tape_views`)."""
+    (:class:`vfnav.curves.Expression`, whose kernels must pass :func:`tape_views`), spline
+    or :class:`vfnav.curves.Parametric` (whose callables may still fail to compile:
+    :func:`search_setup` then raises ``NotCompiledError``)."""
+    if tape and (isinstance(curve, Spline) or type(curve) is Parametric):
+        # Not compiled here (a user's callable compiles on its first query, search_setup).
+        return curve.closed and not curve.time_varying
     kinds = (NamedCurve, Expression) if tape else NamedCurve
     if not isinstance(curve, kinds) or curve.time_varying or not curve.closed:
         return False
@@ -594,8 +606,17 @@ def covers(curve: Any, tape: bool = False) -> bool:
 
 def search_setup(curve: Any) -> SearchSetup:
     """The arguments of :func:`closest_global` for a curve that :func:`covers` covers, as
-    :meth:`vfnav.curves.Curve.closest` sets them."""
-    code, values = compiled_formula(curve)
+    :meth:`vfnav.curves.Curve.closest` sets them.
+
+    Raises
+    ------
+    NotCompiledError
+        For a :class:`vfnav.curves.Parametric` whose callables numba cannot compile.
+    """
+    formula = compiled_formula(curve)
+    if formula is None:
+        raise NotCompiledError(f"no compiled formula for {type(curve).__name__}")
+    code, values = formula
     s_grid, index, sagitta = curve._static_index
     s0, s1 = curve.interval
     return SearchSetup(int(code), values, float(s0),

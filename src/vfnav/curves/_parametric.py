@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import warnings
 from collections.abc import Callable
 from fractions import Fraction
 from math import factorial
@@ -13,7 +14,12 @@ import numpy as np
 from .._validation import as_bool, as_finite_scalar, check_interval, expected
 from ._base import Curve
 
-__all__ = ["Parametric", "CurveEvaluationError"]
+__all__ = ["Parametric", "CurveEvaluationError", "NotCompiledWarning"]
+
+
+class NotCompiledWarning(UserWarning):
+    """A user's callable could not be compiled by numba: the curve's queries take the numpy
+    path (slower, same results). Emitted once per curve, naming the callable and the cause."""
 
 
 class CurveEvaluationError(ValueError):
@@ -89,6 +95,44 @@ _DERIVATIVE_RTOL = 1e-3
 
 #: Largest number of single-point calls made to find where a vectorized call failed.
 _LOCATE_CALLS = 4096
+
+#: Relative tolerance, by derivative order, of the compiled callables against the numpy path
+#: (to each derivative's largest norm on the check's samples), checked once after compiling.
+#: The two differ by the rounding of numba's and numpy's transcendental functions (an ulp of
+#: ``r``), which a difference of order k amplifies by ``sum|w_j| / (h / span)^k``: about
+#: 1e3, 1e5 and 1e10 for k = 1, 2, 3 (so 1e-13, 1e-11 and 1e-6 of the derivative's scale on
+#: a curve whose derivatives grow like its harmonics). A callable that computes something else
+#: once compiled (an integer overflow, a global that numba froze) is off by far more.
+_COMPILED_RTOL = {0: 1e-9, 1: 1e-9, 2: 1e-8, 3: 1e-4}
+
+#: Parameters on which the compiled callables are checked against the numpy path.
+_COMPILED_CHECKS = 33
+
+
+def _fd_grid(s: np.ndarray, offsets: np.ndarray, h: float) -> np.ndarray:
+    """Parameters of a stencil with ``offsets`` and step ``h`` around each ``s``, shape
+    (stencil, m). Plain numpy: the compiled path of a curve compiles this function."""
+    return s.reshape((1, -1)) + offsets.reshape((-1, 1)) * h
+
+
+def _fd_combine(block: np.ndarray, weights: np.ndarray, h: float, k: int) -> np.ndarray:
+    """The central difference of order ``k`` from ``r`` on a stencil, ``block`` of shape
+    (stencil, m, n), with ``weights`` and step ``h``. Term by term (not a BLAS product): each
+    value then depends on its own stencil only, so a batch gives the same bits as its points
+    one by one. Plain numpy: the compiled path of a curve compiles this function."""
+    acc = np.zeros_like(block[0])
+    for j in range(weights.shape[0]):
+        acc += weights[j] * block[j]
+    return acc / h**k
+
+
+def _describe(fn: Callable[..., Any]) -> str:
+    """A callable's name for messages, with where it is defined when known."""
+    name = getattr(fn, "__qualname__", None) or type(fn).__name__
+    code = getattr(fn, "__code__", None)
+    if code is not None:
+        return f"{name} ({code.co_filename}:{code.co_firstlineno})"
+    return name
 
 
 def _accepts_time(fn: Callable[..., Any]) -> bool:
@@ -178,6 +222,9 @@ class Parametric(Curve):
         tv = _accepts_time(r) if time_varying is None else time_varying
         self._fns = {0: r, 1: dr, 2: d2r, 3: d3r}
         self._dr_dt_fn = dr_dt
+        # The compiled callables (made on the first compiled query), and whether tried.
+        self._callback: Any = None
+        self._compile_tried = False
         probe_s = np.linspace(interval[0], interval[1], _PROBE_POINTS)
         out = self._probe(r, "r", probe_s, tv, None)
         if out.shape[1] < 2:
@@ -313,8 +360,62 @@ class Parametric(Curve):
 
     def _fd_points(self, s: np.ndarray, k: int) -> np.ndarray:
         """Parameters of the stencil of derivative ``k`` around each ``s``, shape (stencil, m)."""
-        h = _FD_STEP[k] * (self.interval[1] - self.interval[0])
-        return s[None, :] + _STENCILS[k][0][:, None] * h
+        return _fd_grid(s, _STENCILS[k][0], _FD_STEP[k] * (self.interval[1] - self.interval[0]))
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The state to copy or pickle, without the compiled callables (a C callback, made
+        again on the copy's first compiled query)."""
+        state = self.__dict__.copy()
+        state["_callback"] = None
+        state["_compile_tried"] = False
+        return state
+
+    def _compiled_formula(self) -> tuple[int, np.ndarray] | None:
+        """``(FORMULA_CALLABLE, prm)`` for the compiled kernels, compiling the callables with
+        numba on the first call; None (and a :class:`NotCompiledWarning`, once) when they
+        cannot be compiled or the compiled ones disagree with the numpy path.
+
+        Only static curves are compiled (the compiled kernels serve static closed curves).
+        ``prm`` holds the address of the callback this curve keeps alive.
+        """
+        from ._user_kernels import FORMULA_CALLABLE, compile_parametric, packed_derivatives
+
+        if self.time_varying:
+            return None
+        if not self._compile_tried:
+            self._compile_tried = True
+            span = self.interval[1] - self.interval[0]
+            callback, why = compile_parametric(
+                self._fns, False, self.dim, {k: v[0] for k, v in _STENCILS.items()},
+                {k: v[1] for k, v in _STENCILS.items()},
+                {k: _FD_STEP[k] * span for k in _FD_STEP}, _fd_grid, _fd_combine)
+            if callback is not None:
+                prm = np.array([float(callback.address), float(self.dim)])
+                why = self._compiled_disagrees(packed_derivatives, FORMULA_CALLABLE, prm)
+                if not why:
+                    self._callback = callback
+            if self._callback is None:
+                warnings.warn(f"Parametric curve r = {_describe(self._fns[0])}: {why} could not "
+                              "be compiled by numba; its queries take the numpy path",
+                              NotCompiledWarning, stacklevel=4)
+        if self._callback is None:
+            return None
+        return FORMULA_CALLABLE, np.array([float(self._callback.address), float(self.dim)])
+
+    def _compiled_disagrees(self, packed: Any, code: int, prm: np.ndarray) -> str:
+        """Why the compiled callables at ``prm`` are not those of the numpy path ("" when
+        they agree to :data:`_COMPILED_RTOL` on :data:`_COMPILED_CHECKS` parameters)."""
+        s0, s1 = self.interval
+        s = np.linspace(s0, s1, _COMPILED_CHECKS, endpoint=not self.closed)
+        want = self.derivatives(s, 0.0, 3)
+        got = packed(code, s, prm, 3)
+        for k in range(4):
+            scale = float(np.max(np.linalg.norm(want[k], axis=-1)))
+            err = float(np.max(np.linalg.norm(got[k] - want[k], axis=-1)))
+            if not err <= _COMPILED_RTOL[k] * max(scale, 1e-300):
+                return (f"`{_NAMES[k]}` compiled (it differs from the Python callable by "
+                        f"{err:.3g} at scale {scale:.3g})")
+        return ""
 
     def derivatives(self, s: np.ndarray, t: float = 0.0, order: int = 2) -> tuple[np.ndarray, ...]:
         """Evaluate ``r`` and its derivatives in ``s``, analytic where given.
@@ -365,13 +466,7 @@ class Parametric(Curve):
         for k, g in zip(ks, grids, strict=True):
             block = vals[pos:pos + g.size].reshape(g.shape + (-1,))
             pos += g.size
-            h = _FD_STEP[k] * span
-            # Term by term (not a BLAS product): each value then depends on its own stencil
-            # only, so a batch gives the same bits as its points one by one.
-            acc = np.zeros_like(block[0])
-            for w_j, v_j in zip(_STENCILS[k][1], block, strict=True):
-                acc += w_j * v_j
-            fd[k] = acc / h**k
+            fd[k] = _fd_combine(block, _STENCILS[k][1], _FD_STEP[k] * span, k)
         return (vals[:m], fd) if with_r else fd
 
     def dr_dt(self, s: np.ndarray, t: float = 0.0) -> np.ndarray:

@@ -39,6 +39,7 @@ class Spline(Curve):
                  sites: np.ndarray | None = None) -> None:
         self._spl = [spline] + [spline.derivative(k) for k in (1, 2, 3)]
         self._sites = None if sites is None else np.array(sites, dtype=np.float64)
+        self._packed: np.ndarray | None = None   # compiled_formula's, made on first use
         t = spline.t
         k = spline.k
         super().__init__(spline.c.shape[1], (float(t[k]), float(t[-k - 1])), closed, False,
@@ -137,6 +138,15 @@ class Spline(Curve):
         s0, s1 = self.interval
         u = np.unique(t)
         return u[(u > s0) & (u < s1)]
+
+    def _compiled_formula(self) -> tuple[int, np.ndarray]:
+        """``(FORMULA_SPLINE, prm)`` for the compiled kernels: the spline and its derivative
+        splines packed (:func:`vfnav.curves._user_kernels.pack_spline`)."""
+        from ._user_kernels import FORMULA_SPLINE, pack_spline
+
+        if self._packed is None:
+            self._packed = pack_spline(self._spl)
+        return FORMULA_SPLINE, self._packed
 
     def derivatives(self, s: np.ndarray, t: float = 0.0, order: int = 2) -> tuple[np.ndarray, ...]:
         """Evaluate the spline and its derivatives.

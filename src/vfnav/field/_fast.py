@@ -386,8 +386,11 @@ def fast_kernel(field: Any, end_tol: float) -> PolylineKernel | NamedKernel | No
     Covered: a built-in gain of the form ``G(D)`` (atan, rational,
     reach_quadratic), a curve in 2 or 3 dimensions that is a static
     :class:`~vfnav.curves.Polyline` (:class:`PolylineKernel`), a static closed named curve
-    with a compiled formula or a static closed :class:`~vfnav.curves.Expression`
-    (:class:`NamedKernel`).
+    with a compiled formula, a static closed :class:`~vfnav.curves.Expression`, a closed
+    :class:`~vfnav.curves.Spline` or a static closed :class:`~vfnav.curves.Parametric`
+    (:class:`NamedKernel`; the last two through :mod:`vfnav.curves._user_kernels`, a
+    Parametric's callables compiled on the first call, which raises
+    ``NotCompiledError`` when numba cannot compile them).
 
     Parameters
     ----------

@@ -17,6 +17,7 @@ import numpy as np
 from .._validation import as_bool, as_finite_scalar, as_points, as_positive, expected
 from ..curves import ClosestPoint, Curve, Polyline
 from ..curves._base import _row_norm
+from ..curves._user_kernels import NotCompiledError
 from ._fast import fast_kernel
 from .gains import Gain, SingularAwareGain, atan
 
@@ -339,7 +340,10 @@ class VectorField:
     def backend(self) -> str:
         """The path :meth:`velocity` takes without ``previous``, chosen once when the field is
         built: ``"compiled"`` (one compiled kernel, closest point included, see its Notes) or
-        ``"numpy"`` (:meth:`evaluate`)."""
+        ``"numpy"`` (:meth:`evaluate`). A :class:`~vfnav.curves.Parametric` curve's callables
+        are compiled on the first :meth:`velocity` call; when numba cannot compile them the
+        backend becomes ``"numpy"`` then (with a
+        :class:`~vfnav.curves.NotCompiledWarning`)."""
         return "numpy" if self._fast is None else "compiled"
 
     # ------------------------------------------------------------------ evaluation
@@ -493,9 +497,11 @@ class VectorField:
 
         Notes
         -----
-        For a static polyline, a static closed named curve (:func:`vfnav.curves.named`) or a
-        static closed formula curve (:class:`vfnav.curves.Expression`) with a built-in gain and
-        no ``previous``, the whole computation,
+        For a static polyline, a static closed named curve (:func:`vfnav.curves.named`), a
+        static closed formula curve (:class:`vfnav.curves.Expression`), closed spline
+        (:meth:`vfnav.curves.Spline.through`) or static closed
+        :class:`vfnav.curves.Parametric` whose callables numba compiles, with a built-in gain
+        and no ``previous``, the whole computation,
         closest point included, runs in one compiled kernel (:mod:`vfnav.field._fast`): about
         a microsecond per call for one point of a polyline, a few for a named curve, batches
         in parallel. It gives what :meth:`evaluate` gives, to rounding.
@@ -503,8 +509,14 @@ class VectorField:
         one = self._fast_one
         if one is None and self._fast is not None:
             fast = self._fast
-            # The handle holds the addresses of the kernel's arrays: ``fast`` keeps them alive.
-            one = self._fast_one = (fast.kernels()[0], fast.shape, fast.dim, fast.handle, fast)
+            try:
+                kernel = fast.kernels()[0]
+            except NotCompiledError:   # a user's callable numba cannot compile (warned once)
+                self._fast = None
+            else:
+                # The handle holds the addresses of the kernel's arrays: ``fast`` keeps them
+                # alive.
+                one = self._fast_one = (kernel, fast.shape, fast.dim, fast.handle, fast)
         if one is not None and previous is None and (
                 (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
             # The compiled path. Its kernels accept float64 C-contiguous arrays only (numba
