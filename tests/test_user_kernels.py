@@ -173,6 +173,7 @@ def test_uncompilable_callable_warns_once_and_takes_numpy_path(fn) -> None:
     assert len(record) == 1
     message = str(record[0].message)
     assert fn.__name__ in message and "`r`" in message
+    assert record[0].filename == __file__   # it points at the velocity call
     assert field.backend == "numpy"
     np.testing.assert_array_equal(got, field.evaluate(pts).velocity)
     np.testing.assert_array_equal(one, got[0])

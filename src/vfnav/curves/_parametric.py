@@ -188,6 +188,11 @@ class Parametric(Curve):
     -----
     The checks run on the curve at ``t = 0``; a time-varying curve is trusted at other times.
 
+    A static closed curve's field (:meth:`vfnav.VectorField.velocity`) compiles the callables
+    with numba on its first call and runs the compiled kernels; when numba cannot compile them
+    (``np.c_``, ``np.stack`` of a list, Python objects, side effects), a
+    :class:`NotCompiledWarning` says so once and the numpy path serves the curve.
+
     Examples
     --------
     >>> import numpy as np
@@ -397,7 +402,7 @@ class Parametric(Curve):
             if self._callback is None:
                 warnings.warn(f"Parametric curve r = {_describe(self._fns[0])}: {why} could not "
                               "be compiled by numba; its queries take the numpy path",
-                              NotCompiledWarning, stacklevel=4)
+                              NotCompiledWarning, stacklevel=7)   # the velocity call
         if self._callback is None:
             return None
         return FORMULA_CALLABLE, np.array([float(self._callback.address), float(self.dim)])

@@ -221,6 +221,18 @@ def _compile_one(fn: Callable[..., Any], tv: bool) -> Any:
     return g
 
 
+#: The numpy path's finite-difference functions compiled, once per process (and cached by
+#: numba on disk): every curve's callback calls the same dispatchers.
+_JITTED: dict[Callable[..., Any], Any] = {}
+
+
+def _jitted(fn: Callable[..., Any]) -> Any:
+    """``fn`` (a module-level function of plain numpy) compiled, made on first use."""
+    if fn not in _JITTED:
+        _JITTED[fn] = njit(cache=True, error_model="numpy")(fn)
+    return _JITTED[fn]
+
+
 def compile_parametric(fns: dict[int, Callable[..., Any] | None], tv: bool, dim: int,
                        offsets: dict[int, np.ndarray], weights: dict[int, np.ndarray],
                        steps: dict[int, float], fd_grid: Callable[..., Any],
@@ -267,8 +279,8 @@ def compile_parametric(fns: dict[int, Callable[..., Any] | None], tv: bool, dim:
     offs = (offsets[1], offsets[2], offsets[3])
     wts = (weights[1], weights[2], weights[3])
     hs = (steps[1], steps[2], steps[3])
-    grid = njit(error_model="numpy")(fd_grid)
-    combine = njit(error_model="numpy")(fd_combine)
+    grid = _jitted(fd_grid)
+    combine = _jitted(fd_combine)
     g1, g2, g3 = given
 
     def _analytic(k: int, one: np.ndarray, t: float) -> np.ndarray:
