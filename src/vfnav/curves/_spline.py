@@ -65,6 +65,7 @@ class Spline(Curve):
                  sites: np.ndarray | None = None) -> None:
         self._spl = [spline] + [spline.derivative(k) for k in (1, 2, 3)]
         self._sites = None if sites is None else np.array(sites, dtype=np.float64)
+        self._packed: np.ndarray | None = None   # compiled_formula's, made on first use
         if isinstance(spline, PPoly):
             self._degree = spline.c.shape[0] - 1
             self._joins = np.asarray(spline.x[1:-1], dtype=np.float64)
@@ -199,6 +200,18 @@ class Spline(Curve):
         s0, s1 = self.interval
         u = np.unique(self._joins)
         return u[(u > s0) & (u < s1)]
+
+    def _compiled_formula(self) -> tuple[int, np.ndarray] | None:
+        """``(FORMULA_SPLINE, prm)`` for the compiled kernels: the spline and its derivative
+        splines packed (:func:`vfnav.curves._user_kernels.pack_spline`); None for the
+        piecewise polynomial of :meth:`c1_through` (the numpy path serves it)."""
+        from ._user_kernels import FORMULA_SPLINE, pack_spline
+
+        if isinstance(self._spl[0], PPoly):
+            return None
+        if self._packed is None:
+            self._packed = pack_spline(self._spl)
+        return FORMULA_SPLINE, self._packed
 
     def derivatives(self, s: np.ndarray, t: float = 0.0, order: int = 2) -> tuple[np.ndarray, ...]:
         """Evaluate the spline and its derivatives.
