@@ -44,31 +44,31 @@ time: {duration: 45.0, control_rate: 50, substeps: 2}
 convergence: {distance: 0.05}
 runs:
   - label: a-constant
-    title: "A = [1, 0.5] constant (Fig. 3.5 top), k_f = 2.5"
+    title: "A = [1, 0.5] constant, k_f = 2.5"
     field:
       speed: 1.0
       gain: {type: atan, k_f: 2.5}
       avoidance: {lam: 0.5, D_in: 0.7, D_in0: 1.0, auxiliary: [1.0, 0.5]}
   - label: a-phi
-    title: "A = Phi, k_f = 1: k_f (R + lambda) = 1 < pi/2"
+    title: "A = Phi, k_f = 1 (k_f rho < pi/2)"
     field:
       speed: 1.0
       gain: {type: atan, k_f: 1.0}
       avoidance: {lam: 0.5, D_in: 0.7, D_in0: 1.0, auxiliary: field}
   - label: a-phi-stall
-    title: "A = Phi, k_f = 2.5, (3.72) afresh each step: k_f (R + lambda) = 2.5 > pi/2, stalls"
+    title: "A = Phi, k_f = 2.5, no pass: stalls"
     field:
       speed: 1.0
       gain: {type: atan, k_f: 2.5}
       avoidance: {lam: 0.5, D_in: 0.7, D_in0: 1.0, auxiliary: field, commit_side: false}
   - label: a-phi-stall-4
-    title: "A = Phi, k_f = 4, (3.72) afresh each step: k_f (R + lambda) = 4, stalls"
+    title: "A = Phi, k_f = 4, no pass: stalls"
     field:
       speed: 1.0
       gain: {type: atan, k_f: 4.0}
       avoidance: {lam: 0.5, D_in: 0.7, D_in0: 1.0, auxiliary: field, commit_side: false}
   - label: a-phi-committed
-    title: "A = Phi, k_f = 2.5, side kept for the pass (vfnav's default): goes round"
+    title: "A = Phi, k_f = 2.5, side kept"
     field:
       speed: 1.0
       gain: {type: atan, k_f: 2.5}
