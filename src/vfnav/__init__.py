@@ -6,8 +6,14 @@ curves in n dimensions and their exact closest points, the normalized vector fie
 and time-varying curves, its extensions, controllers for real robot types, and simulators.
 """
 
-from . import bounds, curves, gains
-from .field import FieldRecord, SpeedAssumptionError, VectorField
+from pathlib import Path as _Path
+
+from . import _cache_guard
+
+_cache_guard.refresh(_Path(__file__).parent)   # before any cached kernel loads
+
+from . import bounds, curves, gains  # noqa: E402
+from .field import FieldRecord, SpeedAssumptionError, VectorField  # noqa: E402
 
 __version__ = "0.1.0"
 
