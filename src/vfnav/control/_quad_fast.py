@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .._jit import njit, prange, run_parallel
+from .._jit import njit, run_rows
 from ..curves._kernels import (
     closest_global,
     closest_near,
@@ -118,6 +118,10 @@ LAYOUT = StepLayout(
 
 _DIM_TAG = (0, 0, 0)
 
+#: Smallest block of states of a batch on a thread (a step costs about 15 us: the hand-off to
+#: a thread, tens of us, is then a small share).
+_MIN_BLOCK = 16
+
 
 @njit(cache=True)
 def _field_at(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J):
@@ -126,7 +130,10 @@ def _field_at(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, t
     ``buf`` receives ``r, r', r''``; ``vec`` the distance vector, ``tan`` the unit tangent in
     the direction of increasing ``s``. Returns ``G``.
     """
-    G = named_field(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel)
+    # The tape argument None given, not left out: the field kernels of named curves pass
+    # None too, so both compile to one specialization of named_field (vfnav._jit).
+    G = named_field(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel,
+                    None)
     static_jacobian(vec, buf[1], buf[2], sign, gcode, gparam, speed, J)
     return G
 
@@ -278,7 +285,7 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
                                node_right, node_segments, node_capsule, ipar[_I_DEPTH],
                                grid_f, grid_i, _DIM_TAG,
                                fpar[_F_RTOL], fpar[_F_ATOL], fpar[_F_URTOL], fpar[_F_DATOL],
-                               ipar[_I_NCAND])
+                               ipar[_I_NCAND], None)
     buf = np.empty((3, 3))
     vec = out[_O_VEC:_O_VEC + 3]
     tan = np.empty(3)
@@ -373,12 +380,13 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
     return 0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def quad_steps(states, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
                node_capsule, grid_f, grid_i, out, status):
     """:func:`quad_step` for each row of ``states`` (K, 16) into ``out`` (K, 48); ``status``
-    (K,) gets each row's return value. Rows are independent: the threads share them out."""
-    for k in prange(states.shape[0]):
+    (K,) gets each row's return value. Rows are independent: :meth:`QuadKernel.step_batch`
+    runs blocks of them on threads (the kernel releases the GIL)."""
+    for k in range(states.shape[0]):
         status[k] = quad_step(states[k], fpar, ipar, s_grid, seg_data, node_box, node_right,
                               node_segments, node_capsule, grid_f, grid_i, out[k])
 
@@ -497,7 +505,13 @@ class QuadKernel:
         states[:, 1:] = X
         out = np.empty((K, _O_SIZE))
         status = np.empty(K, dtype=np.int64)
-        run_parallel(quad_steps, states, self.fpar, self.ipar, *self.arrays, out, status)
+        fpar, ipar, arrays = self.fpar, self.ipar, self.arrays
+
+        def block(r0: int, r1: int) -> int:
+            quad_steps(states[r0:r1], fpar, ipar, *arrays, out[r0:r1], status[r0:r1])
+            return 0
+
+        run_rows(block, K, _MIN_BLOCK)
         return out, status != 0
 
 

@@ -190,7 +190,8 @@ def _derivatives(code, s, prm, tape, order, out):
 
     ``tape`` None (a named curve's kernels) leaves the interpreter out of the compiled code:
     numba prunes the branch when it compiles for a None argument, so the named curves' kernels
-    compile as fast as they would without it.
+    compile as fast as they would without it. Callers pass ``order`` as ``np.int64``, not as
+    a constant: a literal order would compile every formula once per order (:mod:`vfnav._jit`).
     """
     if tape is None:
         _named_derivatives(code, s, prm, order, out)
@@ -252,7 +253,7 @@ def wrap_closed(s, s0, span):
 @njit(cache=True)
 def _slope(code, prm, tape, s0, span, q, x, buf):
     """``f = |q - r|^2 / 2``, ``f'`` and ``f''`` at ``x`` (``_base._slope``)."""
-    _derivatives(code, wrap_closed(x, s0, span), prm, tape, 2, buf)
+    _derivatives(code, wrap_closed(x, s0, span), prm, tape, np.int64(2), buf)
     f = 0.0
     g = 0.0
     a1 = 0.0
@@ -269,7 +270,7 @@ def _slope(code, prm, tape, s0, span, q, x, buf):
 @njit(cache=True)
 def _half_square(code, prm, tape, s0, span, q, x, buf):
     """``|q - r(x)|^2 / 2``."""
-    _derivatives(code, wrap_closed(x, s0, span), prm, tape, 0, buf)
+    _derivatives(code, wrap_closed(x, s0, span), prm, tape, np.int64(0), buf)
     f = 0.0
     for i in range(q.shape[0]):
         e = q[i] - buf[0, i]
@@ -419,9 +420,9 @@ def _closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node
     o_nmin = np.empty(1, dtype=np.int64)
     o_cseg = np.empty((1, n_candidates), dtype=np.int64)
     o_cu = np.empty((1, n_candidates))
-    _segments._query_serial(pts, seg_data, True, node_box, node_right, node_segments,
-                            node_capsule, depth, dim_tag, False, no_window, no_window, rtol,
-                            atol, o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu, grid_f, grid_i)
+    _segments.search(0, 1, pts, seg_data, True, node_box, node_right, node_segments,
+                     node_capsule, depth, dim_tag, False, no_window, no_window, rtol, atol,
+                     o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu, grid_f, grid_i)
     n_grid = s_grid.shape[0]
     s_end = s0 + span
     # Candidates in the frame of the first one's segment (``Curve._refine``, closed, global).
@@ -444,7 +445,7 @@ def _closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node
         s_one = _follow(code, prm, tape, s0, span, pts[0], s_c, lo, hi, ds, buf)
         s_w = wrap_closed(s_one, s0, span)
         s_ref[k] = s_w
-        _derivatives(code, s_w, prm, tape, 0, buf)
+        _derivatives(code, s_w, prm, tape, np.int64(0), buf)
         d2 = 0.0
         for i in range(dim):
             e = q[i] - buf[0, i]

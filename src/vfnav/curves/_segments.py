@@ -57,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from .._jit import njit, prange, run_parallel
+from .._jit import njit, plain_tag, run_rows
 from .._validation import expected
 
 __all__ = ["SegmentIndex", "ClosestSegments", "build_index", "closest", "closest_window"]
@@ -77,8 +77,8 @@ _CAPSULE_SLACK = 64.0 * np.finfo(np.float64).eps
 #: requested minimizer makes the first ``max_candidates`` accepted ones exact.
 _BUFFER_PER_CANDIDATE = 9
 
-#: Batches from this many queries on run in parallel (numba ``prange``) over chunks of
-#: ``_CHUNK`` queries; smaller batches run serially, without the thread start-up cost.
+#: Batches from this many queries on run on threads (:func:`vfnav._jit.run_rows`) in blocks of
+#: at least ``_CHUNK`` queries; smaller batches run serially, without the hand-off cost.
 _PARALLEL_MIN_QUERIES = 256
 _CHUNK = 128
 
@@ -489,9 +489,9 @@ def _build_grid(seg_data, closed, node_box, node_right, node_segments, node_caps
             centres[c, a] = lo[a] + (k + 0.5) * cell[a]
     out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu = outputs(n_cells, 1)
     no_window = np.zeros(0, dtype=np.int64)
-    _query_block(0, n_cells, centres, seg_data, closed, node_box, node_right, node_segments,
-                 node_capsule, depth, dim_tag, False, no_window, no_window, 0.0, 0.0, out_seg,
-                 out_u, out_dist, out_nmin, out_cseg, out_cu, np.zeros(0), no_window)
+    search(0, n_cells, centres, seg_data, closed, node_box, node_right, node_segments,
+           node_capsule, depth, dim_tag, False, no_window, no_window, 0.0, 0.0, out_seg, out_u,
+           out_dist, out_nmin, out_cseg, out_cu, np.zeros(0), no_window)
     n_node = node_right.shape[0]
     starts = np.empty(n_cells + 1, dtype=np.int64)
     nodes = np.empty(16 * n_cells, dtype=np.int64)
@@ -1055,14 +1055,15 @@ def _work(depth, n_cand, dim):
                                                                  dtype=np.int64)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _query_block(q0, q1, points, seg_data, closed, node_box, node_right, node_segments,
                  node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol,
                  out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i):
     """Queries ``[q0, q1)`` of :func:`_query_rows` with fresh scratch.
 
     Not inlined: the batch kernels call it (one call per block costs nothing per query), so
-    the search is compiled once per argument types here rather than into each of them.
+    the search is compiled once per argument types here rather than into each of them. It
+    releases the GIL: :func:`_run` runs blocks of a large batch on threads.
     """
     work_f, work_i, work_rows = _work(depth, out_cseg.shape[1], len(dim_tag))
     _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_segments,
@@ -1071,29 +1072,32 @@ def _query_block(q0, q1, points, seg_data, closed, node_box, node_right, node_se
                 work_rows, grid_f, grid_i)
 
 
+@njit(cache=True, inline="always")
+def search(q0, q1, points, seg_data, closed, node_box, node_right, node_segments, node_capsule,
+           depth, dim_tag, windowed, center_seg, half_width, rtol, atol, out_seg, out_u,
+           out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i):
+    """:func:`_query_block` for compiled callers, with its arguments of plain types.
+
+    Inlined into its caller: it only converts the indices, flags and tag that a caller may
+    pass as constants (literal types) to ``int64``, ``bool`` and :func:`vfnav._jit.plain_tag`,
+    so that every caller, and the Python entry points, share one compiled search per
+    dimension and array types (each specialization of the search costs seconds of compiling).
+    """
+    _query_block(np.int64(q0), np.int64(q1), points, seg_data, np.bool_(closed), node_box,
+                 node_right, node_segments, node_capsule, np.int64(depth), plain_tag(dim_tag),
+                 np.bool_(windowed), center_seg, half_width, np.float64(rtol),
+                 np.float64(atol), out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f,
+                 grid_i)
+
+
 @njit(cache=True)
 def _query_serial(points, seg_data, closed, node_box, node_right, node_segments, node_capsule,
                   depth, dim_tag, windowed, center_seg, half_width, rtol, atol, out_seg, out_u,
                   out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i):
     """All queries on the calling thread."""
-    _query_block(0, points.shape[0], points, seg_data, closed, node_box, node_right,
-                 node_segments, node_capsule, depth, dim_tag, windowed, center_seg, half_width,
-                 rtol, atol, out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f,
-                 grid_i)
-
-
-@njit(cache=True, parallel=True)
-def _query_parallel(points, seg_data, closed, node_box, node_right, node_segments,
-                    node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol,
-                    out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i):
-    """Queries in chunks of ``_CHUNK``, the chunks spread over threads (numba ``prange``)."""
-    m = points.shape[0]
-    n_chunk = (m + _CHUNK - 1) // _CHUNK
-    for c in prange(n_chunk):
-        _query_block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, seg_data, closed, node_box,
-                     node_right, node_segments, node_capsule, depth, dim_tag, windowed,
-                     center_seg, half_width, rtol, atol, out_seg, out_u, out_dist, out_nmin,
-                     out_cseg, out_cu, grid_f, grid_i)
+    search(0, points.shape[0], points, seg_data, closed, node_box, node_right, node_segments,
+           node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol, out_seg,
+           out_u, out_dist, out_nmin, out_cseg, out_cu, grid_f, grid_i)
 
 
 # ------------------------------------------------------------------------------ interface
@@ -1113,9 +1117,14 @@ outputs = njit(cache=True)(_outputs)
 
 
 def _run(m: int, *args: Any) -> None:
-    """The serial kernel, or from ``_PARALLEL_MIN_QUERIES`` queries the parallel one."""
+    """The serial kernel, or from ``_PARALLEL_MIN_QUERIES`` queries blocks of at least
+    ``_CHUNK`` queries on threads (:func:`vfnav._jit.run_rows`)."""
     if m >= _PARALLEL_MIN_QUERIES:
-        run_parallel(_query_parallel, *args)
+        def block(r0: int, r1: int) -> int:
+            _query_block(r0, r1, *args)
+            return 0
+
+        run_rows(block, m, _CHUNK)
     else:
         _query_serial(*args)
 

@@ -31,7 +31,7 @@ import numpy as np
 from numba import carray, types
 from numba.extending import intrinsic
 
-from .._jit import njit, prange, run_parallel
+from .._jit import njit, run_rows
 from ..curves import _segments
 from ..curves._base import DEFAULT_UNIQUE_RTOL
 from ..curves._kernels import closest_global, covers, search_setup, tape_views
@@ -100,8 +100,8 @@ def _arrays(handle):
 
 
 class _Compiled:
-    """What the two packed kernels share: the compiled kernels, made on first use, the
-    one-point call's handle and the batch call. A subclass names its kernel family in
+    """What the two packed kernels share: the one-point kernel and its handle, and the batch
+    call, each compiled on first use. A subclass names its kernel family in
     ``_KIND`` (a key of :data:`_MAKERS`) and may pack its tables late in :meth:`_prepare`.
 
     The one-point kernel takes the query, a handle and the output: the handle is an int64
@@ -119,39 +119,45 @@ class _Compiled:
     ints: np.ndarray
     pairs: np.ndarray
     handle: np.ndarray
-    _compiled: tuple[Any, Any, Any] | None = None
+    _packed = False
 
     def _prepare(self) -> None:
         """Pack what the kernels read, before their first call (nothing to do by default)."""
 
     def __getstate__(self) -> dict[str, Any]:
-        """The state to copy or pickle, without the compiled kernels and the handle: the
-        handle holds this object's addresses (both are made again on first use)."""
+        """The state to copy or pickle, without the handle: it holds this object's addresses
+        (made again on first use)."""
         state = self.__dict__.copy()
         state.pop("handle", None)
-        state.pop("_compiled", None)
+        state.pop("_packed", None)
         return state
 
-    def kernels(self) -> tuple[Any, Any, Any]:
-        """The one-point, serial and parallel kernels, compiled (or loaded from numba's cache)
-        on the first call, not when the field is built: a field that never calls
-        :meth:`VectorField.velocity` costs no compilation. The one-point kernel is called as
-        ``one(x, self.handle, out)``."""
-        if self._compiled is None:
-            self._prepare()
-            arrays = (self.table, self.floats, self.ints, self.pairs)
-            for arr in arrays:
-                if not arr.flags.c_contiguous:
-                    raise AssertionError("the packed arrays must be C-contiguous")
-            self.handle = np.array([self.table.ctypes.data, *self.table.shape,
-                                    self.floats.ctypes.data, *self.floats.shape,
-                                    self.ints.ctypes.data, *self.ints.shape,
-                                    self.pairs.ctypes.data, *self.pairs.shape], dtype=np.int64)
-            self._compiled = _kernels(self._KIND, self.dim)
-        return self._compiled
+    def _ready(self) -> None:
+        """Pack the tables and make the one-point call's handle, once."""
+        if self._packed:
+            return
+        self._prepare()
+        arrays = (self.table, self.floats, self.ints, self.pairs)
+        for arr in arrays:
+            if not arr.flags.c_contiguous:
+                raise AssertionError("the packed arrays must be C-contiguous")
+        self.handle = np.array([self.table.ctypes.data, *self.table.shape,
+                                self.floats.ctypes.data, *self.floats.shape,
+                                self.ints.ctypes.data, *self.ints.shape,
+                                self.pairs.ctypes.data, *self.pairs.shape], dtype=np.int64)
+        self._packed = True
+
+    def one_point(self) -> Any:
+        """The one-point kernel, compiled (or loaded from numba's cache) on the first call,
+        not when the field is built: a field that never calls :meth:`VectorField.velocity`
+        on one point costs no compilation. It is called as ``one(x, self.handle, out)``."""
+        self._ready()
+        return _kernel(self._KIND, self.dim, "one")
 
     def velocity_batch(self, points: np.ndarray) -> np.ndarray | None:
-        """The field at a batch of points.
+        """The field at a batch of points: the serial kernel (compiled on first use) on the
+        calling thread, or from ``_PARALLEL_MIN_QUERIES`` points on blocks of at least
+        ``_CHUNK`` points on threads (:func:`vfnav._jit.run_rows`).
 
         Parameters
         ----------
@@ -163,13 +169,19 @@ class _Compiled:
         numpy.ndarray or None
             Velocities, shape (M, n), or None when a point is not finite.
         """
-        _, serial, parallel = self.kernels()
+        self._ready()
+        serial = _kernel(self._KIND, self.dim, "serial")
         out = np.empty(points.shape)
-        args = (points, self.table, self.floats, self.ints, self.pairs, out)
-        if points.shape[0] >= _PARALLEL_MIN_QUERIES:
-            status = run_parallel(parallel, *args)
+        m = points.shape[0]
+        if m >= _PARALLEL_MIN_QUERIES:
+            table, floats, ints, pairs = self.table, self.floats, self.ints, self.pairs
+
+            def block(r0: int, r1: int) -> int:
+                return serial(points[r0:r1], table, floats, ints, pairs, out[r0:r1])
+
+            status = run_rows(block, m, _CHUNK)
         else:
-            status = serial(*args)
+            status = serial(points, self.table, self.floats, self.ints, self.pairs, out)
         return out if status == _OK else None
 
 
@@ -548,18 +560,17 @@ def _tree_rows(points, seg_data, closed, node_box, node_right, node_segments, no
         n_left += seg[q] < 0
     if n_left == m:
         _, _, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(m, 1)
-        _segments._query_block(0, m, points, seg_data, closed, node_box, node_right,
-                               node_segments, node_capsule, depth, dim_tag, False, no_window,
-                               no_window, rtol, atol, seg, u, o_dist, o_nmin, o_cseg, o_cu,
-                               grid_f, grid_i)
+        _segments.search(0, m, points, seg_data, closed, node_box, node_right, node_segments,
+                         node_capsule, depth, dim_tag, False, no_window, no_window, rtol, atol,
+                         seg, u, o_dist, o_nmin, o_cseg, o_cu, grid_f, grid_i)
         return
     o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu = _segments.outputs(1, 1)
     for q in range(m):
         if seg[q] < 0:
-            _segments._query_block(0, 1, points[q:q + 1], seg_data, closed, node_box,
-                                   node_right, node_segments, node_capsule, depth, dim_tag,
-                                   False, no_window, no_window, rtol, atol, o_seg, o_u, o_dist,
-                                   o_nmin, o_cseg, o_cu, grid_f, grid_i)
+            _segments.search(0, 1, points[q:q + 1], seg_data, closed, node_box, node_right,
+                             node_segments, node_capsule, depth, dim_tag, False, no_window,
+                             no_window, rtol, atol, o_seg, o_u, o_dist, o_nmin, o_cseg, o_cu,
+                             grid_f, grid_i)
             seg[q] = o_seg[0]
             u[q] = o_u[0]
 
@@ -653,10 +664,10 @@ _SIG_BATCH = ("int64(float64[:, ::1], float64[:, ::1], float64[::1], int64[::1],
               "int64[:, ::1], float64[:, ::1])")
 
 
-def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
-    """The one-point, serial and parallel kernels for the dimension ``len(dim_tag)``."""
+def _make_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
+    """The one-point and serial kernels of polylines for the dimension ``len(dim_tag)``, as
+    Python functions (:func:`_kernel` compiles them)."""
 
-    @njit(_SIG_ONE, cache=True, error_model="numpy")
     def one(x, handle, out):
         """The field at one point ``x`` into ``out``; returns a status code."""
         n = x.shape[0]
@@ -682,7 +693,6 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
             out[a] = vel[0, a]
         return _OK
 
-    @njit(_SIG_BATCH, cache=True, error_model="numpy")
     def serial(points, table, floats, ints, pairs, out):
         """The field at a batch of points, on the calling thread; returns a status code."""
         m = points.shape[0]
@@ -691,33 +701,29 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         _block(0, m, points, table, floats, ints, pairs, dim_tag, out)
         return _OK
 
-    @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
-    def parallel(points, table, floats, ints, pairs, out):
-        """The field at a batch of points, chunks spread over numba's threads."""
-        m = points.shape[0]
-        if not _finite_rows(points):
-            return _NOT_FINITE
-        n_chunk = (m + _CHUNK - 1) // _CHUNK
-        for c in prange(n_chunk):
-            _block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, table, floats, ints, pairs,
-                   dim_tag, out)
-        return _OK
-
-    return one, serial, parallel
+    return {"one": one, "serial": serial}
 
 
-#: Dimensions with compiled kernels; they are compiled (or loaded from numba's cache) when
-#: the first field of that dimension needs them, not at import.
+#: Dimensions with compiled kernels; each kernel is compiled (or loaded from numba's cache)
+#: when a field of that dimension first calls it, not at import.
 _DIMS = (2, 3)
-_KERNELS: dict[tuple[str, int], tuple[Any, Any, Any]] = {}
+_KERNELS: dict[tuple[str, int, str], Any] = {}
+
+#: Signature and options of each kernel of a family. The serial kernel releases the GIL: a
+#: large batch runs it on blocks on threads (:meth:`_Compiled.velocity_batch`).
+_KERNEL_SIGS = {"one": (_SIG_ONE, {}), "serial": (_SIG_BATCH, {"nogil": True})}
 
 
-def _kernels(kind: str, dim: int) -> tuple[Any, Any, Any]:
-    """The kernels of a family (a key of :data:`_MAKERS`) for dimension ``dim``, made on
-    first use."""
-    if (kind, dim) not in _KERNELS:
-        _KERNELS[kind, dim] = _MAKERS[kind]((0,) * dim)
-    return _KERNELS[kind, dim]
+def _kernel(kind: str, dim: int, which: str) -> Any:
+    """The kernel ``which`` (``"one"`` or ``"serial"``) of a family (a key of
+    :data:`_MAKERS`) for dimension ``dim``, compiled on first use: with its explicit signature
+    numba compiles it when decorated, so only what a process calls is decorated."""
+    key = (kind, dim, which)
+    if key not in _KERNELS:
+        sig, options = _KERNEL_SIGS[which]
+        fn = _MAKERS[kind]((0,) * dim)[which]
+        _KERNELS[key] = njit(sig, cache=True, error_model="numpy", **options)(fn)
+    return _KERNELS[key]
 
 
 @njit(cache=True, inline="always")
@@ -765,8 +771,8 @@ def _named_block(r0, r1, points, table, floats, ints, pairs, dim_tag, out, views
                         views)
 
 
-def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
-    """The one-point, serial and parallel kernels of named curves for ``len(dim_tag)``.
+def _make_named_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
+    """The one-point and serial kernels of named curves for ``len(dim_tag)``.
 
     They name their tape argument (:func:`_no_tape`) as a global: a function held in a
     closure variable would make numba's cache key differ in every process (a recompile per
@@ -774,7 +780,6 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
     """
     n = len(dim_tag)
 
-    @njit(_SIG_ONE, cache=True, error_model="numpy")
     def one(x, handle, out):
         """The field at one point ``x`` into ``out``; returns a status code."""
         for a in range(n):
@@ -787,7 +792,6 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, _no_tape)
         return _OK
 
-    @njit(_SIG_BATCH, cache=True, error_model="numpy")
     def serial(points, table, floats, ints, pairs, out):
         """The field at a batch of points, on the calling thread; returns a status code."""
         if not _finite_rows(points):
@@ -796,27 +800,14 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
                      _no_tape)
         return _OK
 
-    @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
-    def parallel(points, table, floats, ints, pairs, out):
-        """The field at a batch of points, chunks spread over numba's threads."""
-        if not _finite_rows(points):
-            return _NOT_FINITE
-        m = points.shape[0]
-        n_chunk = (m + _CHUNK - 1) // _CHUNK
-        for c in prange(n_chunk):
-            _named_block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, table, floats, ints,
-                         pairs, dim_tag, out, _no_tape)
-        return _OK
-
-    return one, serial, parallel
+    return {"one": one, "serial": serial}
 
 
-def _make_tape_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
+def _make_tape_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
     """The kernels of static closed formula curves: :func:`_make_named_kernels` with the tape
     interpreter (:func:`vfnav.curves._kernels.tape_views` as the tape argument)."""
     n = len(dim_tag)
 
-    @njit(_SIG_ONE, cache=True, error_model="numpy")
     def one(x, handle, out):
         """The field at one point ``x`` into ``out``; returns a status code."""
         for a in range(n):
@@ -829,7 +820,6 @@ def _make_tape_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
         _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, tape_views)
         return _OK
 
-    @njit(_SIG_BATCH, cache=True, error_model="numpy")
     def serial(points, table, floats, ints, pairs, out):
         """The field at a batch of points, on the calling thread; returns a status code."""
         if not _finite_rows(points):
@@ -838,19 +828,7 @@ def _make_tape_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
                      tape_views)
         return _OK
 
-    @njit(_SIG_BATCH, cache=True, error_model="numpy", parallel=True)
-    def parallel(points, table, floats, ints, pairs, out):
-        """The field at a batch of points, chunks spread over numba's threads."""
-        if not _finite_rows(points):
-            return _NOT_FINITE
-        m = points.shape[0]
-        n_chunk = (m + _CHUNK - 1) // _CHUNK
-        for c in prange(n_chunk):
-            _named_block(c * _CHUNK, min(m, (c + 1) * _CHUNK), points, table, floats, ints,
-                         pairs, dim_tag, out, tape_views)
-        return _OK
-
-    return one, serial, parallel
+    return {"one": one, "serial": serial}
 
 
 #: The kernel families, by :attr:`_Compiled._KIND`.

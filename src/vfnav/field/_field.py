@@ -503,8 +503,9 @@ class VectorField:
         one = self._fast_one
         if one is None and self._fast is not None:
             fast = self._fast
-            # The handle holds the addresses of the kernel's arrays: ``fast`` keeps them alive.
-            one = self._fast_one = (fast.kernels()[0], fast.shape, fast.dim, fast.handle, fast)
+            # The one-point kernel is compiled on the first one-point call (a field queried
+            # in batches only never compiles it): :meth:`_first_one` stands in until then.
+            one = self._fast_one = (self._first_one, fast.shape, fast.dim, None, fast)
         if one is not None and previous is None and (
                 (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
             # The compiled path. Its kernels accept float64 C-contiguous arrays only (numba
@@ -525,6 +526,15 @@ class VectorField:
             except TypeError:
                 pass
         return self.evaluate(p, t, previous).velocity
+
+    def _first_one(self, x: np.ndarray, handle: None, out: np.ndarray) -> int:
+        """The first one-point call: compile (or load) the one-point kernel, keep it as the
+        one-point call and run it."""
+        fast = self._fast
+        # The handle holds the addresses of the kernel's arrays: ``fast`` keeps them alive.
+        kernel = fast.one_point()
+        self._fast_one = (kernel, fast.shape, fast.dim, fast.handle, fast)
+        return kernel(x, fast.handle, out)
 
     def from_closest(self, p: np.ndarray, t: float, cp: ClosestPoint) -> FieldRecord:
         """Build the field record from a closest-point record (shared by all queries).

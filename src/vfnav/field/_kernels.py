@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .._jit import njit
 from ..curves._kernels import _derivatives, wrap_closed
 from .gains import (
@@ -144,7 +146,7 @@ def named_field(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec,
     velocity (:func:`static_phi`: gain ``(gcode, gparam)``, ``v_r = speed``). The operations
     are those of the numpy path. Returns ``G``.
     """
-    _derivatives(code, wrap_closed(s, s0, span), prm, tape, 2, buf)
+    _derivatives(code, wrap_closed(s, s0, span), prm, tape, np.int64(2), buf)
     sp2 = 0.0
     for i in range(q.shape[0]):
         vec[i] = q[i] - buf[0, i]
