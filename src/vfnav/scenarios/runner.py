@@ -180,12 +180,15 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
             wall = time.perf_counter() - t0 - (compiling.seconds - c0)
         finally:
             bar.close()
-    return Outcome(scenario=scn, runs=runs, traces=traces,
-                   metrics=scenario_metrics(
-                       scn, built, traces, wall,
-                       full if scn.time.duration < full and not check_shortened else None,
-                       compile_time=compiling.seconds),
-                   geometry=scenario_geometry(scn, built, traces))
+        # The metrics and the figures' geometry (closest points, field arrows) compile kernels
+        # too: inside the watch, so that compile_time counts them.
+        geometry = scenario_geometry(scn, built, traces)
+        metrics = scenario_metrics(
+            scn, built, traces, wall,
+            full if scn.time.duration < full and not check_shortened else None,
+            compile_time=compiling.seconds)
+    metrics["compile_time"] = round(compiling.seconds, 3)  # the metrics' own compiling too
+    return Outcome(scenario=scn, runs=runs, traces=traces, metrics=metrics, geometry=geometry)
 
 
 def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
