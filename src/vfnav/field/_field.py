@@ -577,14 +577,9 @@ class VectorField:
         one = self._fast_one
         if one is None and self._fast is not None:
             fast = self._fast
-            try:
-                kernel = fast.kernels()[0]
-            except NotCompiledError:   # a user's callable numba cannot compile (warned once)
-                self._fast = None
-            else:
-                # The handle holds the addresses of the kernel's arrays: ``fast`` keeps them
-                # alive.
-                one = self._fast_one = (kernel, fast.shape, fast.dim, fast.handle, fast)
+            # The one-point kernel is compiled on the first one-point call (a field queried
+            # in batches only never compiles it): :meth:`_first_one` stands in until then.
+            one = self._fast_one = (self._first_one, fast.shape, fast.dim, None, fast)
         if one is not None and previous is None and (
                 (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
             # The compiled path. Its kernels accept float64 C-contiguous arrays only (numba
@@ -601,13 +596,28 @@ class VectorField:
                     q = p if p.__class__ is np.ndarray else _as_float_array(p)
                     if q is not None and q.ndim > 1 and q.shape[-1] == one[2]:
                         q = q if self._shift is None else q - self._shift
-                        out = self._fast.velocity_batch(np.ascontiguousarray(
+                        out = one[4].velocity_batch(np.ascontiguousarray(
                             q.reshape(-1, one[2]), dtype=np.float64))
                         if out is not None:
                             return out.reshape(q.shape)
             except TypeError:
                 pass
+            except NotCompiledError:   # a user's callable numba cannot compile (warned once)
+                self._fast = self._fast_one = None
         return self.evaluate(p, t, previous).velocity
+
+    def _first_one(self, x: np.ndarray, handle: None, out: np.ndarray) -> int:
+        """The first one-point call: compile (or load) the one-point kernel, keep it as the
+        one-point call and run it."""
+        fast = self._fast
+        try:
+            kernel = fast.one_point()
+        except NotCompiledError:   # a user's callable numba cannot compile (warned once)
+            self._fast = self._fast_one = None
+            return -1              # not done: the caller takes the numpy path
+        # The handle holds the addresses of the kernel's arrays: ``fast`` keeps them alive.
+        self._fast_one = (kernel, fast.shape, fast.dim, fast.handle, fast)
+        return kernel(x, fast.handle, out)
 
     def from_closest(self, p: np.ndarray, t: float, cp: ClosestPoint) -> FieldRecord:
         """Build the field record from a closest-point record (shared by all queries).
