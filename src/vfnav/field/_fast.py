@@ -34,15 +34,22 @@ from numba.extending import intrinsic
 from .._jit import njit, prange, run_parallel
 from ..curves import _segments
 from ..curves._base import DEFAULT_UNIQUE_RTOL
-from ..curves._kernels import closest_global, covers, search_setup, tape_views
+from ..curves._kernels import (
+    _derivatives,
+    closest_global,
+    covers,
+    search_setup,
+    tape_views,
+    wrap_closed,
+)
 from ..curves._polyline import _TANGENT_EPS, Polyline
 from ..curves._segments import _CHUNK, _PARALLEL_MIN_QUERIES
-from ._kernels import named_field, static_phi
+from ._kernels import gain_slope, gain_value, named_field, static_jacobian, static_phi
 
 # Batches run in parallel, over chunks of _CHUNK points, from _PARALLEL_MIN_QUERIES points
 # (the closest-point search's own thresholds).
 
-__all__ = ["PolylineKernel", "NamedKernel", "fast_kernel"]
+__all__ = ["PolylineKernel", "NamedKernel", "fast_kernel", "jacobian_kernels"]
 
 
 #: Columns of the packed float table (at least 2 n + 3 for the segment rows, and the
@@ -138,6 +145,13 @@ class _Compiled:
         :meth:`VectorField.velocity` costs no compilation. The one-point kernel is called as
         ``one(x, self.handle, out)``."""
         if self._compiled is None:
+            self._make_handle()
+            self._compiled = _kernels(self._KIND, self.dim)
+        return self._compiled
+
+    def _make_handle(self) -> None:
+        """Pack the arrays (:meth:`_prepare`) and make the handle of their addresses, once."""
+        if getattr(self, "handle", None) is None:
             self._prepare()
             arrays = (self.table, self.floats, self.ints, self.pairs)
             for arr in arrays:
@@ -147,8 +161,6 @@ class _Compiled:
                                     self.floats.ctypes.data, *self.floats.shape,
                                     self.ints.ctypes.data, *self.ints.shape,
                                     self.pairs.ctypes.data, *self.pairs.shape], dtype=np.int64)
-            self._compiled = _kernels(self._KIND, self.dim)
-        return self._compiled
 
     def velocity_batch(self, points: np.ndarray) -> np.ndarray | None:
         """The field at a batch of points.
@@ -281,6 +293,7 @@ class PolylineKernel(_Compiled):
         self.ints = np.concatenate([header] + [arr for _, arr in ints])
         self.dim = n
         self.shape = (n,)
+        self.closed = bool(curve.closed)
 
     @staticmethod
     def _pack(header: np.ndarray, blocks: list[tuple[int, np.ndarray]]) -> np.ndarray:
@@ -856,3 +869,259 @@ def _make_tape_kernels(dim_tag: tuple[int, ...]) -> tuple[Any, Any, Any]:
 #: The kernel families, by :attr:`_Compiled._KIND`.
 _MAKERS = {"polyline": _make_kernels, "named": _make_named_kernels,
            "tape": _make_tape_kernels}
+
+
+# ------------------------------------------------------------------------ compiled Jacobians
+# dPhi/dx of the static fields above, for one point or a batch (serially), compiled on the
+# first ``jacobian`` call of a field (not with the velocity kernels). They use the one-point
+# scratch of the velocity kernels, so they run on the calling thread, holding the GIL.
+
+#: Column of the polyline parameters' row holding the corner radius r_c of the vertex
+#: branch's Jacobian (:meth:`vfnav.VectorField._polyline_branch`).
+_P_CORNER = 9
+
+_SIG_JAC_ONE = "int64(float64[::1], int64[::1], float64[:, ::1])"
+_SIG_JAC_BATCH = "int64(float64[:, ::1], int64[::1], float64[:, :, ::1])"
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _polyline_jacobian(x, seg, u, table, ints, seg_data, dirs, vec, tan, dim_tag, J):
+    """``dPhi/dx`` of a static closed polyline's field at ``x`` on the branch of its closest
+    point ``(seg, u)``: the numpy ``VectorField._polyline_branch`` and ``_analytic`` (Lemma 3
+    with ``r'' = 0`` inside a segment; at a vertex ``dD/dx = I`` and the rounded corner's
+    tangent (3.13) turning at ``1 / max(|D|, r_c)``), through (3.30) with ``eta = v_r``."""
+    n = len(dim_tag)
+    nseg = ints[_H_NSEG]
+    prm = table[ints[_R_PARAMS]]
+    code = ints[_H_CODE]
+    gparam = prm[_P_GAIN]
+    speed = prm[_P_SPEED]
+    sign = prm[_P_SIGN]
+    len_col = 2 * n + 1
+    length = seg_data[seg, len_col]
+    ell = u * length
+    d2 = 0.0
+    for a in range(n):
+        v = x[a] - (seg_data[seg, a] + ell * dirs[seg, a])
+        vec[a] = v
+        d2 += v * v
+    D = math.sqrt(d2)
+    # A closest point within the numpy path's end tolerance of a vertex is that vertex.
+    tol = prm[_P_END_TOL]
+    at_start = ell <= tol
+    at_end = ell >= length - tol
+    vertex = at_start or at_end
+    uu = 0.0 if at_start else (1.0 if at_end else u)
+    _tangent(seg, uu, vec, D, nseg, True, seg_data, dirs, tan)
+    pos = D > 0.0
+    Dsafe = D if pos else 1.0
+    G = gain_value(code, gparam, D)
+    H = math.sqrt(max(1.0 - G * G, 0.0))
+    r2 = 0.0
+    for a in range(n):
+        r = -G * (vec[a] / Dsafe) + H * (sign * tan[a])
+        r2 += r * r
+    nrm = math.sqrt(r2)
+    if not nrm > 0.0:
+        nrm = 1.0
+    G_D = gain_slope(code, gparam, D)
+    g_over_d = G / Dsafe if pos else gain_slope(code, gparam, 0.0)
+    # J first holds dD/dx (the distance vector's Jacobian): I - d d^T in a segment, I at a
+    # vertex; each column is replaced by dPhi/dx_j once used.
+    for i in range(n):
+        for j in range(n):
+            J[i, j] = (1.0 if i == j else 0.0) - (0.0 if vertex else dirs[seg, i] * dirs[seg, j])
+    turning = vertex and pos
+    if turning:
+        other = (seg - 1) % nseg if uu <= 0.0 else (seg + 1) % nseg
+        r_c = max(D, prm[_P_CORNER])
+        an = 0.0
+        for a in range(n):
+            an += (dirs[seg, a] + dirs[other, a]) * (vec[a] / D)
+        p2 = 0.0
+        for a in range(n):
+            pr = (dirs[seg, a] + dirs[other, a]) - an * (vec[a] / D)
+            p2 += pr * pr
+        pn = math.sqrt(p2)
+    for j in range(n):
+        dD = 0.0
+        for i in range(n):
+            dD += (vec[i] / Dsafe) * J[i, j]
+        dG = G_D * dD
+        dH = -(G / H) * dG if H > 0.0 else 0.0
+        # The column j of dT0/dx at a vertex: (I - T T^T) dP/dx_j / |P|, with
+        # dP/dx_j = -(n (a . dn_j) + (a . n) dn_j) and dn_j = (e_j - n n_j) / r_c.
+        adn = 0.0
+        tdp = 0.0
+        if turning:
+            for a in range(n):
+                dn = ((1.0 if a == j else 0.0) - (vec[a] / D) * (vec[j] / D)) / r_c
+                adn += (dirs[seg, a] + dirs[other, a]) * dn
+            for a in range(n):
+                dn = ((1.0 if a == j else 0.0) - (vec[a] / D) * (vec[j] / D)) / r_c
+                tdp += tan[a] * (-((vec[a] / D) * adn + an * dn))
+        for i in range(n):
+            dT = 0.0
+            if turning:
+                dn = ((1.0 if i == j else 0.0) - (vec[i] / D) * (vec[j] / D)) / r_c
+                dP = -((vec[i] / D) * adn + an * dn)
+                dT = sign * (dP - tan[i] * tdp) / pn
+            dDv = J[i, j]
+            dC = -(g_over_d * dDv + (vec[i] / Dsafe) * (dG - g_over_d * dD))
+            dTr = (sign * tan[i]) * dH + H * dT
+            # Column j of dD/dx is read above before it is overwritten; the later columns
+            # still hold theirs.
+            J[i, j] = speed * ((dC + dTr) / nrm)
+    return _OK
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _polyline_jacobian_one(x, handle, J, dim_tag):
+    """The closest point of ``x`` (the velocity kernel's search, into its scratch) and
+    :func:`_polyline_jacobian` there."""
+    table, floats, ints, pairs = _arrays(handle)
+    points, vel, seg, u, work = _one_scratch(table, floats, ints, pairs)[:5]
+    n = len(dim_tag)
+    for a in range(n):
+        points[0, a] = x[a]
+    (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
+     lanes) = _tables(table, floats, ints, pairs)
+    prm = table[ints[_R_PARAMS]]
+    _segments.nearest_rows(0, 1, points, seg_data, True, node_capsule, node_segments, lanes,
+                           dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f, grid_i, work, seg, u)
+    if seg[0] < 0:  # outside the grid (or none): the tree
+        _one_tree(handle, dim_tag)
+    return _polyline_jacobian(x, seg[0], u[0], table, ints, seg_data, dirs, work[:n],
+                              work[n:2 * n], dim_tag, J)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _named_jacobian_one(x, handle, J, dim_tag, views):
+    """``dPhi/dx`` of a static closed named or formula curve's field at ``x``: the closest
+    parameter of :func:`closest_global` and :func:`static_jacobian` (Lemma 3, (3.15)-(3.18))
+    with ``r'`` and ``r''`` there."""
+    table, floats, ints, pairs = _arrays(handle)
+    n = len(dim_tag)
+    nseg = ints[_N_NSEG]
+    n_node = ints[_N_NNODE]
+    seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
+    node_box = table[ints[_N_BOX]:ints[_N_BOX] + n_node]
+    node_capsule = table[ints[_N_CAPSULE]:ints[_N_CAPSULE] + n_node]
+    node_right = ints[ints[_N_RIGHT]:ints[_N_RIGHT] + n_node]
+    grid_i = ints[ints[_N_GRID_I]:ints[_N_GRID_I] + ints[_N_GRID_I_LEN]]
+    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
+    s_grid = floats[ints[_N_SGRID]:ints[_N_SGRID] + ints[_N_SGRID_LEN]]
+    grid_f = floats[ints[_N_GRID_F]:ints[_N_GRID_F] + ints[_N_GRID_F_LEN]]
+    code = ints[_N_CODE]
+    s0 = floats[_Q_S0]
+    span = floats[_Q_SPAN]
+    tape = views(code, prm)
+    s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
+                               node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
+                               grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
+                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+    buf = np.empty((3, n))
+    _derivatives(code, wrap_closed(s, s0, span), prm, tape, 2, buf)
+    vec = np.empty(n)
+    for i in range(n):
+        vec[i] = x[i] - buf[0, i]
+    static_jacobian(vec, buf[1], buf[2], floats[_Q_SIGN], ints[_N_GAIN], floats[_Q_GAIN],
+                    floats[_Q_SPEED], J)
+    return _OK
+
+
+def _make_polyline_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
+    """The one-point and (serial) batch Jacobian kernels of closed polylines."""
+    n = len(dim_tag)
+
+    @njit(_SIG_JAC_ONE, cache=True, error_model="numpy")
+    def one(x, handle, J):
+        """``dPhi/dx`` at one point into ``J``; returns a status code."""
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return _NOT_FINITE
+        return _polyline_jacobian_one(x, handle, J, dim_tag)
+
+    @njit(_SIG_JAC_BATCH, cache=True, error_model="numpy")
+    def batch(points, handle, J):
+        """``dPhi/dx`` at each point into ``J[q]``; returns a status code."""
+        if not _finite_rows(points):
+            return _NOT_FINITE
+        for q in range(points.shape[0]):
+            _polyline_jacobian_one(points[q], handle, J[q], dim_tag)
+        return _OK
+
+    return one, batch
+
+
+def _make_named_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
+    """The one-point and (serial) batch Jacobian kernels of static closed named curves
+    (the tape argument named as a global, as in :func:`_make_named_kernels`)."""
+    n = len(dim_tag)
+
+    @njit(_SIG_JAC_ONE, cache=True, error_model="numpy")
+    def one(x, handle, J):
+        """``dPhi/dx`` at one point into ``J``; returns a status code."""
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return _NOT_FINITE
+        return _named_jacobian_one(x, handle, J, dim_tag, _no_tape)
+
+    @njit(_SIG_JAC_BATCH, cache=True, error_model="numpy")
+    def batch(points, handle, J):
+        """``dPhi/dx`` at each point into ``J[q]``; returns a status code."""
+        if not _finite_rows(points):
+            return _NOT_FINITE
+        for q in range(points.shape[0]):
+            _named_jacobian_one(points[q], handle, J[q], dim_tag, _no_tape)
+        return _OK
+
+    return one, batch
+
+
+def _make_tape_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
+    """:func:`_make_named_jacobians` with the tape interpreter (static closed formula
+    curves)."""
+    n = len(dim_tag)
+
+    @njit(_SIG_JAC_ONE, cache=True, error_model="numpy")
+    def one(x, handle, J):
+        """``dPhi/dx`` at one point into ``J``; returns a status code."""
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return _NOT_FINITE
+        return _named_jacobian_one(x, handle, J, dim_tag, tape_views)
+
+    @njit(_SIG_JAC_BATCH, cache=True, error_model="numpy")
+    def batch(points, handle, J):
+        """``dPhi/dx`` at each point into ``J[q]``; returns a status code."""
+        if not _finite_rows(points):
+            return _NOT_FINITE
+        for q in range(points.shape[0]):
+            _named_jacobian_one(points[q], handle, J[q], dim_tag, tape_views)
+        return _OK
+
+    return one, batch
+
+
+_JACOBIAN_MAKERS = {"polyline": _make_polyline_jacobians, "named": _make_named_jacobians,
+                    "tape": _make_tape_jacobians}
+_JACOBIANS: dict[tuple[str, int], tuple[Any, Any]] = {}
+
+
+def jacobian_kernels(kernel: _Compiled, corner_radius: float) -> tuple[Any, Any] | None:
+    """The one-point and batch Jacobian kernels of a field's compiled kernel, compiled (or
+    loaded from numba's cache) on first use; None where they do not apply (an open
+    polyline: its stop ramp and ends take the numpy path). Called as ``one(x, handle, J)``
+    and ``batch(points, handle, J)`` with the kernel's :attr:`_Compiled.handle`.
+    ``corner_radius`` is a polyline's ``r_c`` (:meth:`vfnav.VectorField._polyline_branch`).
+    """
+    if isinstance(kernel, PolylineKernel):
+        if not kernel.closed:
+            return None
+        kernel.table[kernel.ints[_R_PARAMS], _P_CORNER] = corner_radius
+    kernel._make_handle()
+    key = (kernel._KIND, kernel.dim)
+    if key not in _JACOBIANS:
+        _JACOBIANS[key] = _JACOBIAN_MAKERS[kernel._KIND]((0,) * kernel.dim)
+    return _JACOBIANS[key]

@@ -9,6 +9,7 @@ where a central difference that keeps the closest point on its branch is used.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,7 +18,7 @@ import numpy as np
 from .._validation import as_bool, as_finite_scalar, as_points, as_positive, expected
 from ..curves import ClosestPoint, Curve, Polyline
 from ..curves._base import _row_norm
-from ._fast import fast_kernel
+from ._fast import fast_kernel, jacobian_kernels
 from .gains import Gain, SingularAwareGain, atan
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError"]
@@ -54,6 +55,11 @@ _SINGULAR_SUBDIVISIONS = 24
 #: (relative to the curve size) across it: a discontinuity, not a steep continuous change.
 _SINGULAR_JUMP_RTOL = 1e-6
 
+#: Radius, relative to max(1, curve size), under which the Jacobian at a polyline's vertex
+#: takes the turning of the rounded corner's tangent at that distance instead of at |D|
+#: (about 1/|D|, unbounded at the vertex): the Jacobian stays below about
+#: v_r (3 G'(0) + 2 / r_c) (:meth:`VectorField._polyline_branch`).
+_CORNER_RADIUS_RTOL = 1e-3
 #: Consecutive polyline directions whose sum is shorter than this double back (wider than
 #: the corner tangent's own test, so the compiled path is never used where that test fires).
 _HAIRPIN_RTOL = 1e-6
@@ -309,13 +315,25 @@ class VectorField:
         # made by the first velocity() call (which compiles the kernels): one attribute lookup
         # instead of several on a path of about a microsecond.
         self._fast_one: tuple | None = None
+        # The compiled Jacobian's call (kernel, batch kernel, handle, kernel data), made by
+        # the first jacobian() call; False where the compiled kernel has none.
+        self._fast_jac: tuple | bool | None = None
+        self._r_c: float | None = None
 
     def __getstate__(self) -> dict[str, Any]:
         """The state to copy or pickle, without the one-point call: its handle holds the
         addresses of this object's arrays, not of the copy's (rebuilt on first use)."""
         state = self.__dict__.copy()
         state["_fast_one"] = None
+        state["_fast_jac"] = None
         return state
+
+    @property
+    def _corner_radius(self) -> float:
+        """``r_c`` of a polyline's vertex Jacobian (:meth:`_polyline_branch`), computed once."""
+        if self._r_c is None:
+            self._r_c = _CORNER_RADIUS_RTOL * max(1.0, self.curve.extent)
+        return self._r_c
 
     def _ends_coincide(self) -> bool:
         """Whether a static open curve ends where it starts (then a robot can start at a tie
@@ -737,10 +755,46 @@ class VectorField:
         numpy.ndarray, shape (..., n, n)
             ``J[..., i, j] = dPhi_i / dx_j``, 1/s.
         """
+        jac = self._fast_jac
+        if jac and p.__class__ is np.ndarray and p.shape == jac[3].shape and (
+                (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
+            # One point on the compiled path, as in velocity(): the kernel accepts a float64
+            # C-contiguous point only (TypeError otherwise) and checks finiteness.
+            try:
+                J = np.empty(jac[4])
+                if jac[0](p, jac[2], J) == 0:
+                    return J
+            except TypeError:
+                pass
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
+        if self._fast is not None:
+            J = self._compiled_jacobian(p)
+            if J is not None:
+                return J
         rec = self._evaluate(p, t, None)
         return self._derivs(p, t, rec, want_t=False)[0]
+
+    def _compiled_jacobian(self, p: np.ndarray) -> np.ndarray | None:
+        """The Jacobian from the compiled kernels (static closed polylines and named or
+        formula curves), or None where they do not apply or a point is not finite."""
+        jac = self._fast_jac
+        if jac is None:
+            kernels = jacobian_kernels(self._fast, self._corner_radius)
+            jac = self._fast_jac = False if kernels is None else (
+                *kernels, self._fast.handle, self._fast, (self.dim, self.dim))
+        if jac is False:
+            return None
+        n = self.dim
+        if p.ndim == 1:
+            J = np.empty((n, n))
+            status = jac[0](np.ascontiguousarray(p), jac[2], J)
+        else:
+            q = np.ascontiguousarray(p.reshape(-1, n))
+            J = np.empty((len(q), n, n))
+            status = jac[1](q, jac[2], J)
+            J = J.reshape(p.shape + (n,))
+        return J if status == 0 else None
 
     def time_derivative(self, p: Any, t: float = 0.0) -> np.ndarray:
         """Partial time derivative ``dPhi/dt`` at fixed ``x`` (zero for static curves).
@@ -761,6 +815,11 @@ class VectorField:
         numpy.ndarray, shape (..., n)
             ``dPhi/dt``, units/s^2.
         """
+        if (not self.curve.time_varying and p.__class__ is np.ndarray
+                and p.shape == (self.dim,) and p.dtype == np.float64
+                and (t.__class__ is float or t.__class__ is int)
+                and math.isfinite(t) and all(map(math.isfinite, p.tolist()))):
+            return np.zeros(self.dim)    # a static curve: one checked point, no other work
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
         if not self.curve.time_varying:
@@ -837,14 +896,19 @@ class VectorField:
         J = np.zeros((m, n, n)) if want_x else None
         dt = np.zeros((m, n)) if want_t else None
         if m and (want_x or want_t):
-            if self.curve.smooth:
+            polyline = isinstance(self.curve, Polyline)
+            if self.curve.smooth or polyline:
                 fd_rows = np.zeros(m, dtype=bool)
                 if not self.curve.closed:
                     tol = _END_RTOL * self._span
                     fd_rows = (np.abs(s - self._s_final) <= tol) | (np.abs(s - self._s_first)
                                                                      <= tol)
                 Dv = np.reshape(rec.vector, (-1, n))
-                Ja, dta = self._analytic(q, t, s, Dv, want_x, want_t)
+                branch = None
+                if polyline:
+                    branch = self._polyline_branch(s, Dv)
+                    fd_rows |= branch[3]
+                Ja, dta = self._analytic(q, t, s, Dv, want_x, want_t, branch)
                 if want_x:
                     J[:] = Ja
                 if want_t:
@@ -884,19 +948,94 @@ class VectorField:
         cp = self.curve.closest_near(q, s_star, t)
         return self._forward(q, t, cp.s, cp.vector, cp.tangent).vel
 
+    def _polyline_branch(self, s: np.ndarray, Dv: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The closest point's derivatives on the branch of ``s*`` of a polyline (flat batch).
+
+        Inside segment ``k`` the closest point is the foot on that segment's line, so
+        ``ds*/dx = d_k`` (unit direction: Lemma 3 with ``r'' = 0``, ``Omega = 1``) and the
+        tangent is constant. At a vertex joining two segments the closest point is the vertex
+        (``ds*/dx = 0``, ``dD/dx = I``) and the tangent is the rounded corner's (3.13),
+        ``T* = P/|P|`` with ``P = a - (a.n) n``, ``a`` the sum of the two directions and
+        ``n = D/|D|``, whose derivative is ``(I - T* T*^T)/|P| dP/dx``, ``dn/dx =
+        (I - n n^T)/|D|``. That derivative is that of a tangent turning round the vertex,
+        about ``1/|D|``; it is taken at the distance ``max(|D|, r_c)``, ``r_c =``
+        :data:`_CORNER_RADIUS_RTOL` ``* max(1, extent)``, so that the Jacobian stays bounded
+        (by about ``v_r (3 G'(0) + 2 / r_c)``) as a robot passes over a vertex: it is exact
+        wherever ``|D| >= r_c``.
+
+        Returns
+        -------
+        T0 : numpy.ndarray, shape (m, n)
+            The unit tangent of the curve's direction (the record's, before ``reverse``).
+        ds_dx : numpy.ndarray, shape (m, n)
+            ``ds*/dx`` (zero at a vertex).
+        dT0 : numpy.ndarray, shape (m, n, n)
+            ``dT0/dx`` (zero inside a segment).
+        fd : numpy.ndarray of bool, shape (m,)
+            Rows left to the branch-keeping central difference: vertices where the polyline
+            doubles back (the half-circle tangent of :meth:`Polyline._corner_tangent`).
+        """
+        curve = self.curve
+        m, n = Dv.shape
+        nseg = len(curve._lengths)
+        k, local = curve._locate(s)
+        length = curve._lengths[k]
+        tol = _END_RTOL * self._span
+        at_start = local <= tol
+        at_end = local >= length - tol
+        u = np.where(at_start, 0.0, np.where(at_end, 1.0, local / length))
+        D = _row_norm(Dv)
+        T0 = curve._corner_tangent(k, u, Dv, D)
+        if curve.closed:
+            vertex = at_start | at_end
+        else:
+            vertex = (at_start & (k > 0)) | (at_end & (k < nseg - 1))
+        ds_dx = np.where(vertex[:, None], 0.0, curve._directions[k])
+        dT0 = np.zeros((m, n, n))
+        fd = np.zeros(m, dtype=bool)
+        idx = np.flatnonzero(vertex & (D > 0))
+        if idx.size:
+            kc = k[idx]
+            other = np.where(at_start[idx], kc - 1, kc + 1) % nseg
+            avg = curve._directions[kc] + curve._directions[other]
+            nh = Dv[idx] / D[idx, None]
+            an = np.sum(avg * nh, axis=-1)
+            proj = avg - an[:, None] * nh
+            pn = _row_norm(proj)
+            fd[idx] = pn <= _HAIRPIN_RTOL * np.maximum(_row_norm(avg), 1.0)
+            r_c = self._corner_radius
+            eye = np.eye(n)[None]
+            dn = (eye - nh[:, :, None] * nh[:, None, :]) / np.maximum(D[idx], r_c)[:, None, None]
+            dproj = -(nh[:, :, None] * np.einsum("mi,mij->mj", avg, dn)[:, None, :]
+                      + an[:, None, None] * dn)
+            Tc = T0[idx]
+            pns = np.where(fd[idx], 1.0, pn)
+            dT0[idx] = np.einsum("mij,mjk->mik", eye - Tc[:, :, None] * Tc[:, None, :],
+                                 dproj) / pns[:, None, None]
+        return T0, ds_dx, dT0, fd
+
     def _analytic(self, q: np.ndarray, t: float, s: np.ndarray, Dv: np.ndarray, want_x: bool,
-                  want_t: bool) -> tuple[np.ndarray, np.ndarray]:
+                  want_t: bool, branch: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Closed-form dPhi/dx and dPhi/dt of (3.30) on a flat batch (interior closest points).
 
         Every quantity is differentiated along ``k`` variations at once (the ``n`` coordinates
-        and, when wanted, time), carried on a trailing axis.
+        and, when wanted, time), carried on a trailing axis. ``branch`` is a static polyline's
+        closest-point derivatives (:meth:`_polyline_branch`); without it the curve's
+        ``r'`` and ``r''`` give them (Lemma 3).
         """
         m, n = q.shape
         curve = self.curve
         tv = curve.time_varying
-        _, d1, d2 = curve.evaluate(s, t, 2)
-        sp = _row_norm(d1)
-        T0 = d1 / sp[:, None]
+        if branch is None:
+            _, d1, d2 = curve.evaluate(s, t, 2)
+            sp = _row_norm(d1)
+            T0 = d1 / sp[:, None]
+        else:
+            # Arc length along a straight segment: |r'| = 1, r'' = 0.
+            T0, d1, dT0, _ = branch
+            d2 = np.zeros_like(d1)
+            sp = np.ones(m)
         f = self._forward(q, t, s, Dv, T0)
         D, nhat, T, G, H = f.D, f.nhat, f.T, f.G, f.H
         omega = sp**2 - np.sum(d2 * Dv, axis=-1)             # |r'|^2 Omega (3.16)
@@ -923,6 +1062,8 @@ class VectorField:
         dD = np.einsum("mi,mik->mk", nhat, dDv)
         dT_ds = self._sign * (d2 - np.sum(d2 * T0, -1, keepdims=True) * T0) / sp[:, None]
         dT = dT_ds[:, :, None] * ds[:, None, :] + dT_extra
+        if branch is not None and want_x:
+            dT[:, :, :n] += self._sign * dT0
         # Gain and its variation.
         if self._singular_tree is not None:
             E, idx = f.E, f.E_idx

@@ -1,0 +1,222 @@
+"""The Jacobian of a polyline's field, on the branch of the segment (or vertex) of s*.
+
+Oracles: central finite differences of the global field ``velocity`` at points whose whole
+stencil keeps one closest segment or vertex (there the field is smooth and the branch's
+Jacobian is its Jacobian), and the bound ``v_r (3 G'(0) + 2 / r_c)`` of
+:meth:`vfnav.VectorField._polyline_branch` at points 1e-7 from an inner corner's bisector
+(where the closest point jumps between two segments) and near vertices. Randomness is seeded.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vfnav import VectorField, curves, gains
+from vfnav.field._field import _CORNER_RADIUS_RTOL
+
+RNG_SEED = 20261219
+SPEED = 2.0
+K_F = 1.5
+#: Central-difference step of the oracle. At |D| >= 0.05 the field's third derivative is at
+#: most about v_r / |D|^3 = 1.6e4 (the vertex wedge's turning tangent), so the truncation
+#: h^2 |Phi'''| / 6 is about 3e-7; rounding eps v_r / h ~ 4e-11 and the closest point's
+#: noise (~1e-14) / h ~ 1e-9 are below it.
+FD_H = 1e-5
+FD_ATOL = 1e-6
+#: The compiled kernels run the numpy path's formulas one point at a time, with the same
+#: closest point (the same search, tested bit for bit elsewhere) and operations in another
+#: order: a few ulps of |J| ~ 1-10, far below 1e-9.
+COMPILED_ATOL = 1e-9
+
+
+def _random_polyline(rng: np.random.Generator, dim: int, n: int) -> curves.Polyline:
+    """A closed polyline through n points of a wobbly star-shaped loop (no hairpins)."""
+    ang = np.sort(rng.uniform(0.0, 2 * np.pi, n))
+    ang = np.linspace(0.0, 2 * np.pi, n, endpoint=False) + 0.3 * (ang - ang.mean()) / n
+    rad = 1.0 + 0.25 * rng.uniform(-1.0, 1.0, n)
+    pts = np.c_[rad * np.cos(ang), rad * np.sin(ang)]
+    if dim == 3:
+        pts = np.c_[pts, 0.3 * rng.uniform(-1.0, 1.0, n)]
+    return curves.Polyline.from_points(pts, closed=True)
+
+
+def _branch(curve: curves.Polyline, s: np.ndarray) -> np.ndarray:
+    """An integer per closest parameter: 2 k + 1 inside segment k, 2 k at vertex k."""
+    cum = curve.geometry.cumulative
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(cum) - 2)
+    # A vertex's parameter is cum[k] up to the rounding of cum[k - 1] + 1 * length.
+    tol = 1e-12 * cum[-1]
+    at_start = np.abs(s - cum[k]) <= tol
+    at_end = np.abs(s - cum[k + 1]) <= tol
+    vertex = np.where(at_end, (k + 1) % (len(cum) - 1), k)
+    return np.where(at_start | at_end, 2 * vertex, 2 * k + 1)
+
+
+def _fd_jacobian(field: VectorField, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Central differences of the global field, and whether each stencil kept the branch."""
+    n = P.shape[-1]
+    J = np.zeros(P.shape + (n,))
+    same = np.ones(len(P), dtype=bool)
+    b0 = _branch(field.curve, field.evaluate(P).s)
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = FD_H
+        plus, minus = field.evaluate(P + e), field.evaluate(P - e)
+        same &= (_branch(field.curve, plus.s) == b0) & (_branch(field.curve, minus.s) == b0)
+        J[:, :, j] = (plus.velocity - minus.velocity) / (2 * FD_H)
+    return J, same
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_jacobian_matches_finite_differences_of_the_field(dim):
+    rng = np.random.default_rng(RNG_SEED + dim)
+    c = _random_polyline(rng, dim, 40)
+    f = VectorField(c, speed=SPEED, gain=gains.atan(K_F))
+    # Points around the curve at distances 0.05-0.6: inside segments' slabs and in the
+    # vertices' wedges (on the convex side of a corner) alike.
+    s = rng.uniform(0.0, c.length(), 600)
+    off = rng.normal(size=(600, dim))
+    off /= np.linalg.norm(off, axis=-1, keepdims=True)
+    P = c.point(s) + off * rng.uniform(0.05, 0.6, (600, 1))
+    rec = f.evaluate(P)
+    J_fd, same = _fd_jacobian(f, P)
+    keep = same & rec.unique & (rec.distance >= 0.05)
+    b = _branch(c, rec.s[keep])
+    # Both kinds of branch are exercised.
+    assert np.sum(b % 2 == 0) >= 20 and np.sum(b % 2 == 1) >= 100
+    J = f.jacobian(P[keep])
+    scale = max(1.0, float(np.abs(J).max()))
+    np.testing.assert_allclose(J, J_fd[keep], rtol=0, atol=FD_ATOL * scale)
+    # derivatives() (the numpy path) gives the compiled jacobian()'s numbers to rounding
+    # (see COMPILED_ATOL).
+    _, J2, _ = f.derivatives(P[keep])
+    np.testing.assert_allclose(J2, J, rtol=0, atol=COMPILED_ATOL)
+
+
+def _bound(f: VectorField) -> float:
+    """v_r (3 G'(0) + 2 / r_c): the bound documented in VectorField._polyline_branch."""
+    r_c = _CORNER_RADIUS_RTOL * max(1.0, f.curve.extent)
+    return f.speed * (3.0 * float(f.gain.dG(np.zeros(1))[0]) + 2.0 / r_c)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_jacobian_bounded_near_corner_bisectors_and_vertices(dim):
+    rng = np.random.default_rng(RNG_SEED + 10 + dim)
+    c = _random_polyline(rng, dim, 30)
+    f = VectorField(c, speed=SPEED, gain=gains.atan(K_F))
+    v = c.vertices
+    d_in = v - np.roll(v, 1, axis=0)
+    d_out = np.roll(v, -1, axis=0) - v
+    d_in /= np.linalg.norm(d_in, axis=-1, keepdims=True)
+    d_out /= np.linalg.norm(d_out, axis=-1, keepdims=True)
+    turn = d_out - d_in                       # towards the inner side of the corner
+    turn /= np.linalg.norm(turn, axis=-1, keepdims=True)
+    along = d_out + d_in                      # normal to the bisector, in the corner's plane
+    along /= np.linalg.norm(along, axis=-1, keepdims=True)
+    seg = min(np.linalg.norm(d, axis=-1).min() for d in (v - np.roll(v, 1, axis=0),))
+    depth = 0.1 * seg
+    inner = [v + depth * turn + sgn * off * along for off in (1e-7, 1e-9) for sgn in (1, -1)]
+    outer = [v - r * turn for r in (1e-7, 1e-5, 1e-3, 0.1 * seg)]
+    P = np.concatenate(inner + outer)
+    rec = f.evaluate(P)
+    # The inner points are where the closest point jumps between the two segments: their
+    # two sides of the bisector have different closest segments.
+    b = _branch(c, rec.s)
+    n_v = len(v)
+    assert np.all(b[:n_v] % 2 == 1) and np.all(b[n_v:2 * n_v] % 2 == 1)
+    assert np.all(b[:n_v] != b[n_v:2 * n_v])
+    J = f.jacobian(P)
+    norms = np.linalg.norm(J, ord=2, axis=(-2, -1))
+    assert np.all(np.isfinite(norms))
+    assert norms.max() <= _bound(f)
+    # Near the bisector the Jacobian is that of its side's segment: the field of that segment
+    # alone (an open two-point polyline without stop ramp, whose closest point there is the
+    # same interior foot) has no switch there, so its central differences are the oracle.
+    # Step 1e-6: at |D| ~ depth ~ 0.02 the truncation h^2 v_r G'(0) / |D|^2 / 6 is ~1e-8 and
+    # the rounding eps v_r / h ~ 4e-10.
+    cum = c.geometry.cumulative
+    h = 1e-6
+    for row in range(2 * n_v):
+        k = b[row] // 2
+        single = curves.Polyline.from_points(c.point(np.array([cum[k], cum[k + 1]])),
+                                             closed=False)
+        g = VectorField(single, speed=SPEED, gain=gains.atan(K_F), stop_distance=0.0)
+        x = P[row]
+        assert np.isclose(g.evaluate(x).distance, rec.distance[row], rtol=0, atol=1e-12)
+        ref = np.stack([(g.velocity(x + e) - g.velocity(x - e)) / (2 * h)
+                        for e in h * np.eye(dim)], axis=-1)
+        np.testing.assert_allclose(J[row], ref, rtol=0, atol=FD_ATOL)
+
+
+# ------------------------------------------------------------------ the compiled Jacobian
+
+KNOT = ["sin(s) + 2*sin(2*s)", "cos(s) - 2*cos(2*s)", "-sin(3*s)"]
+
+
+def _numpy_field(curve, **kw):
+    f = VectorField(curve, **kw)
+    f._fast_jac = False           # the numpy path, forced
+    return f
+
+
+def _compiled_cases():
+    rng = np.random.default_rng(RNG_SEED + 20)
+    knot = curves.named("knot")
+    s = np.linspace(0.0, 2 * np.pi, 1000, endpoint=False)
+    return {
+        "polyline-3d": curves.Polyline.from_points(knot.point(s), closed=True),
+        "polyline-2d": _random_polyline(rng, 2, 50),
+        "knot": knot,
+        "expression-knot": curves.Expression(KNOT, interval=(0, "2*pi"), closed=True),
+    }
+
+
+@pytest.mark.parametrize("name", ["polyline-3d", "polyline-2d", "knot", "expression-knot"])
+@pytest.mark.parametrize("reverse", [False, True])
+def test_compiled_jacobian_matches_numpy_path(name, reverse):
+    c = _compiled_cases()[name]
+    kw = dict(speed=SPEED, gain=gains.atan(K_F), reverse=reverse)
+    f, ref = VectorField(c, **kw), _numpy_field(c, **kw)
+    assert f.backend == "compiled"
+    rng = np.random.default_rng(RNG_SEED + 30)
+    lo, hi = c.interval
+    P = c.point(rng.uniform(lo, hi, 400)) + rng.normal(scale=0.3, size=(400, c.dim))
+    if name.startswith("polyline"):
+        # Near vertices too, inside r_c (the clamped turning) and outside it.
+        v = c.vertices[:40]
+        P = np.concatenate([P, v + 1e-6 * rng.normal(size=v.shape),
+                            v + 1e-2 * rng.normal(size=v.shape), v])
+    J = f.jacobian(P)
+    assert f._fast_jac                       # the compiled kernels served it
+    J_ref = ref.jacobian(P)
+    np.testing.assert_allclose(J, J_ref, rtol=0, atol=COMPILED_ATOL)
+    # One point per call: the same numbers as the batch, bit for bit.
+    for x, Jx in zip(P[:20], J[:20], strict=True):
+        np.testing.assert_array_equal(f.jacobian(x), Jx)
+    # Leading shapes are kept.
+    assert f.jacobian(P[:6].reshape(2, 3, -1)).shape == (2, 3, c.dim, c.dim)
+
+
+def test_compiled_jacobian_refuses_bad_points_like_the_numpy_path():
+    c = _compiled_cases()["polyline-2d"]
+    f = VectorField(c, speed=SPEED)
+    f.jacobian(np.zeros(2))                  # compiles / loads the kernels
+    with pytest.raises(ValueError, match="p"):
+        f.jacobian(np.array([np.nan, 0.0]))
+    with pytest.raises(ValueError, match="p"):
+        f.jacobian(np.zeros(3))
+
+
+def test_open_polyline_jacobian_takes_the_numpy_path():
+    c = curves.Polyline.from_points(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]),
+                                    closed=False)
+    f = VectorField(c, speed=SPEED, gain=gains.atan(K_F))
+    # Inside the first segment (before the stop ramp, which starts 0.2 before the end) and
+    # in the vertex's wedge: the numpy branch Jacobian, against central differences.
+    P = np.array([[0.5, 0.2], [0.3, -0.4], [1.2, -0.3]])
+    J = f.jacobian(P)
+    assert f._fast_jac is False
+    J_fd, same = _fd_jacobian(f, P)
+    assert np.all(same)
+    np.testing.assert_allclose(J, J_fd, rtol=0, atol=FD_ATOL * max(1.0, np.abs(J).max()))
