@@ -220,3 +220,62 @@ def test_open_polyline_jacobian_takes_the_numpy_path():
     J_fd, same = _fd_jacobian(f, P)
     assert np.all(same)
     np.testing.assert_allclose(J, J_fd, rtol=0, atol=FD_ATOL * max(1.0, np.abs(J).max()))
+
+
+# ------------------------------------------------------------------ the compiled record
+@pytest.mark.parametrize("name", ["polyline-3d", "polyline-2d", "knot", "expression-knot"])
+@pytest.mark.parametrize("reverse", [False, True])
+def test_compiled_record_matches_numpy_path(name, reverse):
+    c = _compiled_cases()[name]
+    kw = dict(speed=SPEED, gain=gains.atan(K_F), reverse=reverse)
+    f, ref = VectorField(c, **kw), VectorField(c, **kw)
+    ref._fast_rec = False                    # the numpy path, forced
+    rng = np.random.default_rng(RNG_SEED + 40)
+    lo, hi = c.interval
+    P = c.point(rng.uniform(lo, hi, 150)) + rng.normal(scale=0.3, size=(150, c.dim))
+    if name.startswith("polyline"):
+        v = c.vertices[:30]
+        # On inner-corner bisectors (two closest points on adjacent segments: one branch, so
+        # unique), near and on vertices, on segments.
+        d_in = v - c.vertices[np.arange(-1, 29)]
+        d_out = c.vertices[1:31] - v
+        d_in /= np.linalg.norm(d_in, axis=-1, keepdims=True)
+        d_out /= np.linalg.norm(d_out, axis=-1, keepdims=True)
+        turn = (d_out - d_in) / np.linalg.norm(d_out - d_in, axis=-1, keepdims=True)
+        short = np.linalg.norm(np.diff(c.vertices, axis=0), axis=-1).min()
+        P = np.concatenate([P, v + 0.1 * short * turn, v + 1e-6 * rng.normal(size=v.shape), v,
+                            0.5 * (v + c.vertices[1:31])])
+    n_unique = 0
+    for x in P:
+        got, want = f.evaluate(x), ref.evaluate(x)
+        assert f._fast_rec                   # the compiled kernel served it
+        for field in ("velocity", "distance", "vector", "point", "tangent", "convergent",
+                      "traversal", "feedforward", "eta", "G"):
+            a, b = getattr(got, field), getattr(want, field)
+            assert a.shape == b.shape and a.dtype == b.dtype, field
+            np.testing.assert_allclose(a, b, rtol=0, atol=COMPILED_ATOL, err_msg=field)
+        # s* of a closed curve: equal up to the wrap of the period (where s* = 0).
+        period = hi - lo
+        ds = abs(float(got.s) - float(want.s))
+        assert min(ds, period - ds) <= COMPILED_ATOL
+        for field in ("unique", "choice", "speed_ok"):
+            a, b = getattr(got, field), getattr(want, field)
+            assert a.shape == b.shape and a.dtype == b.dtype and a == b, field
+        n_unique += bool(got.unique)
+    assert n_unique > 0
+    # Non-finite points are refused as on the numpy path.
+    with pytest.raises(ValueError, match="p"):
+        f.evaluate(np.full(c.dim, np.nan))
+
+
+def test_compiled_record_flags_several_closest_points():
+    # The centre of a square has four closest points (distinct branches): not unique.
+    sq = curves.Polyline.from_points(np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0],
+                                               [-1.0, 1.0]]), closed=True)
+    f, ref = VectorField(sq, speed=SPEED), VectorField(sq, speed=SPEED)
+    ref._fast_rec = False
+    x = np.zeros(2)
+    got, want = f.evaluate(x), ref.evaluate(x)
+    assert f._fast_rec and not bool(got.unique) and not bool(want.unique)
+    np.testing.assert_allclose(got.velocity, want.velocity, rtol=0, atol=COMPILED_ATOL)
+    np.testing.assert_allclose(got.distance, 1.0, rtol=0, atol=COMPILED_ATOL)

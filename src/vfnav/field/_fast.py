@@ -16,6 +16,12 @@ interpreter) get the same treatment (:class:`NamedKernel`): the exact closest pa
 :func:`vfnav.curves._kernels.closest_global` (the algorithm of ``Curve.closest``), then
 (3.30) with the unit tangent ``r'/|r'|``.
 
+The same packed data serve two more one-point queries, each compiled on its first call:
+the Jacobian (``VectorField.jacobian``; :func:`jacobian_kernels`, Lemma 3 on the branch of
+``s*``, one point or a serial batch) and the full record (``VectorField.evaluate`` of one
+point; :func:`record_kernel`), for closed curves (an open polyline's ends and stop ramp stay
+on the numpy path).
+
 The polyline's arrays are packed into four arrays (see :class:`PolylineKernel`) so that a
 call passes few arguments and the kernel reshapes nothing: both cost a large share of a
 microsecond query. The one-point kernel takes only the point, a handle of the four arrays'
@@ -44,12 +50,20 @@ from ..curves._kernels import (
 )
 from ..curves._polyline import _TANGENT_EPS, Polyline
 from ..curves._segments import _CHUNK, _PARALLEL_MIN_QUERIES
-from ._kernels import gain_slope, gain_value, named_field, static_jacobian, static_phi
+from ._kernels import (
+    gain_slope,
+    gain_value,
+    named_field,
+    static_jacobian,
+    static_parts,
+    static_phi,
+)
 
 # Batches run in parallel, over chunks of _CHUNK points, from _PARALLEL_MIN_QUERIES points
 # (the closest-point search's own thresholds).
 
-__all__ = ["PolylineKernel", "NamedKernel", "fast_kernel", "jacobian_kernels"]
+__all__ = ["PolylineKernel", "NamedKernel", "fast_kernel", "jacobian_kernels",
+           "record_kernel", "record_size"]
 
 
 #: Columns of the packed float table (at least 2 n + 3 for the segment rows, and the
@@ -911,8 +925,7 @@ def _polyline_jacobian(x, seg, u, table, ints, seg_data, dirs, vec, tan, dim_tag
     at_start = ell <= tol
     at_end = ell >= length - tol
     vertex = at_start or at_end
-    uu = 0.0 if at_start else (1.0 if at_end else u)
-    _tangent(seg, uu, vec, D, nseg, True, seg_data, dirs, tan)
+    _tangent(seg, u, vec, D, nseg, True, seg_data, dirs, tan)   # the record's tangent
     pos = D > 0.0
     Dsafe = D if pos else 1.0
     G = gain_value(code, gparam, D)
@@ -933,7 +946,7 @@ def _polyline_jacobian(x, seg, u, table, ints, seg_data, dirs, vec, tan, dim_tag
             J[i, j] = (1.0 if i == j else 0.0) - (0.0 if vertex else dirs[seg, i] * dirs[seg, j])
     turning = vertex and pos
     if turning:
-        other = (seg - 1) % nseg if uu <= 0.0 else (seg + 1) % nseg
+        other = (seg - 1) % nseg if at_start else (seg + 1) % nseg
         r_c = max(D, prm[_P_CORNER])
         an = 0.0
         for a in range(n):
@@ -1125,3 +1138,188 @@ def jacobian_kernels(kernel: _Compiled, corner_radius: float) -> tuple[Any, Any]
     if key not in _JACOBIANS:
         _JACOBIANS[key] = _JACOBIAN_MAKERS[kernel._KIND]((0,) * kernel.dim)
     return _JACOBIANS[key]
+
+
+# -------------------------------------------------------------------- compiled records
+# The record of :meth:`vfnav.VectorField.evaluate` at one point of a static closed polyline,
+# named or formula curve, into one float buffer (layout below), compiled on the first
+# ``evaluate`` call of such a field.
+
+#: Layout of a record buffer of dimension n: velocity, distance vector, closest point,
+#: tangent (direction of travel), convergent and traversal parts (n each), then the
+#: distance, s*, G, uniqueness (1 or 0) and eta.
+(_REC_VEL, _REC_VEC, _REC_POINT, _REC_TAN, _REC_CONV, _REC_TRAV) = range(6)
+(_REC_D, _REC_S, _REC_G, _REC_UNIQUE, _REC_ETA, _REC_SCALARS) = range(6)
+
+
+def record_size(dim: int) -> int:
+    """Length of a record buffer of dimension ``dim``."""
+    return 6 * dim + _REC_SCALARS
+
+
+_SIG_REC_ONE = "int64(float64[::1], int64[::1], float64[::1])"
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _record_parts(x, vec, tan, sign, code, param, speed, out, n):
+    """Fill the record's vector parts from the distance vector and unit tangent (the curve's
+    direction): :func:`static_parts` ((3.24), (3.25), eta = v_r), the velocity (3.30) as their
+    sum, the closest point and the tangent of travel."""
+    conv = out[_REC_CONV * n:(_REC_CONV + 1) * n]
+    trav = out[_REC_TRAV * n:(_REC_TRAV + 1) * n]
+    G = static_parts(vec, tan, sign, code, param, speed, conv, trav)
+    d2 = 0.0
+    for a in range(n):
+        out[_REC_VEL * n + a] = conv[a] + trav[a] + 0.0     # + Phi_T = 0, as numpy adds it
+        out[_REC_VEC * n + a] = vec[a]
+        out[_REC_POINT * n + a] = x[a] - vec[a]
+        out[_REC_TAN * n + a] = sign * tan[a]
+        d2 += vec[a] * vec[a]
+    o = 6 * n
+    out[o + _REC_D] = math.sqrt(d2)
+    out[o + _REC_G] = G
+    out[o + _REC_ETA] = speed
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _polyline_record_one(x, handle, out, dim_tag):
+    """The record of a closed polyline's field at ``x``: the tree search with uniqueness
+    (as ``Polyline.closest``), the record's point, s and tangent (as ``Polyline._record``)."""
+    table, floats, ints, pairs = _arrays(handle)
+    points, vel, seg, u, work, dist, nmin = _one_scratch(table, floats, ints, pairs)[:7]
+    n = len(dim_tag)
+    for a in range(n):
+        points[0, a] = x[a]
+    (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
+     lanes) = _tables(table, floats, ints, pairs)
+    prm = table[ints[_R_PARAMS]]
+    _one_tree(handle, dim_tag)
+    k = seg[0]
+    len_col = 2 * n + 1
+    length = seg_data[k, len_col]
+    ell = u[0] * length
+    vec = work[:n]
+    tan = work[n:2 * n]
+    d2 = 0.0
+    for a in range(n):
+        v = x[a] - (seg_data[k, a] + ell * dirs[k, a])
+        vec[a] = v
+        d2 += v * v
+    _tangent(k, u[0], vec, math.sqrt(d2), ints[_H_NSEG], True, seg_data, dirs, tan)
+    _record_parts(x, vec, tan, prm[_P_SIGN], ints[_H_CODE], prm[_P_GAIN], prm[_P_SPEED], out,
+                  n)
+    # The point as the numpy record builds it (vertex + (u length) direction), not x - D.
+    for a in range(n):
+        out[_REC_POINT * n + a] = seg_data[k, a] + ell * dirs[k, a]
+    s = seg_data[k, len_col + 1] + ell
+    total = seg_data[ints[_H_NSEG], len_col + 1]
+    out[6 * n + _REC_S] = s - total if s >= total else s
+    out[6 * n + _REC_UNIQUE] = 1.0 if nmin[0] <= 1 else 0.0
+    return _OK
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _named_record_one(x, handle, out, dim_tag, views):
+    """The record of a static closed named or formula curve's field at ``x``: the closest
+    parameter and uniqueness of :func:`closest_global`, the point ``r(s*)``."""
+    table, floats, ints, pairs = _arrays(handle)
+    n = len(dim_tag)
+    nseg = ints[_N_NSEG]
+    n_node = ints[_N_NNODE]
+    seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
+    node_box = table[ints[_N_BOX]:ints[_N_BOX] + n_node]
+    node_capsule = table[ints[_N_CAPSULE]:ints[_N_CAPSULE] + n_node]
+    node_right = ints[ints[_N_RIGHT]:ints[_N_RIGHT] + n_node]
+    grid_i = ints[ints[_N_GRID_I]:ints[_N_GRID_I] + ints[_N_GRID_I_LEN]]
+    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
+    s_grid = floats[ints[_N_SGRID]:ints[_N_SGRID] + ints[_N_SGRID_LEN]]
+    grid_f = floats[ints[_N_GRID_F]:ints[_N_GRID_F] + ints[_N_GRID_F_LEN]]
+    code = ints[_N_CODE]
+    s0 = floats[_Q_S0]
+    span = floats[_Q_SPAN]
+    tape = views(code, prm)
+    s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
+                               node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
+                               grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
+                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+    buf = np.empty((3, n))
+    _derivatives(code, wrap_closed(s, s0, span), prm, tape, 1, buf)
+    vec = np.empty(n)
+    tan = np.empty(n)
+    sp2 = 0.0
+    for i in range(n):
+        vec[i] = x[i] - buf[0, i]
+        sp2 += buf[1, i] * buf[1, i]
+    sp = math.sqrt(sp2)
+    for i in range(n):
+        tan[i] = buf[1, i] / sp
+    _record_parts(x, vec, tan, floats[_Q_SIGN], ints[_N_GAIN], floats[_Q_GAIN],
+                  floats[_Q_SPEED], out, n)
+    for i in range(n):
+        out[_REC_POINT * n + i] = buf[0, i]
+    out[6 * n + _REC_S] = s
+    out[6 * n + _REC_UNIQUE] = 1.0 if unique else 0.0
+    return _OK
+
+
+def _make_polyline_record(dim_tag: tuple[int, ...]) -> Any:
+    """The one-point record kernel of closed polylines."""
+    n = len(dim_tag)
+
+    @njit(_SIG_REC_ONE, cache=True, error_model="numpy")
+    def one(x, handle, out):
+        """The record at one point into ``out``; returns a status code."""
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return _NOT_FINITE
+        return _polyline_record_one(x, handle, out, dim_tag)
+
+    return one
+
+
+def _make_named_record(dim_tag: tuple[int, ...]) -> Any:
+    """The one-point record kernel of static closed named curves."""
+    n = len(dim_tag)
+
+    @njit(_SIG_REC_ONE, cache=True, error_model="numpy")
+    def one(x, handle, out):
+        """The record at one point into ``out``; returns a status code."""
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return _NOT_FINITE
+        return _named_record_one(x, handle, out, dim_tag, _no_tape)
+
+    return one
+
+
+def _make_tape_record(dim_tag: tuple[int, ...]) -> Any:
+    """The one-point record kernel of static closed formula curves."""
+    n = len(dim_tag)
+
+    @njit(_SIG_REC_ONE, cache=True, error_model="numpy")
+    def one(x, handle, out):
+        """The record at one point into ``out``; returns a status code."""
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return _NOT_FINITE
+        return _named_record_one(x, handle, out, dim_tag, tape_views)
+
+    return one
+
+
+_RECORD_MAKERS = {"polyline": _make_polyline_record, "named": _make_named_record,
+                  "tape": _make_tape_record}
+_RECORDS: dict[tuple[str, int], Any] = {}
+
+
+def record_kernel(kernel: _Compiled) -> Any:
+    """The one-point record kernel of a field's compiled kernel, compiled (or loaded from
+    numba's cache) on first use, called as ``one(x, handle, out)`` with an ``out`` of
+    :func:`record_size` floats; None for an open polyline (the numpy path)."""
+    if isinstance(kernel, PolylineKernel) and not kernel.closed:
+        return None
+    kernel._make_handle()
+    key = (kernel._KIND, kernel.dim)
+    if key not in _RECORDS:
+        _RECORDS[key] = _RECORD_MAKERS[kernel._KIND]((0,) * kernel.dim)
+    return _RECORDS[key]

@@ -3,8 +3,11 @@
 Everything is computed on flat ``(m, n)`` batches and reshaped to the caller's leading shape
 at the end, so one point is the batch of one. The closest point comes from the curve; given
 it, the field and its derivatives are closed-form (Lemma 3, generalized to any regular
-parameter and to time-varying curves), except for polylines and the ends of open curves,
-where a central difference that keeps the closest point on its branch is used.
+parameter and to time-varying curves; for polylines on the branch of the segment or vertex of
+s*), except at the ends of open curves and at a polyline's hairpin vertices, where a central
+difference that keeps the closest point on its branch is used. For static closed polylines,
+named and formula curves, one-point ``evaluate`` and every ``jacobian`` call run compiled
+kernels (:mod:`vfnav.field._fast`) that compute the same numbers.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import numpy as np
 from .._validation import as_bool, as_finite_scalar, as_points, as_positive, expected
 from ..curves import ClosestPoint, Curve, Polyline
 from ..curves._base import _row_norm
-from ._fast import fast_kernel, jacobian_kernels
+from ._fast import fast_kernel, jacobian_kernels, record_kernel, record_size
 from .gains import Gain, SingularAwareGain, atan
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError"]
@@ -318,6 +321,9 @@ class VectorField:
         # The compiled Jacobian's call (kernel, batch kernel, handle, kernel data), made by
         # the first jacobian() call; False where the compiled kernel has none.
         self._fast_jac: tuple | bool | None = None
+        # The compiled one-point record's call (kernel, handle, kernel data, buffer size),
+        # made by the first evaluate() call; False where there is none.
+        self._fast_rec: tuple | bool | None = None
         self._r_c: float | None = None
 
     def __getstate__(self) -> dict[str, Any]:
@@ -326,6 +332,7 @@ class VectorField:
         state = self.__dict__.copy()
         state["_fast_one"] = None
         state["_fast_jac"] = None
+        state["_fast_rec"] = None
         return state
 
     @property
@@ -378,7 +385,31 @@ class VectorField:
         -------
         FieldRecord
             Record with the leading shape of ``p``.
+
+        Notes
+        -----
+        One point (a float64 array of shape ``(n,)``) of a static closed polyline, named or
+        formula curve with a built-in gain, without ``previous``, takes one compiled kernel
+        (made on the first such call) whose buffer the record's arrays view.
         """
+        rec = self._fast_rec
+        if rec is None and self._fast is not None and previous is None and (
+                p.__class__ is np.ndarray and p.shape == self._fast.shape):
+            # The first one-point query: compile (or load) the record kernel now.
+            kernel = record_kernel(self._fast)
+            rec = self._fast_rec = False if kernel is None else (
+                kernel, self._fast.handle, self._fast, record_size(self.dim))
+        if rec and previous is None and p.__class__ is np.ndarray and p.shape == rec[2].shape \
+                and ((t.__class__ is float and t - t == 0.0) or t.__class__ is int):
+            # One point of a static closed polyline, named or formula curve: one compiled
+            # kernel fills a buffer that the record's arrays view (float64 C-contiguous
+            # points only: TypeError otherwise; finiteness checked in the kernel).
+            try:
+                buf = np.empty(rec[3])
+                if rec[0](p, rec[1], buf) == 0:
+                    return self._record_from_buffer(buf)
+            except TypeError:
+                pass
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
         prev = None
@@ -390,6 +421,18 @@ class VectorField:
                 raise expected("previous", f"broadcast to the shape of `p` {p.shape}",
                                prev.shape) from exc
         return self._evaluate(p, t, prev)
+
+    def _record_from_buffer(self, buf: np.ndarray) -> FieldRecord:
+        """The record of one point from a compiled record buffer (layout in
+        :mod:`vfnav.field._fast`): views of it, and the constant parts of a static curve."""
+        n = self.dim
+        o = 6 * n
+        return FieldRecord(
+            velocity=buf[:n], distance=buf[o, ...], vector=buf[n:2 * n], s=buf[o + 1, ...],
+            point=buf[2 * n:3 * n], tangent=buf[3 * n:4 * n], convergent=buf[4 * n:5 * n],
+            traversal=buf[5 * n:6 * n], feedforward=np.zeros(n), eta=buf[o + 4, ...],
+            G=buf[o + 2, ...], unique=np.array(buf[o + 3] != 0.0),
+            choice=np.array(0), speed_ok=np.array(True))
 
     def _evaluate(self, p: np.ndarray, t: float, prev: np.ndarray | None) -> FieldRecord:
         """:meth:`evaluate` on checked input (``prev`` broadcast to ``p``'s shape, or None)."""
@@ -739,9 +782,13 @@ class VectorField:
         Closed-form for smooth curves, static or time-varying: Lemma 3 generalized to any
         regular parameter, ``ds*/dx = r' / (|r'|^2 - r''.D)`` (the thesis' ``T*/Omega`` in arc
         length), through every term of (3.30) including ``eta`` and ``Phi_T`` (whose
-        derivative in ``s`` is a central difference of ``dr/dt``). For polylines and where the
-        closest point is an end of an open curve, a central difference in which every perturbed
-        point keeps the closest point on the branch of ``s*``.
+        derivative in ``s`` is a central difference of ``dr/dt``). For polylines, closed-form on
+        the branch of the segment or vertex of ``s*`` and bounded over vertices
+        (:meth:`_polyline_branch`); where the closest point is an end of an open curve or a
+        hairpin vertex, a central difference in which every perturbed point keeps the closest
+        point on the branch of ``s*``. A static closed polyline, named or formula curve with a
+        built-in gain takes one compiled kernel (search and Jacobian), made on the first
+        call.
 
         Parameters
         ----------
@@ -906,7 +953,8 @@ class VectorField:
                 Dv = np.reshape(rec.vector, (-1, n))
                 branch = None
                 if polyline:
-                    branch = self._polyline_branch(s, Dv)
+                    T0 = self._sign * np.reshape(rec.tangent, (-1, n))
+                    branch = self._polyline_branch(s, Dv, T0)
                     fd_rows |= branch[3]
                 Ja, dta = self._analytic(q, t, s, Dv, want_x, want_t, branch)
                 if want_x:
@@ -948,7 +996,7 @@ class VectorField:
         cp = self.curve.closest_near(q, s_star, t)
         return self._forward(q, t, cp.s, cp.vector, cp.tangent).vel
 
-    def _polyline_branch(self, s: np.ndarray, Dv: np.ndarray
+    def _polyline_branch(self, s: np.ndarray, Dv: np.ndarray, T0: np.ndarray
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The closest point's derivatives on the branch of ``s*`` of a polyline (flat batch).
 
@@ -964,10 +1012,12 @@ class VectorField:
         (by about ``v_r (3 G'(0) + 2 / r_c)``) as a robot passes over a vertex: it is exact
         wherever ``|D| >= r_c``.
 
+        ``T0`` is the record's unit tangent in the curve's direction (before ``reverse``).
+
         Returns
         -------
         T0 : numpy.ndarray, shape (m, n)
-            The unit tangent of the curve's direction (the record's, before ``reverse``).
+            ``T0`` itself.
         ds_dx : numpy.ndarray, shape (m, n)
             ``ds*/dx`` (zero at a vertex).
         dT0 : numpy.ndarray, shape (m, n, n)
@@ -984,9 +1034,7 @@ class VectorField:
         tol = _END_RTOL * self._span
         at_start = local <= tol
         at_end = local >= length - tol
-        u = np.where(at_start, 0.0, np.where(at_end, 1.0, local / length))
         D = _row_norm(Dv)
-        T0 = curve._corner_tangent(k, u, Dv, D)
         if curve.closed:
             vertex = at_start | at_end
         else:
