@@ -1027,10 +1027,14 @@ class VectorField:
             doubles back (the half-circle tangent of :meth:`Polyline._corner_tangent`).
         """
         curve = self.curve
+        geometry = curve.geometry
+        dirs = geometry.directions
         m, n = Dv.shape
-        nseg = len(curve._lengths)
-        k, local = curve._locate(s)
-        length = curve._lengths[k]
+        nseg = len(geometry.lengths)
+        # The segment holding s (Polyline.derivatives' rule) and the arc length into it.
+        k = np.clip(np.searchsorted(geometry.cumulative, s, side="right") - 1, 0, nseg - 1)
+        local = s - geometry.cumulative[k]
+        length = geometry.lengths[k]
         tol = _END_RTOL * self._span
         at_start = local <= tol
         at_end = local >= length - tol
@@ -1039,14 +1043,14 @@ class VectorField:
             vertex = at_start | at_end
         else:
             vertex = (at_start & (k > 0)) | (at_end & (k < nseg - 1))
-        ds_dx = np.where(vertex[:, None], 0.0, curve._directions[k])
+        ds_dx = np.where(vertex[:, None], 0.0, dirs[k])
         dT0 = np.zeros((m, n, n))
         fd = np.zeros(m, dtype=bool)
         idx = np.flatnonzero(vertex & (D > 0))
         if idx.size:
             kc = k[idx]
             other = np.where(at_start[idx], kc - 1, kc + 1) % nseg
-            avg = curve._directions[kc] + curve._directions[other]
+            avg = dirs[kc] + dirs[other]
             nh = Dv[idx] / D[idx, None]
             an = np.sum(avg * nh, axis=-1)
             proj = avg - an[:, None] * nh
