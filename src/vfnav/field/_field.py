@@ -3,22 +3,26 @@
 Everything is computed on flat ``(m, n)`` batches and reshaped to the caller's leading shape
 at the end, so one point is the batch of one. The closest point comes from the curve; given
 it, the field and its derivatives are closed-form (Lemma 3, generalized to any regular
-parameter and to time-varying curves), except for polylines and the ends of open curves,
-where a central difference that keeps the closest point on its branch is used.
+parameter and to time-varying curves; for polylines on the branch of the segment or vertex of
+s*), except at the ends of open curves and at a polyline's hairpin vertices, where a central
+difference that keeps the closest point on its branch is used. For static closed polylines,
+named and formula curves, one-point ``evaluate`` and every ``jacobian`` call run compiled
+kernels (:mod:`vfnav.field._fast`) that compute the same numbers.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .._validation import as_bool, as_finite_scalar, as_points, as_positive, expected
-from ..curves import ClosestPoint, Curve, Polyline
+from ..curves import ClosestPoint, Curve, Expression, NamedCurve, Polyline
 from ..curves._base import _row_norm
 from ..curves._user_kernels import NotCompiledError
-from ._fast import fast_kernel
+from ._fast import fast_kernel, jacobian_kernels, record_kernel, record_size
 from .gains import Gain, SingularAwareGain, atan
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError"]
@@ -65,6 +69,11 @@ _LOCAL_FALLBACK_RTOL = 0.1
 #: rounding: the point is a centre of curvature of its closest point (ds*/dx unbounded).
 _FOCAL_RTOL = 1e-12
 
+#: Radius, relative to max(1, curve size), under which the Jacobian at a polyline's vertex
+#: takes the turning of the rounded corner's tangent at that distance instead of at |D|
+#: (about 1/|D|, unbounded at the vertex): the Jacobian stays below about
+#: v_r (3 G'(0) + 2 / r_c) (:meth:`VectorField._polyline_branch`).
+_CORNER_RADIUS_RTOL = 1e-3
 #: Consecutive polyline directions whose sum is shorter than this double back (wider than
 #: the corner tangent's own test, so the compiled path is never used where that test fires).
 _HAIRPIN_RTOL = 1e-6
@@ -323,13 +332,29 @@ class VectorField:
         # instead of several on a path of about a microsecond.
         self._fast_one: tuple | None = None
         self._shift = curve.geometry.origin if isinstance(curve, Polyline) else None
+        # The compiled Jacobian's call (kernel, batch kernel, handle, kernel data), made by
+        # the first jacobian() call; False where the compiled kernel has none.
+        self._fast_jac: tuple | bool | None = None
+        # The compiled one-point record's call (kernel, handle, kernel data, buffer size),
+        # made by the first evaluate() call; False where there is none.
+        self._fast_rec: tuple | bool | None = None
+        self._r_c: float | None = None
 
     def __getstate__(self) -> dict[str, Any]:
         """The state to copy or pickle, without the one-point call: its handle holds the
         addresses of this object's arrays, not of the copy's (rebuilt on first use)."""
         state = self.__dict__.copy()
         state["_fast_one"] = None
+        state["_fast_jac"] = None
+        state["_fast_rec"] = None
         return state
+
+    @property
+    def _corner_radius(self) -> float:
+        """``r_c`` of a polyline's vertex Jacobian (:meth:`_polyline_branch`), computed once."""
+        if self._r_c is None:
+            self._r_c = _CORNER_RADIUS_RTOL * max(1.0, self.curve.extent)
+        return self._r_c
 
     def _ends_coincide(self) -> bool:
         """Whether a static open curve ends where it starts (then a robot can start at a tie
@@ -377,7 +402,31 @@ class VectorField:
         -------
         FieldRecord
             Record with the leading shape of ``p``.
+
+        Notes
+        -----
+        One point (a float64 array of shape ``(n,)``) of a static closed polyline, named or
+        formula curve with a built-in gain, without ``previous``, takes one compiled kernel
+        (made on the first such call) whose buffer the record's arrays view.
         """
+        rec = self._fast_rec
+        if rec is None and self._fast is not None and previous is None and (
+                p.__class__ is np.ndarray and p.shape == self._fast.shape):
+            # The first one-point query: compile (or load) the record kernel now.
+            kernel = record_kernel(self._fast) if self._compiled_derivatives() else None
+            rec = self._fast_rec = False if kernel is None else (
+                kernel, self._fast.handle, self._fast, record_size(self.dim))
+        if rec and previous is None and p.__class__ is np.ndarray and p.shape == rec[2].shape \
+                and ((t.__class__ is float and t - t == 0.0) or t.__class__ is int):
+            # One point of a static closed polyline, named or formula curve: one compiled
+            # kernel fills a buffer that the record's arrays view (float64 C-contiguous
+            # points only: TypeError otherwise; finiteness checked in the kernel).
+            try:
+                buf = np.empty(rec[3])
+                if rec[0](p, rec[1], buf) == 0:
+                    return self._record_from_buffer(buf)
+            except TypeError:
+                pass
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
         prev = None
@@ -389,6 +438,18 @@ class VectorField:
                 raise expected("previous", f"broadcast to the shape of `p` {p.shape}",
                                prev.shape) from exc
         return self._evaluate(p, t, prev)
+
+    def _record_from_buffer(self, buf: np.ndarray) -> FieldRecord:
+        """The record of one point from a compiled record buffer (layout in
+        :mod:`vfnav.field._fast`): views of it, and the constant parts of a static curve."""
+        n = self.dim
+        o = 6 * n
+        return FieldRecord(
+            velocity=buf[:n], distance=buf[o, ...], vector=buf[n:2 * n], s=buf[o + 1, ...],
+            point=buf[2 * n:3 * n], tangent=buf[3 * n:4 * n], convergent=buf[4 * n:5 * n],
+            traversal=buf[5 * n:6 * n], feedforward=np.zeros(n), eta=buf[o + 4, ...],
+            G=buf[o + 2, ...], unique=np.array(buf[o + 3] != 0.0),
+            choice=np.array(0), speed_ok=np.array(True))
 
     def _evaluate(self, p: np.ndarray, t: float, prev: np.ndarray | None) -> FieldRecord:
         """:meth:`evaluate` on checked input (``prev`` broadcast to ``p``'s shape, or None)."""
@@ -814,9 +875,13 @@ class VectorField:
         Closed-form for smooth curves, static or time-varying: Lemma 3 generalized to any
         regular parameter, ``ds*/dx = r' / (|r'|^2 - r''.D)`` (the thesis' ``T*/Omega`` in arc
         length), through every term of (3.30) including ``eta`` and ``Phi_T`` (whose
-        derivative in ``s`` is a central difference of ``dr/dt``). For polylines and where the
-        closest point is an end of an open curve, a central difference in which every perturbed
-        point keeps the closest point on the branch of ``s*``.
+        derivative in ``s`` is a central difference of ``dr/dt``). For polylines, closed-form on
+        the branch of the segment or vertex of ``s*`` and bounded over vertices
+        (:meth:`_polyline_branch`); where the closest point is an end of an open curve or a
+        hairpin vertex, a central difference in which every perturbed point keeps the closest
+        point on the branch of ``s*``. A static closed polyline, named or formula curve with a
+        built-in gain takes one compiled kernel (search and Jacobian), made on the first
+        call.
 
         Where the field has no derivative, ``J`` is 0: where the closest point is not unique
         (the record's ``unique`` is False; ``Phi`` jumps between the minimizers' fields, and
@@ -838,10 +903,56 @@ class VectorField:
         numpy.ndarray, shape (..., n, n)
             ``J[..., i, j] = dPhi_i / dx_j``, 1/s.
         """
+        jac = self._fast_jac
+        if jac and p.__class__ is np.ndarray and p.shape == jac[3].shape and (
+                (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
+            # One point on the compiled path, as in velocity(): the kernel accepts a float64
+            # C-contiguous point only (TypeError otherwise) and checks finiteness.
+            try:
+                J = np.empty(jac[4])
+                if jac[0](p, jac[2], J) == 0:
+                    return J
+            except TypeError:
+                pass
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
+        if self._fast is not None:
+            J = self._compiled_jacobian(p)
+            if J is not None:
+                return J
         rec = self._evaluate(p, t, None)
         return self._derivs(p, t, rec, want_t=False)[0]
+
+    def _compiled_derivatives(self) -> bool:
+        """Whether the compiled record and Jacobian kernels serve this field: polylines near
+        the origin (``geometry.origin`` None: the kernels return points in the search's
+        frame) and named or formula curves; splines and users' callables compile their
+        velocity only."""
+        if isinstance(self.curve, Polyline):
+            return self._shift is None
+        return isinstance(self.curve, (NamedCurve, Expression))
+
+    def _compiled_jacobian(self, p: np.ndarray) -> np.ndarray | None:
+        """The Jacobian from the compiled kernels (static closed polylines and named or
+        formula curves), or None where they do not apply or a point is not finite."""
+        jac = self._fast_jac
+        if jac is None:
+            kernels = (jacobian_kernels(self._fast, self._corner_radius)
+                       if self._compiled_derivatives() else None)
+            jac = self._fast_jac = False if kernels is None else (
+                *kernels, self._fast.handle, self._fast, (self.dim, self.dim))
+        if jac is False:
+            return None
+        n = self.dim
+        if p.ndim == 1:
+            J = np.empty((n, n))
+            status = jac[0](np.ascontiguousarray(p), jac[2], J)
+        else:
+            q = np.ascontiguousarray(p.reshape(-1, n))
+            J = np.empty((len(q), n, n))
+            status = jac[1](q, jac[2], J)
+            J = J.reshape(p.shape + (n,))
+        return J if status == 0 else None
 
     def time_derivative(self, p: Any, t: float = 0.0) -> np.ndarray:
         """Partial time derivative ``dPhi/dt`` at fixed ``x`` (zero for static curves).
@@ -862,6 +973,11 @@ class VectorField:
         numpy.ndarray, shape (..., n)
             ``dPhi/dt``, units/s^2.
         """
+        if (not self.curve.time_varying and p.__class__ is np.ndarray
+                and p.shape == (self.dim,) and p.dtype == np.float64
+                and (t.__class__ is float or t.__class__ is int)
+                and math.isfinite(t) and all(map(math.isfinite, p.tolist()))):
+            return np.zeros(self.dim)    # a static curve: one checked point, no other work
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
         if not self.curve.time_varying:
@@ -938,14 +1054,20 @@ class VectorField:
         J = np.zeros((m, n, n)) if want_x else None
         dt = np.zeros((m, n)) if want_t else None
         if m and (want_x or want_t):
-            if self.curve.smooth:
+            polyline = isinstance(self.curve, Polyline)
+            if self.curve.smooth or polyline:
                 fd_rows = np.zeros(m, dtype=bool)
                 if not self.curve.closed:
                     tol = _END_RTOL * self._span
                     fd_rows = (np.abs(s - self._s_final) <= tol) | (np.abs(s - self._s_first)
                                                                      <= tol)
                 Dv = np.reshape(rec.vector, (-1, n))
-                Ja, dta = self._analytic(q, t, s, Dv, want_x, want_t)
+                branch = None
+                if polyline:
+                    T0 = self._sign * np.reshape(rec.tangent, (-1, n))
+                    branch = self._polyline_branch(s, Dv, T0)
+                    fd_rows |= branch[3]
+                Ja, dta = self._analytic(q, t, s, Dv, want_x, want_t, branch)
                 if want_x:
                     J[:] = Ja
                 if want_t:
@@ -991,19 +1113,98 @@ class VectorField:
         cp = self.curve.closest_near(q, s_star, t)
         return self._forward(q, t, cp.s, cp.vector, cp.tangent).vel
 
+    def _polyline_branch(self, s: np.ndarray, Dv: np.ndarray, T0: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The closest point's derivatives on the branch of ``s*`` of a polyline (flat batch).
+
+        Inside segment ``k`` the closest point is the foot on that segment's line, so
+        ``ds*/dx = d_k`` (unit direction: Lemma 3 with ``r'' = 0``, ``Omega = 1``) and the
+        tangent is constant. At a vertex joining two segments the closest point is the vertex
+        (``ds*/dx = 0``, ``dD/dx = I``) and the tangent is the rounded corner's (3.13),
+        ``T* = P/|P|`` with ``P = a - (a.n) n``, ``a`` the sum of the two directions and
+        ``n = D/|D|``, whose derivative is ``(I - T* T*^T)/|P| dP/dx``, ``dn/dx =
+        (I - n n^T)/|D|``. That derivative is that of a tangent turning round the vertex,
+        about ``1/|D|``; it is taken at the distance ``max(|D|, r_c)``, ``r_c =``
+        :data:`_CORNER_RADIUS_RTOL` ``* max(1, extent)``, so that the Jacobian stays bounded
+        (by about ``v_r (3 G'(0) + 2 / r_c)``) as a robot passes over a vertex: it is exact
+        wherever ``|D| >= r_c``.
+
+        ``T0`` is the record's unit tangent in the curve's direction (before ``reverse``).
+
+        Returns
+        -------
+        T0 : numpy.ndarray, shape (m, n)
+            ``T0`` itself.
+        ds_dx : numpy.ndarray, shape (m, n)
+            ``ds*/dx`` (zero at a vertex).
+        dT0 : numpy.ndarray, shape (m, n, n)
+            ``dT0/dx`` (zero inside a segment).
+        fd : numpy.ndarray of bool, shape (m,)
+            Rows left to the branch-keeping central difference: vertices where the polyline
+            doubles back (the half-circle tangent of :meth:`Polyline._corner_tangent`).
+        """
+        curve = self.curve
+        geometry = curve.geometry
+        dirs = geometry.directions
+        m, n = Dv.shape
+        nseg = len(geometry.lengths)
+        # The segment holding s (Polyline.derivatives' rule) and the arc length into it.
+        k = np.clip(np.searchsorted(geometry.cumulative, s, side="right") - 1, 0, nseg - 1)
+        local = s - geometry.cumulative[k]
+        length = geometry.lengths[k]
+        tol = _END_RTOL * self._span
+        at_start = local <= tol
+        at_end = local >= length - tol
+        D = _row_norm(Dv)
+        if curve.closed:
+            vertex = at_start | at_end
+        else:
+            vertex = (at_start & (k > 0)) | (at_end & (k < nseg - 1))
+        ds_dx = np.where(vertex[:, None], 0.0, dirs[k])
+        dT0 = np.zeros((m, n, n))
+        fd = np.zeros(m, dtype=bool)
+        idx = np.flatnonzero(vertex & (D > 0))
+        if idx.size:
+            kc = k[idx]
+            other = np.where(at_start[idx], kc - 1, kc + 1) % nseg
+            avg = dirs[kc] + dirs[other]
+            nh = Dv[idx] / D[idx, None]
+            an = np.sum(avg * nh, axis=-1)
+            proj = avg - an[:, None] * nh
+            pn = _row_norm(proj)
+            fd[idx] = pn <= _HAIRPIN_RTOL * np.maximum(_row_norm(avg), 1.0)
+            r_c = self._corner_radius
+            eye = np.eye(n)[None]
+            dn = (eye - nh[:, :, None] * nh[:, None, :]) / np.maximum(D[idx], r_c)[:, None, None]
+            dproj = -(nh[:, :, None] * np.einsum("mi,mij->mj", avg, dn)[:, None, :]
+                      + an[:, None, None] * dn)
+            Tc = T0[idx]
+            pns = np.where(fd[idx], 1.0, pn)
+            dT0[idx] = np.einsum("mij,mjk->mik", eye - Tc[:, :, None] * Tc[:, None, :],
+                                 dproj) / pns[:, None, None]
+        return T0, ds_dx, dT0, fd
+
     def _analytic(self, q: np.ndarray, t: float, s: np.ndarray, Dv: np.ndarray, want_x: bool,
-                  want_t: bool) -> tuple[np.ndarray, np.ndarray]:
+                  want_t: bool, branch: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Closed-form dPhi/dx and dPhi/dt of (3.30) on a flat batch (interior closest points).
 
         Every quantity is differentiated along ``k`` variations at once (the ``n`` coordinates
-        and, when wanted, time), carried on a trailing axis.
+        and, when wanted, time), carried on a trailing axis. ``branch`` is a static polyline's
+        closest-point derivatives (:meth:`_polyline_branch`); without it the curve's
+        ``r'`` and ``r''`` give them (Lemma 3).
         """
         m, n = q.shape
         curve = self.curve
         tv = curve.time_varying
-        _, d1, d2 = curve.evaluate(s, t, 2)
-        sp = _row_norm(d1)
-        T0 = d1 / sp[:, None]
+        if branch is None:
+            _, d1, d2 = curve.evaluate(s, t, 2)
+            sp = _row_norm(d1)
+            T0 = d1 / sp[:, None]
+        else:
+            # Arc length along a straight segment: |r'| = 1, r'' = 0.
+            T0, d1, dT0, _ = branch
+            d2 = np.zeros_like(d1)
+            sp = np.ones(m)
         f = self._forward(q, t, s, Dv, T0)
         D, nhat, T, G, H = f.D, f.nhat, f.T, f.G, f.H
         bend = np.sum(d2 * Dv, axis=-1)
@@ -1035,6 +1236,8 @@ class VectorField:
         dD = np.einsum("mi,mik->mk", nhat, dDv)
         dT_ds = self._sign * (d2 - np.sum(d2 * T0, -1, keepdims=True) * T0) / sp[:, None]
         dT = dT_ds[:, :, None] * ds[:, None, :] + dT_extra
+        if branch is not None and want_x:
+            dT[:, :, :n] += self._sign * dT0
         # Gain and its variation.
         if self._singular_tree is not None:
             E, idx = f.E, f.E_idx
