@@ -246,3 +246,36 @@ def test_ros_navigator_publishes_blocked_before_the_narrow_gap():
     assert modes[-1] == "blocked" and "contouring" in modes
     np.testing.assert_array_equal(out.u, 0.0)
     assert x[0] < 0.0
+
+
+def test_jacobian_next_to_an_approach_switch_stays_that_of_its_piece():
+    # (3.72) jumps where D_o^T Phi changes sign inside D_in0 (from the blend to Phi). A central
+    # difference across that line is O(v_r / h), about 1e5 1/s here; the Jacobian must stay
+    # that of the piece of F at the point.
+    phi = VectorField(curves.named("circle", radius=2.0), speed=1.0, gain=gains.atan(1.0))
+    nav = NavigationField(phi, Sphere([2.0, 0.0], 0.3), lam=0.4, D_in=0.6, D_in0=0.8)
+    c, rho = np.array([2.0, 0.0]), 0.3 + 0.7          # signed distance 0.7: inside the blend
+
+    def point(a):
+        return c + rho * np.array([np.cos(a), np.sin(a)])
+
+    def approach(a):
+        p = point(a)
+        return float(np.dot(p - c, phi.velocity(p))) < 0.0
+
+    # bracket a switch of the approach test on the circle of radius rho round the disc
+    grid = np.linspace(0.0, 2 * np.pi, 73)
+    flags = [approach(a) for a in grid]
+    k = next(i for i in range(72) if flags[i] != flags[i + 1])
+    lo, hi = grid[k], grid[k + 1]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if approach(mid) == flags[k] else (lo, mid)
+    a_star = 0.5 * (lo + hi)
+    for sgn in (1.0, -1.0):
+        near = nav.jacobian(point(a_star + sgn * 1e-7 / rho))       # 1e-7 m from the line
+        ref = nav.jacobian(point(a_star + sgn * 1e-3 / rho))        # 1 mm away, same piece
+        # the piece's Jacobian changes by O(1 mm) between the two points: a 10 % + 0.5 1/s
+        # allowance is far below the O(1e5) of a difference across the jump
+        assert np.all(np.isfinite(near))
+        np.testing.assert_allclose(near, ref, rtol=0.1, atol=0.5)

@@ -842,8 +842,11 @@ class NavigationField:
         expansion's error is ``O(h^2)``, that of the central difference itself). The auxiliary
         field is expanded the same way (``A = T*`` with Lemma 3, ``dT*/dx = dT/ds ds*/dx``);
         a callable ``A`` is evaluated at the perturbed points. ``F`` is only piecewise smooth
-        (see the class notes): the differences are those of the piece at ``p``, except within
-        ``h`` of a switch.
+        (see the class notes): the differences are those of the piece at ``p``. Within ``h`` of
+        a switch (a change of mode, or of the side of ``Psi``) the one-sided difference on
+        ``p``'s side is used, so the Jacobian stays that of the piece (bounded) instead of the
+        ``O(1/h)`` of a difference across the jump; a direction with a switch on both sides
+        gets a zero column.
 
         Parameters
         ----------
@@ -928,8 +931,30 @@ class NavigationField:
         idx = np.reshape(rec.obstacle_index, -1)       # the member of the record's pass
         ref = rec.reference
         oc = _closest_of(ob, pts.reshape(-1, n), t, np.broadcast_to(idx, (2, n, m)).reshape(-1))
-        F = self._mix(Phi_p.reshape(-1, n), A_p.reshape(-1, n), oc, ref)[0].reshape(2, n, m, n)
-        J = np.moveaxis((F[0] - F[1]) / (2 * h), 0, -1)            # (m, n, n)
+        F, mode, _, psi, _ = self._mix(Phi_p.reshape(-1, n), A_p.reshape(-1, n), oc, ref)
+        F = F.reshape(2, n, m, n)
+        # The piece of F at p: the stencil points in the mode of p and, where Psi enters, on
+        # the same side of the obstacle. Across a switch (a jump of F) the central difference
+        # is O(1/h); the one-sided difference on p's side is used there, and a column whose
+        # both sides are off the piece (within h of two switches) is zero.
+        if self.auxiliary == "field":
+            A_c = Phi
+        elif self.auxiliary == "tangent":
+            A_c = A0
+        else:
+            A_c = self._auxiliary(q, t, rec.phi)
+        F_c, mode_c, _, psi_c, _ = self._mix(Phi, A_c, _closest_of(ob, q, t, idx), ref)
+        side = np.sum(np.reshape(psi.tangent, (2, n, m, n)) * np.reshape(psi_c.tangent,
+                                                                          (m, n)), axis=-1)
+        on_piece = (np.reshape(mode, (2, n, m)) == mode_c) & (
+            (mode_c == NavigationMode.PHI) | (side > 0.0))
+        central = (F[0] - F[1]) / (2 * h)
+        forward = (F[0] - F_c[None]) / h
+        backward = (F_c[None] - F[1]) / h
+        plus, minus = on_piece[0][..., None], on_piece[1][..., None]
+        D = np.where(plus & minus, central,
+                     np.where(plus, forward, np.where(minus, backward, 0.0)))
+        J = np.moveaxis(D, 0, -1)                                  # (m, n, n)
         # Time: F at t +- ht with the original field expanded in time.
         if self.field.curve.time_varying or _time_varying(ob):
             ht = _FD_TIME * max(1.0, abs(t))
