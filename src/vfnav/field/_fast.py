@@ -760,10 +760,9 @@ def _no_tape(code, prm):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, views):
-    """The field of a named curve at one point ``x`` into ``out`` (:func:`named_field` with
-    the parameter of :func:`closest_global`); ``views`` gives the tape argument
-    (:func:`_no_tape` or :func:`vfnav.curves._kernels.tape_views`)."""
+def _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape):
+    """``(s*, unique)`` of :func:`closest_global` at ``x`` from the packed tables of a static
+    closed named or formula curve (shared by its velocity, Jacobian and record kernels)."""
     nseg = ints[_N_NSEG]
     n_node = ints[_N_NNODE]
     seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
@@ -771,17 +770,25 @@ def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, 
     node_capsule = table[ints[_N_CAPSULE]:ints[_N_CAPSULE] + n_node]
     node_right = ints[ints[_N_RIGHT]:ints[_N_RIGHT] + n_node]
     grid_i = ints[ints[_N_GRID_I]:ints[_N_GRID_I] + ints[_N_GRID_I_LEN]]
-    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
     s_grid = floats[ints[_N_SGRID]:ints[_N_SGRID] + ints[_N_SGRID_LEN]]
     grid_f = floats[ints[_N_GRID_F]:ints[_N_GRID_F] + ints[_N_GRID_F_LEN]]
+    return closest_global(x, code, prm, floats[_Q_S0], floats[_Q_SPAN], floats[_Q_DS], s_grid,
+                          seg_data, node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
+                          grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
+                          floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, views):
+    """The field of a named curve at one point ``x`` into ``out`` (:func:`named_field` with
+    the parameter of :func:`closest_global`); ``views`` gives the tape argument
+    (:func:`_no_tape` or :func:`vfnav.curves._kernels.tape_views`)."""
     code = ints[_N_CODE]
+    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
     s0 = floats[_Q_S0]
     span = floats[_Q_SPAN]
     tape = views(code, prm)
-    s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
-                               node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
-                               grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
-                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+    s, unique = _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape)
     named_field(x, s, code, prm, s0, span, floats[_Q_SIGN], ints[_N_GAIN], floats[_Q_GAIN],
                 floats[_Q_SPEED], buf, vec, tan, out, tape)
 
@@ -993,26 +1000,14 @@ def _named_jacobian_one(x, handle, J, dim_tag, views):
     with ``r'`` and ``r''`` there."""
     table, floats, ints, pairs = _arrays(handle)
     n = len(dim_tag)
-    nseg = ints[_N_NSEG]
-    n_node = ints[_N_NNODE]
-    seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
-    node_box = table[ints[_N_BOX]:ints[_N_BOX] + n_node]
-    node_capsule = table[ints[_N_CAPSULE]:ints[_N_CAPSULE] + n_node]
-    node_right = ints[ints[_N_RIGHT]:ints[_N_RIGHT] + n_node]
-    grid_i = ints[ints[_N_GRID_I]:ints[_N_GRID_I] + ints[_N_GRID_I_LEN]]
-    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
-    s_grid = floats[ints[_N_SGRID]:ints[_N_SGRID] + ints[_N_SGRID_LEN]]
-    grid_f = floats[ints[_N_GRID_F]:ints[_N_GRID_F] + ints[_N_GRID_F_LEN]]
     code = ints[_N_CODE]
+    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
     s0 = floats[_Q_S0]
     span = floats[_Q_SPAN]
     tape = views(code, prm)
-    s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
-                               node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
-                               grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
-                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+    s, unique = _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape)
     buf = np.empty((3, n))
-    _derivatives(code, wrap_closed(s, s0, span), prm, tape, 2, buf)
+    _derivatives(code, wrap_closed(s, s0, span), prm, tape, np.int64(2), buf)
     vec = np.empty(n)
     for i in range(n):
         vec[i] = x[i] - buf[0, i]
@@ -1029,7 +1024,7 @@ def _make_polyline_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
     def one(x, handle, J):
         """``dPhi/dx`` at one point into ``J``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _polyline_jacobian_one(x, handle, J, dim_tag)
 
@@ -1054,7 +1049,7 @@ def _make_named_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
     def one(x, handle, J):
         """``dPhi/dx`` at one point into ``J``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _named_jacobian_one(x, handle, J, dim_tag, _no_tape)
 
@@ -1079,7 +1074,7 @@ def _make_tape_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
     def one(x, handle, J):
         """``dPhi/dx`` at one point into ``J``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _named_jacobian_one(x, handle, J, dim_tag, tape_views)
 
@@ -1202,26 +1197,14 @@ def _named_record_one(x, handle, out, dim_tag, views):
     parameter and uniqueness of :func:`closest_global`, the point ``r(s*)``."""
     table, floats, ints, pairs = _arrays(handle)
     n = len(dim_tag)
-    nseg = ints[_N_NSEG]
-    n_node = ints[_N_NNODE]
-    seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
-    node_box = table[ints[_N_BOX]:ints[_N_BOX] + n_node]
-    node_capsule = table[ints[_N_CAPSULE]:ints[_N_CAPSULE] + n_node]
-    node_right = ints[ints[_N_RIGHT]:ints[_N_RIGHT] + n_node]
-    grid_i = ints[ints[_N_GRID_I]:ints[_N_GRID_I] + ints[_N_GRID_I_LEN]]
-    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
-    s_grid = floats[ints[_N_SGRID]:ints[_N_SGRID] + ints[_N_SGRID_LEN]]
-    grid_f = floats[ints[_N_GRID_F]:ints[_N_GRID_F] + ints[_N_GRID_F_LEN]]
     code = ints[_N_CODE]
+    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
     s0 = floats[_Q_S0]
     span = floats[_Q_SPAN]
     tape = views(code, prm)
-    s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
-                               node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
-                               grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
-                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+    s, unique = _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape)
     buf = np.empty((3, n))
-    _derivatives(code, wrap_closed(s, s0, span), prm, tape, 1, buf)
+    _derivatives(code, wrap_closed(s, s0, span), prm, tape, np.int64(1), buf)
     vec = np.empty(n)
     tan = np.empty(n)
     sp2 = 0.0
@@ -1248,7 +1231,7 @@ def _make_polyline_record(dim_tag: tuple[int, ...]) -> Any:
     def one(x, handle, out):
         """The record at one point into ``out``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _polyline_record_one(x, handle, out, dim_tag)
 
@@ -1263,7 +1246,7 @@ def _make_named_record(dim_tag: tuple[int, ...]) -> Any:
     def one(x, handle, out):
         """The record at one point into ``out``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _named_record_one(x, handle, out, dim_tag, _no_tape)
 
@@ -1278,7 +1261,7 @@ def _make_tape_record(dim_tag: tuple[int, ...]) -> Any:
     def one(x, handle, out):
         """The record at one point into ``out``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _named_record_one(x, handle, out, dim_tag, tape_views)
 
