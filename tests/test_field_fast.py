@@ -87,7 +87,7 @@ def test_compiled_velocity_is_the_numpy_field(name, make, gain, reverse, stop):
     curve = make()
     field = VectorField(curve, speed=SPEED, gain=gain, reverse=reverse, stop_distance=stop)
     assert field._fast is not None
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))   # the same points in every process
     q = _queries(curve.vertices, rng)
     want = field.evaluate(q).velocity
     got = field.velocity(q)  # a batch, in parallel (more than _PARALLEL_MIN_QUERIES)
@@ -298,3 +298,21 @@ def test_compiled_gain_formulas_are_the_numpy_ones(gain):
     dG = np.array([gain_slope(code, param, d) for d in D])
     np.testing.assert_allclose(G, gain(D), rtol=4e-16, atol=0.0)
     np.testing.assert_allclose(dG, gain.dG(D), rtol=4e-16, atol=0.0)
+
+
+@pytest.mark.parametrize("reverse", [False, True])
+def test_open_polyline_point_as_far_from_both_ends_gets_the_numpy_paths_first_end(reverse):
+    # (1, -0.5) is as far from the arc's first vertex (2, 0) as from its last (0, -1): the
+    # numpy path starts the traversal there (it prefers the first end); the compiled path
+    # must give the same field, not the final end's stop.
+    curve = curves.Polyline.from_points(_ellipse(150, False), closed=False)
+    field = VectorField(curve, speed=SPEED, gain=gains.atan(2.0), reverse=reverse,
+                        stop_distance=0.8)
+    assert field._fast is not None
+    p = np.array([1.0, -0.5])
+    want = field.evaluate(p).velocity
+    np.testing.assert_allclose(field.velocity(p), want, rtol=0.0, atol=VEL_ATOL)
+    batch = np.tile(p, (600, 1))      # a batch above the parallel threshold, all ties
+    np.testing.assert_allclose(field.velocity(batch), np.tile(want, (600, 1)), rtol=0.0,
+                               atol=VEL_ATOL)
+    assert np.linalg.norm(want) > 0.5 * SPEED       # it moves: not the final end's stop

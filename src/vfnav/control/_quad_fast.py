@@ -292,6 +292,10 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
     vel = out[_O_VEL:_O_VEL + 3]
     J = np.empty((3, 3))
     _field_at(p, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J)
+    if not unique:       # several closest points: no feed-forward (VectorField.jacobian)
+        for i in range(3):
+            for j in range(3):
+                J[i, j] = 0.0
     out[_O_G] = static_parts(vec, tan, sign, gcode, gparam, speed, out[_O_CONV:_O_CONV + 3],
                              out[_O_TRAV:_O_TRAV + 3])
     d2 = 0.0

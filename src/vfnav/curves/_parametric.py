@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import inspect
+import os
+import sys
 import warnings
 from collections.abc import Callable
 from fractions import Fraction
@@ -15,6 +17,16 @@ from .._validation import as_bool, as_finite_scalar, check_interval, expected
 from ._base import Curve
 
 __all__ = ["Parametric", "CurveEvaluationError", "NotCompiledWarning"]
+
+
+def _user_level() -> int:
+    """``stacklevel`` for a warning of the calling function that points at the user's code:
+    the first frame outside the vfnav package (the ``velocity`` call that compiled)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
+    frame, level = sys._getframe(1), 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(root):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 class NotCompiledWarning(UserWarning):
@@ -402,7 +414,7 @@ class Parametric(Curve):
             if self._callback is None:
                 warnings.warn(f"Parametric curve r = {_describe(self._fns[0])}: {why} could not "
                               "be compiled by numba; its queries take the numpy path",
-                              NotCompiledWarning, stacklevel=7)   # the velocity call
+                              NotCompiledWarning, stacklevel=_user_level())
         if self._callback is None:
             return None
         return FORMULA_CALLABLE, np.array([float(self._callback.address), float(self.dim)])

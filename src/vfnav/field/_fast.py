@@ -87,6 +87,13 @@ _PAIRS = 3
 
 #: Status codes of the kernels.
 _OK, _NOT_FINITE = 0, 1
+#: Status of a query of an open polyline as close to its first end as to its final end (to
+#: the slack below): the numpy path decides it (it prefers the first end,
+#: ``VectorField._prefer_first_end``), so both paths give the same field at such ties.
+_END_TIE = 2
+#: Relative and (times the arc length) absolute slack of that test: wider than the numpy
+#: path's own (1e-6 and 1e-9 times the extent), so every tie it resolves is sent to it.
+_TIE_RSLACK, _TIE_ASLACK = 1e-5, 1e-9
 
 # Layout of a kernel's handle: the address and shape of each of its four packed arrays.
 (_A_TABLE, _A_TABLE_ROWS, _A_TABLE_COLS, _A_FLOATS, _A_FLOATS_LEN, _A_INTS, _A_INTS_LEN,
@@ -529,7 +536,8 @@ def _tables(table, floats, ints, pairs):
 @njit(cache=True, error_model="numpy", inline="always")
 def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, vec, tan,
             dim_tag):
-    """The field (3.30) of the queries ``[r0, r1)`` from their closest points into ``vel``.
+    """The field (3.30) of the queries ``[r0, r1)`` from their closest points into ``vel``;
+    returns the number of end ties of an open polyline (:data:`_END_TIE`).
 
     ``vec`` and ``tan`` are ``n``-float scratch; ``points`` and ``vel`` may have more columns
     than they use; ``dim_tag`` holds ``n`` zeros (the dimension as a compile-time constant).
@@ -542,6 +550,7 @@ def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, ve
     ramp = ints[_H_RAMP] != 0
     sign = prm[_P_SIGN]
     len_col = 2 * n + 1
+    ties = 0
     for q in range(r0, r1):
         seg = out_seg[q]
         u = out_u[q]
@@ -559,6 +568,15 @@ def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, ve
         if not closed:
             s = seg_data[seg, len_col + 1] + ell
             at_final = abs(s - prm[_P_S_FINAL]) <= prm[_P_END_TOL]
+            if at_final:
+                first = 0 if sign > 0.0 else nseg     # the vertex row of the first end
+                d2f = 0.0
+                for a in range(n):
+                    w = points[q, a] - seg_data[first, a]
+                    d2f += w * w
+                if math.sqrt(d2f) <= dist * (1.0 + _TIE_RSLACK) + _TIE_ASLACK * abs(
+                        seg_data[nseg, len_col + 1]):
+                    ties += 1
             if ramp:
                 x = 1.0
                 near = s > prm[_P_S_RAMP] if sign > 0.0 else s < prm[_P_S_RAMP]
@@ -568,6 +586,7 @@ def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, ve
                     x = 0.0
                 weight = x * (2.0 - x)
         static_phi(vec, tan, sign, code, prm[_P_GAIN], prm[_P_SPEED], weight, at_final, vel[q])
+    return ties
 
 
 @njit(cache=True, error_model="numpy")
@@ -604,7 +623,8 @@ def _tree_rows(points, seg_data, closed, node_box, node_right, node_segments, no
 
 @njit(cache=True, error_model="numpy")
 def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
-    """The closest points and the field of the queries ``[r0, r1)`` of a batch.
+    """The closest points and the field of the queries ``[r0, r1)`` of a batch; returns the
+    number of end ties (:func:`_fields`).
 
     The block's closest points live in arrays of its own size (small: a batch allocates
     nothing of its size but the velocities). The grid's nearest-only search serves what it
@@ -630,8 +650,8 @@ def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
             _tree_rows(pts, seg_data, closed, node_box, node_right, node_segments, node_capsule,
                        ints[_H_DEPTH], dim_tag, rtol, atol, grid_f, grid_i, seg, u)
             break
-    _fields(0, m, pts, table, ints, seg_data, dirs, seg, u, out[r0:r1], scratch[:n],
-            scratch[n:2 * n], dim_tag)
+    return _fields(0, m, pts, table, ints, seg_data, dirs, seg, u, out[r0:r1], scratch[:n],
+                   scratch[n:2 * n], dim_tag)
 
 
 @njit(cache=True, inline="always")
@@ -714,8 +734,9 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
                                grid_i, work, seg, u)
         if seg[0] < 0:  # outside the grid (or none): the tree
             _one_tree(handle, dim_tag)
-        _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work[:n],
-                work[n:2 * n], dim_tag)
+        if _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work[:n],
+                   work[n:2 * n], dim_tag) > 0:
+            return _END_TIE
         for a in range(n):
             out[a] = vel[0, a]
         return _OK
@@ -725,7 +746,8 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
         m = points.shape[0]
         if not _finite_rows(points):
             return _NOT_FINITE
-        _block(0, m, points, table, floats, ints, pairs, dim_tag, out)
+        if _block(0, m, points, table, floats, ints, pairs, dim_tag, out) > 0:
+            return _END_TIE
         return _OK
 
     return {"one": one, "serial": serial}
@@ -1013,6 +1035,10 @@ def _named_jacobian_one(x, handle, J, dim_tag, views):
         vec[i] = x[i] - buf[0, i]
     static_jacobian(vec, buf[1], buf[2], floats[_Q_SIGN], ints[_N_GAIN], floats[_Q_GAIN],
                     floats[_Q_SPEED], J)
+    if not unique:       # several closest points: no feed-forward (VectorField.jacobian)
+        for i in range(n):
+            for j in range(n):
+                J[i, j] = 0.0
     return _OK
 
 

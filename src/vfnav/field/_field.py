@@ -23,6 +23,7 @@ from ..curves import ClosestPoint, Curve, Expression, NamedCurve, Polyline
 from ..curves._base import _row_norm
 from ..curves._user_kernels import NotCompiledError
 from ._fast import fast_kernel, jacobian_kernels, record_kernel, record_size
+from ._kernels import FOCAL_RTOL
 from .gains import Gain, SingularAwareGain, atan
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError"]
@@ -65,9 +66,6 @@ _SINGULAR_JUMP_RTOL = 1e-6
 #: leaves one that a jump or a stale parameter put the robot far from.
 _LOCAL_FALLBACK_RTOL = 0.1
 
-#: ``|r'|^2 Omega`` (3.16) within this fraction of ``|r'|^2 + |r''.D|`` of zero is zero to
-#: rounding: the point is a centre of curvature of its closest point (ds*/dx unbounded).
-_FOCAL_RTOL = 1e-12
 
 #: Radius, relative to max(1, curve size), under which the Jacobian at a polyline's vertex
 #: takes the turning of the rounded corner's tangent at that distance instead of at |D|
@@ -1211,7 +1209,7 @@ class VectorField:
         omega = sp**2 - bend                                   # |r'|^2 Omega (3.16)
         # x at a centre of curvature of x* (Omega = 0 to rounding): ds*/dx is unbounded, the
         # field has no derivative there; those rows get 0 (see jacobian).
-        focal = np.abs(omega) <= _FOCAL_RTOL * (sp**2 + np.abs(bend))
+        focal = np.abs(omega) <= FOCAL_RTOL * (sp**2 + np.abs(bend))
         omega = np.where(focal, 1.0, omega)
         ds_dx = d1 / omega[:, None]                            # (3.15) in any parameter
         k = (n if want_x else 0) + (1 if want_t else 0)

@@ -28,7 +28,12 @@ from .gains import (
 )
 
 __all__ = ["gain_value", "gain_slope", "static_coefficients", "static_phi", "static_parts",
-           "static_jacobian", "named_field"]
+           "static_jacobian", "named_field", "FOCAL_RTOL"]
+
+#: ``|r'|^2 Omega`` (3.16) within this fraction of ``|r'|^2 + |r''.D|`` of zero is zero to
+#: rounding: the point is a centre of curvature of its closest point (ds*/dx unbounded), where
+#: the Jacobian is 0 (compiled and numpy paths alike).
+FOCAL_RTOL = 1e-12
 
 _atan_G = njit(cache=True)(atan_G)
 _atan_dG = njit(cache=True)(atan_dG)
@@ -227,6 +232,13 @@ def static_jacobian(vec, d1, d2, sign, code, param, speed, J):
     if not nrm > 0.0:
         nrm = 1.0
     omega = sp * sp - d2v                                   # |r'|^2 Omega (3.16)
+    if abs(omega) <= FOCAL_RTOL * (sp * sp + abs(d2v)):
+        # a centre of curvature of the closest point: ds*/dx is unbounded, no derivative
+        # (VectorField.jacobian gives 0 there too)
+        for i in range(n):
+            for j in range(n):
+                J[i, j] = 0.0
+        return
     G_D = gain_slope(code, param, D)
     g_over_d = G / Dsafe if pos else gain_slope(code, param, 0.0)
     for j in range(n):
