@@ -87,6 +87,13 @@ _PAIRS = 3
 
 #: Status codes of the kernels.
 _OK, _NOT_FINITE = 0, 1
+#: Status of a query of an open polyline as close to its first end as to its final end (to
+#: the slack below): the numpy path decides it (it prefers the first end,
+#: ``VectorField._prefer_first_end``), so both paths give the same field at such ties.
+_END_TIE = 2
+#: Relative and (times the arc length) absolute slack of that test: wider than the numpy
+#: path's own (1e-6 and 1e-9 times the extent), so every tie it resolves is sent to it.
+_TIE_RSLACK, _TIE_ASLACK = 1e-5, 1e-9
 
 # Layout of a kernel's handle: the address and shape of each of its four packed arrays.
 (_A_TABLE, _A_TABLE_ROWS, _A_TABLE_COLS, _A_FLOATS, _A_FLOATS_LEN, _A_INTS, _A_INTS_LEN,
@@ -529,7 +536,8 @@ def _tables(table, floats, ints, pairs):
 @njit(cache=True, error_model="numpy", inline="always")
 def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, vec, tan,
             dim_tag):
-    """The field (3.30) of the queries ``[r0, r1)`` from their closest points into ``vel``.
+    """The field (3.30) of the queries ``[r0, r1)`` from their closest points into ``vel``;
+    returns the number of end ties of an open polyline (:data:`_END_TIE`).
 
     ``vec`` and ``tan`` are ``n``-float scratch; ``points`` and ``vel`` may have more columns
     than they use; ``dim_tag`` holds ``n`` zeros (the dimension as a compile-time constant).
@@ -542,6 +550,7 @@ def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, ve
     ramp = ints[_H_RAMP] != 0
     sign = prm[_P_SIGN]
     len_col = 2 * n + 1
+    ties = 0
     for q in range(r0, r1):
         seg = out_seg[q]
         u = out_u[q]
@@ -559,6 +568,15 @@ def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, ve
         if not closed:
             s = seg_data[seg, len_col + 1] + ell
             at_final = abs(s - prm[_P_S_FINAL]) <= prm[_P_END_TOL]
+            if at_final:
+                first = 0 if sign > 0.0 else nseg     # the vertex row of the first end
+                d2f = 0.0
+                for a in range(n):
+                    w = points[q, a] - seg_data[first, a]
+                    d2f += w * w
+                if math.sqrt(d2f) <= dist * (1.0 + _TIE_RSLACK) + _TIE_ASLACK * abs(
+                        seg_data[nseg, len_col + 1]):
+                    ties += 1
             if ramp:
                 x = 1.0
                 near = s > prm[_P_S_RAMP] if sign > 0.0 else s < prm[_P_S_RAMP]
@@ -568,6 +586,7 @@ def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, ve
                     x = 0.0
                 weight = x * (2.0 - x)
         static_phi(vec, tan, sign, code, prm[_P_GAIN], prm[_P_SPEED], weight, at_final, vel[q])
+    return ties
 
 
 @njit(cache=True, error_model="numpy")
@@ -604,7 +623,8 @@ def _tree_rows(points, seg_data, closed, node_box, node_right, node_segments, no
 
 @njit(cache=True, error_model="numpy")
 def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
-    """The closest points and the field of the queries ``[r0, r1)`` of a batch.
+    """The closest points and the field of the queries ``[r0, r1)`` of a batch; returns the
+    number of end ties (:func:`_fields`).
 
     The block's closest points live in arrays of its own size (small: a batch allocates
     nothing of its size but the velocities). The grid's nearest-only search serves what it
@@ -630,8 +650,8 @@ def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
             _tree_rows(pts, seg_data, closed, node_box, node_right, node_segments, node_capsule,
                        ints[_H_DEPTH], dim_tag, rtol, atol, grid_f, grid_i, seg, u)
             break
-    _fields(0, m, pts, table, ints, seg_data, dirs, seg, u, out[r0:r1], scratch[:n],
-            scratch[n:2 * n], dim_tag)
+    return _fields(0, m, pts, table, ints, seg_data, dirs, seg, u, out[r0:r1], scratch[:n],
+                   scratch[n:2 * n], dim_tag)
 
 
 @njit(cache=True, inline="always")
@@ -714,8 +734,9 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
                                grid_i, work, seg, u)
         if seg[0] < 0:  # outside the grid (or none): the tree
             _one_tree(handle, dim_tag)
-        _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work[:n],
-                work[n:2 * n], dim_tag)
+        if _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work[:n],
+                   work[n:2 * n], dim_tag) > 0:
+            return _END_TIE
         for a in range(n):
             out[a] = vel[0, a]
         return _OK
@@ -725,7 +746,8 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
         m = points.shape[0]
         if not _finite_rows(points):
             return _NOT_FINITE
-        _block(0, m, points, table, floats, ints, pairs, dim_tag, out)
+        if _block(0, m, points, table, floats, ints, pairs, dim_tag, out) > 0:
+            return _END_TIE
         return _OK
 
     return {"one": one, "serial": serial}
@@ -760,10 +782,9 @@ def _no_tape(code, prm):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, views):
-    """The field of a named curve at one point ``x`` into ``out`` (:func:`named_field` with
-    the parameter of :func:`closest_global`); ``views`` gives the tape argument
-    (:func:`_no_tape` or :func:`vfnav.curves._kernels.tape_views`)."""
+def _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape):
+    """``(s*, unique)`` of :func:`closest_global` at ``x`` from the packed tables of a static
+    closed named or formula curve (shared by its velocity, Jacobian and record kernels)."""
     nseg = ints[_N_NSEG]
     n_node = ints[_N_NNODE]
     seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
@@ -771,17 +792,25 @@ def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, 
     node_capsule = table[ints[_N_CAPSULE]:ints[_N_CAPSULE] + n_node]
     node_right = ints[ints[_N_RIGHT]:ints[_N_RIGHT] + n_node]
     grid_i = ints[ints[_N_GRID_I]:ints[_N_GRID_I] + ints[_N_GRID_I_LEN]]
-    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
     s_grid = floats[ints[_N_SGRID]:ints[_N_SGRID] + ints[_N_SGRID_LEN]]
     grid_f = floats[ints[_N_GRID_F]:ints[_N_GRID_F] + ints[_N_GRID_F_LEN]]
+    return closest_global(x, code, prm, floats[_Q_S0], floats[_Q_SPAN], floats[_Q_DS], s_grid,
+                          seg_data, node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
+                          grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
+                          floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, views):
+    """The field of a named curve at one point ``x`` into ``out`` (:func:`named_field` with
+    the parameter of :func:`closest_global`); ``views`` gives the tape argument
+    (:func:`_no_tape` or :func:`vfnav.curves._kernels.tape_views`)."""
     code = ints[_N_CODE]
+    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
     s0 = floats[_Q_S0]
     span = floats[_Q_SPAN]
     tape = views(code, prm)
-    s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
-                               node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
-                               grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
-                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+    s, unique = _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape)
     named_field(x, s, code, prm, s0, span, floats[_Q_SIGN], ints[_N_GAIN], floats[_Q_GAIN],
                 floats[_Q_SPEED], buf, vec, tan, out, tape)
 
@@ -993,31 +1022,23 @@ def _named_jacobian_one(x, handle, J, dim_tag, views):
     with ``r'`` and ``r''`` there."""
     table, floats, ints, pairs = _arrays(handle)
     n = len(dim_tag)
-    nseg = ints[_N_NSEG]
-    n_node = ints[_N_NNODE]
-    seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
-    node_box = table[ints[_N_BOX]:ints[_N_BOX] + n_node]
-    node_capsule = table[ints[_N_CAPSULE]:ints[_N_CAPSULE] + n_node]
-    node_right = ints[ints[_N_RIGHT]:ints[_N_RIGHT] + n_node]
-    grid_i = ints[ints[_N_GRID_I]:ints[_N_GRID_I] + ints[_N_GRID_I_LEN]]
-    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
-    s_grid = floats[ints[_N_SGRID]:ints[_N_SGRID] + ints[_N_SGRID_LEN]]
-    grid_f = floats[ints[_N_GRID_F]:ints[_N_GRID_F] + ints[_N_GRID_F_LEN]]
     code = ints[_N_CODE]
+    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
     s0 = floats[_Q_S0]
     span = floats[_Q_SPAN]
     tape = views(code, prm)
-    s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
-                               node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
-                               grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
-                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+    s, unique = _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape)
     buf = np.empty((3, n))
-    _derivatives(code, wrap_closed(s, s0, span), prm, tape, 2, buf)
+    _derivatives(code, wrap_closed(s, s0, span), prm, tape, np.int64(2), buf)
     vec = np.empty(n)
     for i in range(n):
         vec[i] = x[i] - buf[0, i]
     static_jacobian(vec, buf[1], buf[2], floats[_Q_SIGN], ints[_N_GAIN], floats[_Q_GAIN],
                     floats[_Q_SPEED], J)
+    if not unique:       # several closest points: no feed-forward (VectorField.jacobian)
+        for i in range(n):
+            for j in range(n):
+                J[i, j] = 0.0
     return _OK
 
 
@@ -1029,7 +1050,7 @@ def _make_polyline_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
     def one(x, handle, J):
         """``dPhi/dx`` at one point into ``J``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _polyline_jacobian_one(x, handle, J, dim_tag)
 
@@ -1054,7 +1075,7 @@ def _make_named_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
     def one(x, handle, J):
         """``dPhi/dx`` at one point into ``J``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _named_jacobian_one(x, handle, J, dim_tag, _no_tape)
 
@@ -1079,7 +1100,7 @@ def _make_tape_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
     def one(x, handle, J):
         """``dPhi/dx`` at one point into ``J``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _named_jacobian_one(x, handle, J, dim_tag, tape_views)
 
@@ -1202,26 +1223,14 @@ def _named_record_one(x, handle, out, dim_tag, views):
     parameter and uniqueness of :func:`closest_global`, the point ``r(s*)``."""
     table, floats, ints, pairs = _arrays(handle)
     n = len(dim_tag)
-    nseg = ints[_N_NSEG]
-    n_node = ints[_N_NNODE]
-    seg_data = table[ints[_N_SEG]:ints[_N_SEG] + nseg + 1]
-    node_box = table[ints[_N_BOX]:ints[_N_BOX] + n_node]
-    node_capsule = table[ints[_N_CAPSULE]:ints[_N_CAPSULE] + n_node]
-    node_right = ints[ints[_N_RIGHT]:ints[_N_RIGHT] + n_node]
-    grid_i = ints[ints[_N_GRID_I]:ints[_N_GRID_I] + ints[_N_GRID_I_LEN]]
-    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
-    s_grid = floats[ints[_N_SGRID]:ints[_N_SGRID] + ints[_N_SGRID_LEN]]
-    grid_f = floats[ints[_N_GRID_F]:ints[_N_GRID_F] + ints[_N_GRID_F_LEN]]
     code = ints[_N_CODE]
+    prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
     s0 = floats[_Q_S0]
     span = floats[_Q_SPAN]
     tape = views(code, prm)
-    s, unique = closest_global(x, code, prm, s0, span, floats[_Q_DS], s_grid, seg_data,
-                               node_box, node_right, pairs, node_capsule, ints[_N_DEPTH],
-                               grid_f, grid_i, dim_tag, floats[_Q_RTOL], floats[_Q_ATOL],
-                               floats[_Q_URTOL], floats[_Q_DATOL], ints[_N_NCAND], tape)
+    s, unique = _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape)
     buf = np.empty((3, n))
-    _derivatives(code, wrap_closed(s, s0, span), prm, tape, 1, buf)
+    _derivatives(code, wrap_closed(s, s0, span), prm, tape, np.int64(1), buf)
     vec = np.empty(n)
     tan = np.empty(n)
     sp2 = 0.0
@@ -1248,7 +1257,7 @@ def _make_polyline_record(dim_tag: tuple[int, ...]) -> Any:
     def one(x, handle, out):
         """The record at one point into ``out``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _polyline_record_one(x, handle, out, dim_tag)
 
@@ -1263,7 +1272,7 @@ def _make_named_record(dim_tag: tuple[int, ...]) -> Any:
     def one(x, handle, out):
         """The record at one point into ``out``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _named_record_one(x, handle, out, dim_tag, _no_tape)
 
@@ -1278,7 +1287,7 @@ def _make_tape_record(dim_tag: tuple[int, ...]) -> Any:
     def one(x, handle, out):
         """The record at one point into ``out``; returns a status code."""
         for a in range(n):
-            if not math.isfinite(x[a]):
+            if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
         return _named_record_one(x, handle, out, dim_tag, tape_views)
 
