@@ -2,7 +2,7 @@
 # Fig. 5.11: motion capture at 180 Hz, velocity estimated from the poses, commands at 90 Hz
 # with the communication delay the thesis reports (about 5 ms).
 name: quad-espcopter-rig
-title: ESPcopter through the motion-capture rig (180 Hz poses, 90 Hz delayed commands)
+title: ESPcopter through the motion-capture rig of Fig. 5.11
 thesis: "5.2.4, Fig. 5.11-5.13"
 description: >
   The rig of Fig. 5.11 in simulation: the controller never sees the true state. OptiTrack
