@@ -475,6 +475,8 @@ def _parametric(name):
                       d3r=lambda s: oracle(s, 0.0)[3], time_varying=False)
 
 
+# the oracle is a Python callable numba cannot compile: its NotCompiledWarning is expected here
+@pytest.mark.filterwarnings("ignore::vfnav.curves.NotCompiledWarning")
 @pytest.mark.parametrize("name", ["knot", "ellipse", "saddle", "4d"])
 def test_field_equals_the_field_of_the_equivalent_parametric(name):
     coords, interval, closed, params, _, times = CASES[name]
