@@ -113,3 +113,20 @@ def test_console_entry_point_exit_codes(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "vfnav.cli", "list"], capture_output=True,
                        text=True, env=env, timeout=120)
     assert r.returncode == 0 and "quad-knot" in r.stdout
+
+
+@pytest.mark.parametrize("time_end,expected", [
+    (60.0, "(60 s simulated in 2.0 s)"),          # ran its whole duration
+    (15.7, "(15.7 of 60 s simulated in 2.0 s)"),   # stopped at the end of its open curve
+    (None, "(60 s simulated in 2.0 s)"),           # no rows: the duration asked for
+])
+def test_summary_says_how_much_was_simulated(time_end, expected,
+                                             capsys: pytest.CaptureFixture) -> None:
+    from types import SimpleNamespace
+
+    from vfnav.cli import _summary
+
+    metrics = {"scenario": "s", "status": "ok", "duration": 60.0, "wall_time": 2.0,
+               "time_end": time_end, "checks": {}}
+    _summary(SimpleNamespace(metrics=metrics), Path("."))
+    assert expected in capsys.readouterr().out.splitlines()[0]

@@ -430,7 +430,12 @@ def _summary(outcome: object, out: Path) -> None:
     compiled = m.get("compile_time") or 0.0
     extra = (f", + {compiled:.1f} s compiling numba kernels (cached for later runs)"
              if compiled >= 0.05 else "")
-    print(f"scenario {m['scenario']}: {m['status']}  ({m['duration']:g} s simulated in "
+    # a run that stopped early (at the end of its open curve, blocked) simulated less
+    t_end = m.get("time_end")
+    simulated = m["duration"] if t_end is None else min(float(t_end), float(m["duration"]))
+    span = (f"{simulated:g} s" if simulated >= m["duration"]
+            else f"{simulated:g} of {m['duration']:g} s")
+    print(f"scenario {m['scenario']}: {m['status']}  ({span} simulated in "
           f"{m['wall_time']:.1f} s{extra})")
     for key in ("distance_final", "distance_max_after_convergence", "distance_bound",
                 "time_to_converge", "speed_error_rms", "obstacle_clearance_min",
