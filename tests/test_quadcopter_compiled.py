@@ -107,7 +107,7 @@ def knot_states():
 
 @pytest.mark.parametrize("name", [n for n in sorted(CURVES) if CURVES[n].code is not None])
 def test_compiled_formulas_equal_numpy(name):
-    from vfnav.curves._kernels import curve_derivatives
+    from vfnav.curves._kernels import curve_derivatives, pack_named
 
     spec = CURVES[name]
     rng = np.random.default_rng(7)
@@ -118,7 +118,7 @@ def test_compiled_formulas_equal_numpy(name):
     ref = spec.kernels["derivatives"](s, 0.0, values, 3)
     out = np.empty((4, spec.dim))
     for i, si in enumerate(s):
-        curve_derivatives(spec.code, si, np.array(values), 3, out)
+        curve_derivatives(spec.code, si, pack_named(spec.code, values), 3, out)
         for k in range(4):
             # The same expressions on the same terms: only the last bits of sin/cos may differ
             # (the C library against numpy's loops), a few ulps of the terms' size after the

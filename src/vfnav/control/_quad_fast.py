@@ -33,8 +33,10 @@ from ..curves._kernels import (
     closest_global,
     closest_near,
     covers,
+    formula_address,
     search_setup,
 )
+from ..curves._library import FORMULA_TAPE
 from ..field._kernels import named_field, static_jacobian, static_parts
 
 __all__ = ["QuadKernel", "quad_kernel", "HEADING_FIXED", "HEADING_FIELD"]
@@ -456,6 +458,15 @@ class QuadKernel:
 
     #: Where each output lies in the array that :meth:`step` returns.
     layout = LAYOUT
+
+    def __setstate__(self, state: dict) -> None:
+        """A copy or unpickled kernel: a named formula's callback address is this process's
+        (:func:`vfnav.curves._kernels.pack_named`), not the one it was packed in."""
+        self.__dict__.update(state)
+        code = int(self.ipar[_I_CURVE])
+        if 0 <= code < FORMULA_TAPE:
+            self.fpar = self.fpar.copy()
+            self.fpar[_F_CURVE] = float(formula_address(code))
 
     def step(self, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray) -> np.ndarray:
         """Run :func:`quad_step` on one checked state.

@@ -2,8 +2,10 @@
 
 The formulas are the very functions of :mod:`vfnav.curves._library` (``knot_basis``,
 ``knot_columns``, ...), written with numpy ufuncs so that they work on arrays and scalars
-alike, compiled here with numba for one parameter ``s``: :func:`curve_derivatives` evaluates
-``r`` and its derivatives in ``s`` for the formula of a code (:attr:`CurveSpec.code`).
+alike, compiled here with numba for one parameter ``s``, each into a C callback of its own
+that the kernels call through its address (:func:`pack_named`), so that a process compiles
+only the formulas it uses: :func:`curve_derivatives` evaluates ``r`` and its derivatives in ``s`` for
+the formula of a code (:attr:`CurveSpec.code`).
 
 A user's formula curve (:class:`vfnav.curves.Expression`) has the code ``FORMULA_TAPE``: its
 parameter array is its :class:`~vfnav.curves._expression.Tape` packed into float64
@@ -24,10 +26,14 @@ library's, numpy's its own; they differ by an ulp at times).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from llvmlite import ir
+from numba import carray, cfunc, types
+from numba.extending import intrinsic
 
 from .._jit import njit
 from . import _segments
@@ -73,7 +79,7 @@ from ._spline import Spline
 from ._user_kernels import FORMULA_CALLABLE, FORMULA_SPLINE, NotCompiledError, user_derivatives
 
 __all__ = ["curve_derivatives", "closest_global", "closest_near", "wrap_closed", "MAX_CURVE_CODE",
-           "pack_tape", "tape_views", "compiled_formula"]
+           "pack_tape", "pack_named", "formula_address", "tape_views", "compiled_formula"]
 
 #: Codes ``0 .. MAX_CURVE_CODE`` have a compiled formula (``FORMULA_TAPE`` any formula
 #: curve's tape; after it, :mod:`vfnav.curves._user_kernels`' spline and user callable).
@@ -163,28 +169,123 @@ def tape_views(code, prm):
     return ops, args, need, consts, outputs, np.empty(n)
 
 
+# Each named formula is its own C callback, compiled (and cached) only when a curve of that
+# formula first takes a compiled path: compiled into every kernel, the eight formulas were
+# about 5 s of each cold start. The kernels call it through its address, the first value
+# of the packed parameters (:func:`pack_named`), so one compiled kernel serves every formula.
+
+#: The callbacks' signature: ``void(s, prm, n_prm, order, out, dim)``, ``prm`` the packed
+#: parameters (address first), ``out`` the C-contiguous rows ``0 .. order`` of ``dim`` values.
+_NAMED_SIG = types.void(types.float64, types.CPointer(types.float64), types.int64, types.int64,
+                        types.CPointer(types.float64), types.int64)
+
+
+def _knot_formula(s, prm, n_prm, order, out, dim):
+    p = carray(prm, (n_prm,))[1:]
+    _fill(_knot_columns, _knot_basis(s, 0.0, p), order, 0.0, p, carray(out, (order + 1, dim)))
+
+
+def _circle_formula(s, prm, n_prm, order, out, dim):
+    p = carray(prm, (n_prm,))[1:]
+    _fill(_circle_columns, _cos_sin(s, 0.0, p), order, 0.0, p, carray(out, (order + 1, dim)))
+
+
+def _ellipse_formula(s, prm, n_prm, order, out, dim):
+    p = carray(prm, (n_prm,))[1:]
+    _fill(_ellipse_columns, _cos_sin(s, 0.0, p), order, 0.0, p, carray(out, (order + 1, dim)))
+
+
+def _ripple_formula(s, prm, n_prm, order, out, dim):
+    p = carray(prm, (n_prm,))[1:]
+    _fill(_ripple_columns, _ripple_basis(s, 0.0, p), order, 0.0, p,
+          carray(out, (order + 1, dim)))
+
+
+def _eight_formula(s, prm, n_prm, order, out, dim):
+    p = carray(prm, (n_prm,))[1:]
+    _fill(_eight_columns, _cos_sin_2(s, 0.0, p), order, 0.0, p, carray(out, (order + 1, dim)))
+
+
+def _esp_formula(s, prm, n_prm, order, out, dim):
+    p = carray(prm, (n_prm,))[1:]
+    _fill(_esp_columns, _cos_sin_2(s, 0.0, p), order, 0.0, p, carray(out, (order + 1, dim)))
+
+
+def _trefoil_formula(s, prm, n_prm, order, out, dim):
+    p = carray(prm, (n_prm,))[1:]
+    _fill(_trefoil_columns, _cos_sin_2(s, 0.0, p), order, 0.0, p,
+          carray(out, (order + 1, dim)))
+
+
+def _lemniscate_formula(s, prm, n_prm, order, out, dim):
+    p = carray(prm, (n_prm,))[1:]
+    _fill(_lemniscate_columns, _lemniscate_basis(s, 0.0, p), order, 0.0, p,
+          carray(out, (order + 1, dim)))
+
+
+_FORMULAS = {FORMULA_KNOT: _knot_formula, FORMULA_CIRCLE: _circle_formula,
+             FORMULA_ELLIPSE: _ellipse_formula, FORMULA_RIPPLE: _ripple_formula,
+             FORMULA_EIGHT: _eight_formula, FORMULA_ESPCOPTER: _esp_formula,
+             FORMULA_TREFOIL: _trefoil_formula, FORMULA_LEMNISCATE: _lemniscate_formula}
+_CALLBACKS: dict[int, Any] = {}
+_CALLBACKS_LOCK = threading.Lock()
+
+
+def formula_address(code: int) -> int:
+    """The address of the C callback of a named formula, compiled (or loaded from numba's
+    cache) on the first call for its code. Valid in this process only: whatever holds it is
+    packed again in another one (the kernels' ``__getstate__``)."""
+    with _CALLBACKS_LOCK:
+        if code not in _CALLBACKS:
+            _CALLBACKS[code] = cfunc(_NAMED_SIG, cache=True)(_FORMULAS[code])
+        return int(_CALLBACKS[code].address)
+
+
+def pack_named(code: int, values: Any) -> np.ndarray:
+    """The parameter array of a named formula for the kernels: its callback's address
+    (:func:`formula_address`, an integer below 2^53, exact in a float64), then its values."""
+    return np.concatenate([[float(formula_address(code))],
+                           np.asarray(values, dtype=np.float64)])
+
+
+@intrinsic
+def _call_formula(typingctx: Any, address: Any, s: Any, prm: Any, order: Any, out: Any) -> Any:
+    """Call the callback at ``address`` with ``s``, the data of ``prm`` and of ``out`` (both
+    with unit strides: :func:`_named_derivatives` checks)."""
+    sig = types.void(types.int64, types.float64, prm, types.int64, out)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        addr, s_v, prm_v, order_v, out_v = args
+        p = context.make_array(signature.args[2])(context, builder, value=prm_v)
+        o = context.make_array(signature.args[4])(context, builder, value=out_v)
+        i64 = ir.IntType(64)
+        dbl = ir.DoubleType().as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ir.DoubleType(), dbl, i64, i64, dbl, i64])
+        fn = builder.inttoptr(addr, fnty.as_pointer())
+        n_prm = builder.extract_value(p.shape, 0)
+        dim = builder.extract_value(o.shape, 1)
+        builder.call(fn, [s_v, p.data, n_prm, order_v, o.data, dim])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True)
 def _named_derivatives(code, s, prm, order, out):
-    """:func:`curve_derivatives` of the named formulas (every code but ``FORMULA_TAPE``)."""
-    t = 0.0
-    if code == FORMULA_KNOT:
-        _fill(_knot_columns, _knot_basis(s, t, prm), order, t, prm, out)
-    elif code == FORMULA_CIRCLE:
-        _fill(_circle_columns, _cos_sin(s, t, prm), order, t, prm, out)
-    elif code == FORMULA_ELLIPSE:
-        _fill(_ellipse_columns, _cos_sin(s, t, prm), order, t, prm, out)
-    elif code == FORMULA_RIPPLE:
-        _fill(_ripple_columns, _ripple_basis(s, t, prm), order, t, prm, out)
-    elif code == FORMULA_EIGHT:
-        _fill(_eight_columns, _cos_sin_2(s, t, prm), order, t, prm, out)
-    elif code == FORMULA_ESPCOPTER:
-        _fill(_esp_columns, _cos_sin_2(s, t, prm), order, t, prm, out)
-    elif code == FORMULA_TREFOIL:
-        _fill(_trefoil_columns, _cos_sin_2(s, t, prm), order, t, prm, out)
-    elif code == FORMULA_LEMNISCATE:
-        _fill(_lemniscate_columns, _lemniscate_basis(s, t, prm), order, t, prm, out)
-    else:  # a tape without its views: NaN, never another curve's formula
-        out[:order + 1] = math.nan
+    """:func:`curve_derivatives` of the named formulas (every code but ``FORMULA_TAPE``),
+    through the callback whose address :func:`pack_named` put first in ``prm``."""
+    if not 0 <= code < FORMULA_TAPE or prm.shape[0] == 0:
+        out[:order + 1] = math.nan  # a tape without its views: NaN, never another formula
+        return
+    dim = out.shape[1]
+    if prm.strides[0] == 8 and out.strides[1] == 8 and out.strides[0] == 8 * dim:
+        _call_formula(np.int64(prm[0]), s, prm, order, out)
+        return
+    rows = np.empty((order + 1, dim))  # not laid out as the callback writes: through a copy
+    _call_formula(np.int64(prm[0]), s, np.ascontiguousarray(prm), order, rows)
+    for k in range(order + 1):
+        for a in range(dim):
+            out[k, a] = rows[k, a]
 
 
 @njit(cache=True)
@@ -224,8 +325,9 @@ def curve_derivatives(code, s, prm, order, out):
     s : float
         Parameter (already wrapped into the interval).
     prm : numpy.ndarray
-        Parameter values in the order of the curve's defaults (:meth:`CurveSpec.values`), or
-        the packed tape (:func:`pack_tape`).
+        For a named curve :func:`pack_named` (its callback's address, then its parameter
+        values in the order of the curve's defaults, :meth:`CurveSpec.values`), else the
+        packed tape (:func:`pack_tape`) or spline, or a callable's callback.
     order : int
         Highest derivative, 0 to 3.
     out : numpy.ndarray, shape (>= order + 1, dim)
@@ -367,7 +469,7 @@ def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_
     code : int
         Formula code (``FORMULA_TAPE`` for a formula curve's packed tape).
     prm : numpy.ndarray
-        The curve's parameter values.
+        The curve's packed parameters (:func:`compiled_formula`).
     s0, span : float
         Start and length of the parameter interval.
     ds : float
@@ -500,7 +602,7 @@ def closest_near(q, s_guess, code, prm, s0, span, ds, window, tape=None):
     code : int
         Formula code (``FORMULA_TAPE`` for a formula curve's packed tape).
     prm : numpy.ndarray
-        The curve's parameter values.
+        The curve's packed parameters (:func:`compiled_formula`).
     s0, span : float
         Start and length of the parameter interval.
     ds : float
@@ -581,7 +683,7 @@ def compiled_formula(curve: Any) -> tuple[int, np.ndarray] | None:
         formula = curve.formula
         if formula is None:
             return None
-        return int(formula[0]), np.ascontiguousarray(formula[1], dtype=np.float64)
+        return int(formula[0]), pack_named(int(formula[0]), formula[1])
     if isinstance(curve, Expression):
         return FORMULA_TAPE, pack_tape(curve.tape)
     if isinstance(curve, Spline) or type(curve) is Parametric:

@@ -237,6 +237,41 @@ class ClosestSegments:
 
 
 @njit(cache=True)
+def _heap_sort(keys, items, start, stop):
+    """Sort ``keys[start:stop]`` in place, increasing, moving ``items[start:stop]`` with them.
+
+    A heap sort in plain loops: numba's ``argsort`` and fancy indexing would add seconds of
+    compiling (its quicksort, and the shape checks of an indexed assignment) to every cold
+    start. The order of equal keys is unspecified, as with ``argsort``; the tree and grid
+    built with it do not depend on it for their results.
+    """
+    n = stop - start
+    for root in range(n // 2 - 1, -1, -1):
+        _sift_down(keys, items, start, root, n)
+    for end in range(n - 1, 0, -1):
+        keys[start], keys[start + end] = keys[start + end], keys[start]
+        items[start], items[start + end] = items[start + end], items[start]
+        _sift_down(keys, items, start, np.int64(0), end)
+
+
+@njit(cache=True)
+def _sift_down(keys, items, start, root, n):
+    """Move the entry at ``start + root`` down the max-heap of ``n`` entries at ``start``."""
+    while True:
+        child = 2 * root + 1
+        if child >= n:
+            return
+        if child + 1 < n and keys[start + child + 1] > keys[start + child]:
+            child += 1
+        if not keys[start + child] > keys[start + root]:
+            return
+        a, b = start + root, start + child
+        keys[a], keys[b] = keys[b], keys[a]
+        items[a], items[b] = items[b], items[a]
+        root = child
+
+
+@njit(cache=True)
 def _build_kernel(vertices, closed, leaf_size):
     """Leaf boxes and the tree of :class:`SegmentIndex` (see there for the arrays)."""
     n_vert, n = vertices.shape
@@ -276,6 +311,7 @@ def _build_kernel(vertices, closed, leaf_size):
     depth = 1
     lo = np.empty(n)
     hi = np.empty(n)
+    keys = np.empty(n_leaf)
     while n_task > 0:
         n_task -= 1
         node, start, stop, dep = t_node[n_task], t_start[n_task], t_stop[n_task], t_depth[n_task]
@@ -285,7 +321,8 @@ def _build_kernel(vertices, closed, leaf_size):
             node_right[node] = -1
             node_segments[node, 0] = j * leaf_size
             node_segments[node, 1] = min((j + 1) * leaf_size, nseg)
-            node_box[node] = leaf_box[j]
+            for a in range(2 * n):
+                node_box[node, a] = leaf_box[j, a]
             continue
         for a in range(n):
             lo[a] = np.inf
@@ -299,10 +336,9 @@ def _build_kernel(vertices, closed, leaf_size):
         for a in range(1, n):
             if hi[a] - lo[a] > hi[axis] - lo[axis]:
                 axis = a
-        keys = np.empty(stop - start)
         for k in range(start, stop):
-            keys[k - start] = centre[perm[k], axis]
-        perm[start:stop] = perm[start:stop][np.argsort(keys)]
+            keys[k] = centre[perm[k], axis]
+        _heap_sort(keys, perm, start, stop)
         mid = start + (stop - start) // 2
         right = node + 2 * (mid - start)
         node_right[node] = right
@@ -487,11 +523,8 @@ def _build_grid(seg_data, closed, node_box, node_right, node_segments, node_caps
             k = rem % res[a]
             rem //= res[a]
             centres[c, a] = lo[a] + (k + 0.5) * cell[a]
-    out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu = outputs(n_cells, 1)
-    no_window = np.zeros(0, dtype=np.int64)
-    search(0, n_cells, centres, seg_data, closed, node_box, node_right, node_segments,
-           node_capsule, depth, dim_tag, False, no_window, no_window, 0.0, 0.0, out_seg, out_u,
-           out_dist, out_nmin, out_cseg, out_cu, np.zeros(0), no_window)
+    out_seg, out_dist = _nearest_segments(centres, seg_data, node_box, node_right,
+                                          node_segments, depth, dim)
     n_node = node_right.shape[0]
     starts = np.empty(n_cells + 1, dtype=np.int64)
     nodes = np.empty(16 * n_cells, dtype=np.int64)
@@ -531,27 +564,87 @@ def _build_grid(seg_data, closed, node_box, node_right, node_segments, node_caps
             n_found += 1
         if total + n_found > nodes.shape[0]:
             grown = np.empty(2 * nodes.shape[0] + n_found, dtype=np.int64)
-            grown[:total] = nodes[:total]
-            nodes = grown
             grown_b = np.empty(grown.shape[0])
-            grown_b[:total] = bounds[:total]
+            for k in range(total):
+                grown[k] = nodes[k]
+                grown_b[k] = bounds[k]
+            nodes = grown
             bounds = grown_b
-        order = np.argsort(found_lb[:n_found])
+        _heap_sort(found_lb, found, np.int64(0), n_found)
         for k in range(n_found):
-            nodes[total + k] = found[order[k]]
-            bounds[total + k] = found_lb[order[k]]
+            nodes[total + k] = found[k]
+            bounds[total + k] = found_lb[k]
         total += n_found
     starts[n_cells] = total
     return starts, out_seg, nodes[:total].copy(), bounds[:total].copy()
 
 
+@njit(cache=True, error_model="numpy")
+def _nearest_segments(points, seg_data, node_box, node_right, node_segments, depth, dim):
+    """The segment nearest to each point (the smallest ``(D^2, segment)``) and its distance:
+    the global minimum of the search, by a plain branch and bound over the tree (nearest box
+    first), for the grid's cell centres. The same squared distances (:func:`_segment_d2`) as
+    the search, and boxes are opened within ``_PRUNE_SLACK`` of the best (a foot can round to
+    just outside its box), so the same minimum distance to the last bit; the segment is a
+    seed, any minimizer serves."""
+    m = points.shape[0]
+    out_seg = np.empty(m, dtype=np.int64)
+    out_dist = np.empty(m)
+    stack = np.empty(depth + 1, dtype=np.int64)
+    stack_lb = np.empty(depth + 1)
+    for q in range(m):
+        x = points[q]
+        best_d2 = np.inf
+        best_seg = 0
+        stack[0] = 0
+        stack_lb[0] = 0.0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            if stack_lb[sp] > best_d2 * (1.0 + _PRUNE_SLACK):
+                continue
+            node = stack[sp]
+            while node_right[node] >= 0:
+                left = node + 1
+                right = node_right[node]
+                d_left = 0.0
+                d_right = 0.0
+                for a in range(dim):
+                    t = max(node_box[left, a] - x[a], x[a] - node_box[left, dim + a], 0.0)
+                    d_left += t * t
+                    t = max(node_box[right, a] - x[a], x[a] - node_box[right, dim + a], 0.0)
+                    d_right += t * t
+                if d_right < d_left:
+                    near, d_near, far, d_far = right, d_right, left, d_left
+                else:
+                    near, d_near, far, d_far = left, d_left, right, d_right
+                if d_far <= best_d2 * (1.0 + _PRUNE_SLACK):
+                    stack[sp] = far
+                    stack_lb[sp] = d_far
+                    sp += 1
+                if d_near > best_d2 * (1.0 + _PRUNE_SLACK):
+                    node = -1
+                    break
+                node = near
+            if node < 0:
+                continue
+            for i in range(node_segments[node, 0], node_segments[node, 1]):
+                d2 = _segment_d2(x, seg_data, i, dim)[0]
+                if d2 < best_d2:
+                    best_d2 = d2
+                    best_seg = i
+        out_seg[q] = best_seg
+        out_dist[q] = math.sqrt(best_d2)
+    return out_seg, out_dist
+
+
 # --------------------------------------------------------------------------------- kernels
 # The query kernel is one function on purpose: numba reference-counts the arrays passed to a
 # function that it does not inline, which costs more than the geometry of a leaf. Only scalar
-# helpers are called from it. It is itself inlined (numba's IR inlining) into
-# ``_query_block``, which the batch kernels call, and into the one-point field kernel of
-# ``vfnav.field._fast``: a call with its twenty-odd arrays costs about 0.5 us, a one-point
-# query's whole budget.
+# helpers are inlined into it. It is compiled on its own, not inlined into its callers
+# (``_query_block``, which the batch kernels call, and the tree part of the one-point field
+# kernel of ``vfnav.field._fast``): each is called once per block or per query outside the
+# grid, and numba's IR inlining of a body this size doubled its compile time.
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -818,7 +911,7 @@ def _adjacent(f1, c1, f2, c2, nseg, cyclic):
     return False
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _query_rows(q0, q1, points, seg_data, closed, node_box, node_right, node_segments,
                 node_capsule, depth, dim_tag, windowed, center_seg, half_width, rtol, atol,
                 out_seg, out_u, out_dist, out_nmin, out_cseg, out_cu, work_f, work_i,

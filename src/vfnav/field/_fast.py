@@ -699,7 +699,7 @@ def _one_tree(handle, dim_tag):
      lanes) = _tables(table, floats, ints, pairs)
     prm = table[ints[_R_PARAMS]]
     _segments._query_rows(0, 1, points, seg_data, ints[_H_CLOSED] != 0, node_box, node_right,
-                          node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False,
+                          node_segments, node_capsule, ints[_H_DEPTH], dim_tag, np.bool_(False),
                           work_i[:0], work_i[:0], prm[_P_RTOL], prm[_P_ATOL], seg, u, dist,
                           nmin, cseg, cu, work_tree, work_i, work_rows, grid_f, grid_i)
 

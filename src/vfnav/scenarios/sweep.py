@@ -702,9 +702,10 @@ def plan(data: dict[str, Any], spec: SweepSpec, *, source: str,
 _BOOL_METRICS = ("finite", "converged", "finished", "blocked")
 _INT_METRICS = ("branch_switches",)
 _STR_METRICS = ("contour_directions",)
-#: Metrics left out of the table: the wall time differs from one machine (and run) to another,
-#: and result files of the same campaign are identical on every engine.
-_LEFT_OUT = ("wall_time",)
+#: Metrics left out of the table: the wall time and the compile time differ from one machine
+#: (and run, and cache) to another, and result files of the same campaign are identical on
+#: every engine.
+_LEFT_OUT = ("wall_time", "compile_time")
 #: Columns every result row has, before the parameters and the metrics.
 RESULT_COLUMNS = ("index", "run_id", "seed", "status", "why", "bound_held", "bound_ratio",
                   "replay")
@@ -765,7 +766,7 @@ def execute_run(task: SweepTask) -> dict[str, Any]:
     -------
     dict
         Its result row: the columns of :data:`RESULT_COLUMNS`, the parameters, every metric of
-        :data:`vfnav.scenarios.METRICS` but the wall time, and ``check.<name>`` per check.
+        :data:`vfnav.scenarios.METRICS` but the wall and compile times, and ``check.<name>`` per check.
         ``status`` is the scenario's (``ok``, ``failed_checks``, ``diverged``), or ``error``
         when the run raised (``why`` has the exception).
     """
