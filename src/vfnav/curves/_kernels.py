@@ -4,8 +4,8 @@ The formulas are the very functions of :mod:`vfnav.curves._library` (``knot_basi
 ``knot_columns``, ...), written with numpy ufuncs so that they work on arrays and scalars
 alike, compiled here with numba for one parameter ``s``, each into a C callback of its own
 that the kernels call through its address (:func:`pack_named`), so that a process compiles
-only the formulas it uses: :func:`curve_derivatives` evaluates ``r`` and its derivatives in ``s`` for
-the formula of a code (:attr:`CurveSpec.code`).
+only the formulas it uses: :func:`curve_derivatives` evaluates ``r`` and its derivatives in
+``s`` for the formula of a code (:attr:`CurveSpec.code`).
 
 A user's formula curve (:class:`vfnav.curves.Expression`) has the code ``FORMULA_TAPE``: its
 parameter array is its :class:`~vfnav.curves._expression.Tape` packed into float64

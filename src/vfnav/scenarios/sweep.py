@@ -766,7 +766,8 @@ def execute_run(task: SweepTask) -> dict[str, Any]:
     -------
     dict
         Its result row: the columns of :data:`RESULT_COLUMNS`, the parameters, every metric of
-        :data:`vfnav.scenarios.METRICS` but the wall and compile times, and ``check.<name>`` per check.
+        :data:`vfnav.scenarios.METRICS` but the wall and compile times, and ``check.<name>``
+        per check.
         ``status`` is the scenario's (``ok``, ``failed_checks``, ``diverged``), or ``error``
         when the run raised (``why`` has the exception).
     """
