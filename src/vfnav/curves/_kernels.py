@@ -458,7 +458,7 @@ def _follow(code, prm, tape, s0, span, q, s, lo, hi, ds, buf):
 @njit(cache=True)
 def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_right,
                    node_segments, node_capsule, depth, grid_f, grid_i, dim_tag, rtol, atol,
-                   unique_rtol, distance_atol, n_candidates, tape=None):
+                   unique_rtol, distance_atol, n_candidates, tape):
     """Global closest parameter (3.1) on a closed compiled curve: :meth:`Curve.closest` for one
     point.
 
@@ -489,9 +489,9 @@ def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_
         Absolute distance slack (``_DISTANCE_ATOL`` times the curve's size, at least 1).
     n_candidates : int
         Candidate branches asked of the polyline search.
-    tape : tuple, optional
-        :func:`tape_views` of ``(code, prm)``, for a formula curve; left out, the compiled
-        code has the named formulas only.
+    tape : tuple or None
+        :func:`tape_views` of ``(code, prm)``, for a formula curve; None for a named curve
+        (the compiled code then has no interpreter).
 
     Returns
     -------
@@ -500,21 +500,6 @@ def closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_
     unique : bool
         Whether no other minimizer lies within the tolerance.
     """
-    if tape is None:
-        return _closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box,
-                               node_right, node_segments, node_capsule, depth, grid_f, grid_i,
-                               dim_tag, rtol, atol, unique_rtol, distance_atol, n_candidates,
-                               None)
-    return _closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_right,
-                           node_segments, node_capsule, depth, grid_f, grid_i, dim_tag, rtol,
-                           atol, unique_rtol, distance_atol, n_candidates, tape)
-
-
-@njit(cache=True)
-def _closest_global(q, code, prm, s0, span, ds, s_grid, seg_data, node_box, node_right,
-                    node_segments, node_capsule, depth, grid_f, grid_i, dim_tag, rtol, atol,
-                    unique_rtol, distance_atol, n_candidates, tape):
-    """:func:`closest_global` with its tape argument given (None or :func:`tape_views`)."""
     dim = len(dim_tag)
     buf = np.empty((3, dim))
     pts = np.empty((1, dim))

@@ -698,10 +698,12 @@ def _one_tree(handle, dim_tag):
     (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
      lanes) = _tables(table, floats, ints, pairs)
     prm = table[ints[_R_PARAMS]]
-    _segments._query_rows(0, 1, points, seg_data, ints[_H_CLOSED] != 0, node_box, node_right,
-                          node_segments, node_capsule, ints[_H_DEPTH], dim_tag, np.bool_(False),
-                          work_i[:0], work_i[:0], prm[_P_RTOL], prm[_P_ATOL], seg, u, dist,
-                          nmin, cseg, cu, work_tree, work_i, work_rows, grid_f, grid_i)
+    # The batches' search (the same compiled specialization as theirs, with scratch of its
+    # own: a few allocations on this rare path rather than a second compilation).
+    _segments.search(0, 1, points, seg_data, ints[_H_CLOSED] != 0, node_box, node_right,
+                     node_segments, node_capsule, ints[_H_DEPTH], dim_tag, False, work_i[:0],
+                     work_i[:0], prm[_P_RTOL], prm[_P_ATOL], seg, u, dist, nmin, cseg, cu,
+                     grid_f, grid_i)
 
 
 #: Signatures of the kernels: the only argument types they accept (any other raises
@@ -1060,7 +1062,7 @@ def _make_polyline_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         if not _finite_rows(points):
             return _NOT_FINITE
         for q in range(points.shape[0]):
-            _polyline_jacobian_one(points[q], handle, J[q], dim_tag)
+            one(points[q], handle, J[q])  # a call per point: the Jacobian is compiled once
         return _OK
 
     return one, batch
@@ -1085,7 +1087,7 @@ def _make_named_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         if not _finite_rows(points):
             return _NOT_FINITE
         for q in range(points.shape[0]):
-            _named_jacobian_one(points[q], handle, J[q], dim_tag, _no_tape)
+            one(points[q], handle, J[q])  # a call per point: the Jacobian is compiled once
         return _OK
 
     return one, batch
@@ -1110,7 +1112,7 @@ def _make_tape_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         if not _finite_rows(points):
             return _NOT_FINITE
         for q in range(points.shape[0]):
-            _named_jacobian_one(points[q], handle, J[q], dim_tag, tape_views)
+            one(points[q], handle, J[q])  # a call per point: the Jacobian is compiled once
         return _OK
 
     return one, batch
