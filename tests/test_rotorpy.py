@@ -325,6 +325,7 @@ def test_se3_baseline_measured_the_same_way(rotorpy, knot_run, knot):
         np.linalg.norm(base.x[:, :3] - base.signals["reference"], axis=1), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_hummingbird_follows_the_eight_with_local_search(hummingbird, eight):
     ctl = _hummingbird(eight, 1.0, hummingbird, **HB_GAINS, local_search=True)
     res = _fly(hummingbird, ctl, EIGHT_START, 7.0)
@@ -368,6 +369,7 @@ def test_wind_stays_bounded_and_unseen(rotorpy, knot, knot_run, wind):
     assert mx < WIND_MAX_TOL
 
 
+@pytest.mark.slow
 def test_crazyflie_harder_plant(rotorpy, eight):
     model = vr.RotorPyQuadcopter("crazyflie")
     assert model.params["k_w"] == vr.DEFAULT_K_W["crazyflie"]

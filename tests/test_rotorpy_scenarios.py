@@ -37,8 +37,10 @@ if not HAVE_ROTORPY:
 needs_rotorpy = pytest.mark.skipif(not HAVE_ROTORPY, reason=SKIP_REASON)
 
 #: Shortened durations (s), and whether to write the GIF (once is enough).
-CASES = [("rotorpy-knot", 6.0, True), ("rotorpy-knot-wind", 6.0, False),
-         ("rotorpy-crazyflie", 8.0, False)]
+#: The wind case runs by default, the others in the ``slow`` set (CI runs them all).
+CASES = [pytest.param("rotorpy-knot", 6.0, True, marks=pytest.mark.slow),
+         ("rotorpy-knot-wind", 6.0, False),
+         pytest.param("rotorpy-crazyflie", 8.0, False, marks=pytest.mark.slow)]
 METRIC_KEYS = ("distance_final", "distance_max_after_convergence", "distance_bound",
                "converged", "time_to_converge", "speed_error_rms", "obstacle_clearance_min",
                "wall_time", "scenario", "checks")

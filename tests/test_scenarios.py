@@ -57,14 +57,17 @@ CATALOGUE = set(TEST_DURATIONS) | ROTORPY_SCENARIOS
 
 def test_catalogue_has_every_row_of_the_design() -> None:
     assert set(scenarios.names()) == CATALOGUE
+    assert QUICK_SCENARIOS <= set(TEST_DURATIONS)   # a misspelt quick one would run nowhere
 
 
-#: Scenarios whose end-to-end test takes more than a minute on a loaded 2-core machine.
-SLOW_SCENARIOS = {"manipulator-winding", "integrator-contouring", "quad-racing-c1"}
+#: Scenarios whose claim the default set checks: one or two per robot kind, each a few seconds
+#: once its kernels are compiled. The others are in the ``slow`` set (CI runs them all).
+QUICK_SCENARIOS = {"quad-knot", "quad-espcopter", "integrator-open-curve", "diffdrive-ellipse",
+                   "skidsteer-lemniscate", "manipulator-circle", "integrator-narrow-gap"}
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_SCENARIOS
-                                  else n for n in sorted(TEST_DURATIONS)])
+@pytest.mark.parametrize("name", [n if n in QUICK_SCENARIOS else pytest.param(
+    n, marks=pytest.mark.slow) for n in sorted(TEST_DURATIONS)])
 def test_builtin_scenario_meets_its_claim(name: str, tmp_path: Path) -> None:
     scn = scenarios.load(name)
     out = tmp_path / name

@@ -124,6 +124,7 @@ def test_run_set_refuses_an_unknown_key(tiny: Path, tmp_path: Path, capsys) -> N
 
 
 # -------------------------------------------------------------------------- engines
+@pytest.mark.slow
 def test_ray_engine_gives_the_same_result_file(local_run: Path, tiny: Path, tmp_path: Path,
                                                monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("ray")

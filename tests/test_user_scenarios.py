@@ -19,8 +19,8 @@ def _vfnav(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
                           text=True, cwd=cwd, timeout=600)
 
 
-#: Two templates run by default; the other ten are in the ``slow`` set (CI runs them all).
-_QUICK = {("single_integrator", "expression"), ("quadcopter", "expression")}
+#: One template runs by default; the others are in the ``slow`` set (CI runs them all).
+_QUICK = {("single_integrator", "expression")}
 
 
 @pytest.mark.parametrize("robot, curve", [
