@@ -102,3 +102,86 @@ def test_run_rows_covers_every_row_once_and_reports_the_first_failure():
 
     assert run_rows(failing, m, 16) == 7
     assert run_rows(call, 3, 16) == 0  # fewer rows than a block: one call on this thread
+
+
+#: Two named formulas with the same basis terms (``cos s, sin s``), evaluated in the order the
+#: command line gives, against the numpy formulas; prints the largest difference.
+_FORMULAS = r"""
+import sys, numpy as np
+from vfnav.curves._library import CURVES
+from vfnav.curves import _kernels
+from vfnav.curves._kernels import curve_derivatives, pack_named
+worst = 0.0
+for name in sys.argv[1:]:
+    spec = CURVES[name]
+    values = spec.values({})
+    s = np.linspace(0.1, 6.0, 7)
+    ref = spec.kernels["derivatives"](s, 0.0, values, 3)
+    out = np.empty((4, spec.dim))
+    for i, si in enumerate(s):
+        curve_derivatives(spec.code, si, pack_named(spec.code, values), 3, out)
+        worst = max(worst, float(np.abs(out - np.array([r[i] for r in ref])).max()))
+print(worst, sum(cb.cache_hits for cb in _kernels._CALLBACKS.values()))
+"""
+
+
+def test_each_named_formula_callback_is_cached_apart(tmp_path):
+    # The callbacks are closures of one factory: numba's cache must key them by the formula
+    # they close over, or a second process would load the circle's callback for the ellipse.
+    # The first process compiles and caches both, the second loads them in the other order.
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+           "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
+    for order, hits in ((["circle", "ellipse"], 0), (["ellipse", "circle"], 2)):
+        proc = subprocess.run([sys.executable, "-c", _FORMULAS, *order], env=env,
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        worst, loaded = proc.stdout.strip().splitlines()[-1].split()
+        # The same expressions on the same terms: only the last bits of cos/sin may differ
+        # (the C library against numpy's loops), a few ulps of radius-sized values; the wrong
+        # formula would be off by the ellipse's axes (0.5 and more).
+        assert float(worst) < 1e-12, order
+        assert int(loaded) == hits, order   # the second process loads both from the cache
+
+
+#: The field's compiled queries on a 2D polyline and the knot; prints how many vfnav
+#: functions numba compiled in this process (numba's compile events).
+_QUERIES = r"""
+import numpy as np
+from numba.core import event
+from vfnav import VectorField, curves
+compiled = []
+class L(event.Listener):
+    def on_start(self, ev):
+        fn = getattr(ev.data.get("dispatcher"), "py_func", None)
+        if fn is not None and (fn.__module__ or "").startswith("vfnav"):
+            compiled.append(fn.__qualname__)
+    def on_end(self, ev):
+        pass
+event.register("numba:compile", L())
+rng = np.random.default_rng(0)
+s = np.linspace(0, 2 * np.pi, 100, endpoint=False)
+for f in (VectorField(curves.Polyline(np.c_[np.cos(s), np.sin(s)], closed=True), speed=1.0),
+          VectorField(curves.named("knot"), speed=1.0)):
+    n = f.dim
+    f.velocity(rng.uniform(-1, 1, n)); f.velocity(rng.uniform(-1, 1, (300, n)))
+    f.jacobian(rng.uniform(-1, 1, n)); f.jacobian(rng.uniform(-1, 1, (5, n)))
+    f.evaluate(rng.uniform(-1, 1, n))
+print(len(compiled), sorted(set(compiled)))
+"""
+
+
+@pytest.mark.slow
+def test_a_second_process_compiles_nothing(tmp_path):
+    # numba's cache keys a closure by what it closes over: a closure over another compiled
+    # function (a dispatcher, pickled with a random id) misses the cache in every new process
+    # and compiles again. The second process must load every kernel the first compiled.
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+           "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
+    counts = []
+    for _ in range(2):
+        proc = subprocess.run([sys.executable, "-c", _QUERIES], env=env, capture_output=True,
+                              text=True, timeout=1200)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        counts.append(proc.stdout.strip().splitlines()[-1])
+    assert not counts[0].startswith("0 "), counts[0]      # the first one did compile
+    assert counts[1].startswith("0 "), counts[1]

@@ -1062,7 +1062,7 @@ def _make_polyline_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         if not _finite_rows(points):
             return _NOT_FINITE
         for q in range(points.shape[0]):
-            one(points[q], handle, J[q])  # a call per point: the Jacobian is compiled once
+            _polyline_jacobian_one(points[q], handle, J[q], dim_tag)
         return _OK
 
     return one, batch
@@ -1087,7 +1087,7 @@ def _make_named_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         if not _finite_rows(points):
             return _NOT_FINITE
         for q in range(points.shape[0]):
-            one(points[q], handle, J[q])  # a call per point: the Jacobian is compiled once
+            _named_jacobian_one(points[q], handle, J[q], dim_tag, _no_tape)
         return _OK
 
     return one, batch
@@ -1112,7 +1112,7 @@ def _make_tape_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         if not _finite_rows(points):
             return _NOT_FINITE
         for q in range(points.shape[0]):
-            one(points[q], handle, J[q])  # a call per point: the Jacobian is compiled once
+            _named_jacobian_one(points[q], handle, J[q], dim_tag, tape_views)
         return _OK
 
     return one, batch
