@@ -46,6 +46,7 @@ def _numpy_twin(curve: curves.Curve) -> VectorField:
     f = VectorField(curve, speed=4.0)
     f._fast = None          # velocity() and jacobian() take the numpy path
     f._fast_jac = False
+    f._tv = None            # and every query of a time-varying curve
     return f
 
 

@@ -316,3 +316,71 @@ def test_open_polyline_point_as_far_from_both_ends_gets_the_numpy_paths_first_en
     np.testing.assert_allclose(field.velocity(batch), np.tile(want, (600, 1)), rtol=0.0,
                                atol=VEL_ATOL)
     assert np.linalg.norm(want) > 0.5 * SPEED       # it moves: not the final end's stop
+
+
+# ---------------------------------------------------------------------------------------------
+# the compiled queries of a time-varying named curve (the saddle (5.6), vfnav.field._tv)
+# ---------------------------------------------------------------------------------------------
+
+_TV_RECORD = ("velocity", "distance", "vector", "s", "point", "tangent", "convergent",
+              "traversal", "feedforward", "eta", "G")
+
+
+def _saddle_pair(**kw):
+    from vfnav import curves as _curves
+
+    curve = _curves.named("saddle", w1=0.3, w2=0.5)
+    fast = VectorField(curve, **({"speed": 3.0} | kw))
+    slow = VectorField(curve, **({"speed": 3.0} | kw))
+    slow._tv = None          # the numpy path (the oracle)
+    return curve, fast, slow
+
+
+@pytest.mark.parametrize("t", [0.0, 3.0, 55.5, -8.25])
+def test_time_varying_queries_equal_numpy(t):
+    """evaluate, velocity, jacobian, time_derivative and derivatives of the compiled path
+    against the numpy path, for batches and single points, at several times."""
+    curve, fast, slow = _saddle_pair()
+    assert fast.backend == "compiled" and slow.backend == "numpy"
+    rng = np.random.default_rng(int(abs(t) * 4) + 1)
+    P = curve.point(rng.uniform(0, 2 * np.pi, 40), t) + rng.normal(scale=1.0, size=(40, 3))
+    for pts in (P, P[7], P[:6].reshape(2, 3, 3)):
+        a, b = fast.evaluate(pts, t), slow.evaluate(pts, t)
+        for name in _TV_RECORD:
+            x, y = getattr(a, name), getattr(b, name)
+            assert np.shape(x) == np.shape(y) and np.asarray(x).dtype == np.asarray(y).dtype
+            # The same operations on the same terms: ulps of values of size <= 10 (measured
+            # 0); the same closest parameter (a Newton root of the same iterates).
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=name)
+        for name in ("unique", "choice", "speed_ok"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert np.shape(x) == np.shape(y) and np.asarray(x).dtype == np.asarray(y).dtype
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        np.testing.assert_allclose(fast.velocity(pts, t), b.velocity, rtol=0, atol=1e-12)
+        # Both paths take d(dr/dt)/dt by a central difference of step 1e-5 max(1, |t|), which
+        # multiplies the ulps of dr/dt by up to 5e4: 1e-9 (measured <= 5e-16).
+        np.testing.assert_allclose(fast.jacobian(pts, t), slow.jacobian(pts, t), rtol=0,
+                                   atol=1e-9)
+        dt = slow.time_derivative(pts, t)
+        np.testing.assert_allclose(fast.time_derivative(pts, t), dt, rtol=0, atol=1e-9)
+        _, J, dphi = fast.derivatives(pts, t)
+        np.testing.assert_allclose(J, slow.jacobian(pts, t), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(dphi, dt, rtol=0, atol=1e-9)
+    assert np.abs(slow.time_derivative(P, t)).max() > 1e-3     # the time terms matter here
+
+
+def test_time_varying_queries_refuse_as_the_numpy_path():
+    from vfnav import SpeedAssumptionError
+
+    curve, fast, slow = _saddle_pair(speed=0.2)       # outrun by its curve: strict raises
+    p = curve.point(0.3, 2.0) + 0.1
+    for f in (fast, slow):
+        with pytest.raises(SpeedAssumptionError):
+            f.velocity(p, 2.0)
+        with pytest.raises(ValueError, match="p"):
+            f.evaluate(np.array([0.0, np.nan, 1.0]), 2.0)
+    curve, fast, slow = _saddle_pair(speed=0.2, strict=False)
+    a, b = fast.evaluate(p, 2.0), slow.evaluate(p, 2.0)
+    assert not bool(a.speed_ok) and not bool(b.speed_ok)
+    np.testing.assert_allclose(a.velocity, b.velocity, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.jacobian(p, 2.0), slow.jacobian(p, 2.0), rtol=0, atol=1e-9)

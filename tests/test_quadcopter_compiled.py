@@ -105,7 +105,8 @@ def knot_states():
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", [n for n in sorted(CURVES) if CURVES[n].code is not None])
+@pytest.mark.parametrize("name", [n for n in sorted(CURVES)
+                                  if CURVES[n].code is not None and not CURVES[n].time_varying])
 def test_compiled_formulas_equal_numpy(name):
     from vfnav.curves._kernels import curve_derivatives, pack_named
 
@@ -126,6 +127,35 @@ def test_compiled_formulas_equal_numpy(name):
             scale = max(1.0, float(np.abs(ref[k]).max()))
             np.testing.assert_allclose(out[k], ref[k][i], rtol=0, atol=1e-13 * scale,
                                        err_msg=f"{name} order {k} at s = {si}")
+
+
+@pytest.mark.parametrize("t", [0.0, 3.0, 41.7, -12.5])
+def test_compiled_time_varying_formula_equals_numpy(t):
+    """The saddle (5.6): r and its s-derivatives at the packed time, dr/dt and d2r/dsdt."""
+    from vfnav.curves._kernels import curve_derivatives, pack_named_tv, time_derivatives
+
+    spec = CURVES["saddle"]
+    rng = np.random.default_rng(8)
+    # Parameters off their defaults (a fast rotation and deformation), so that a wrong order
+    # of the values or a t read from the wrong slot shows.
+    values = spec.values({"c1": 4.0, "c2": 6.5, "c3": 2.0, "w1": 0.7, "w2": 1.3, "h0": 3.0})
+    s = np.concatenate([rng.uniform(-1.0, 7.5, 30), [0.0, np.pi / 2, np.pi]])
+    ref = spec.kernels["derivatives"](s, t, values, 3)
+    ref_t = spec.kernels["dr_dt"](s, t, values), spec.kernels["d2r_dsdt"](s, t, values)
+    prm = pack_named_tv(spec.code, values, t)
+    out = np.empty((4, 3))
+    out_t = np.empty((2, 3))
+    for i, si in enumerate(s):
+        curve_derivatives(spec.code, si, prm, 3, out)
+        time_derivatives(spec.code, si, prm, 1, out_t)
+        # The same expressions on the same terms: the last bits of sin/cos at most, on terms
+        # of size <= 27 (c2 w2 ... products stay below 10 here).
+        for k in range(4):
+            np.testing.assert_allclose(out[k], ref[k][i], rtol=0, atol=1e-13 * 30,
+                                       err_msg=f"order {k} at s = {si}")
+        for k in range(2):
+            np.testing.assert_allclose(out_t[k], ref_t[k][i], rtol=0, atol=1e-13 * 30,
+                                       err_msg=f"time row {k} at s = {si}")
 
 
 def test_formula_values_follow_the_defaults_order():
@@ -217,7 +247,8 @@ def _fallbacks():
     yield "local search", knot, {"local_search": True}
     yield "user gain", VectorField(curves.named("knot"), speed=4.0,
                                    gain=gains.custom(lambda D: np.tanh(D))), {}
-    yield "time-varying curve", VectorField(curves.named("saddle"), speed=4.0), {}
+    yield "time-varying curve, local search", VectorField(curves.named("saddle"), speed=4.0), {
+        "local_search": True}
     yield "user curve", VectorField(curves.Parametric(
         lambda s: np.c_[2 * np.cos(s), 2 * np.sin(s), 0.3 * np.sin(2 * s)], (0.0, 2 * np.pi),
         closed=True), speed=4.0), {}
@@ -283,3 +314,139 @@ def test_compiled_step_reports_bad_input_as_the_numpy_path(position, velocity, r
             ctrl(0.0, position, velocity, rotation)
         errors.append(str(info.value))
     assert errors[0] == errors[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# the time-varying saddle (5.6)
+# ---------------------------------------------------------------------------------------------
+
+# The saddle run of quad-saddle.yaml: m = 2.88 kg, v_r = 2.1 m/s, k_f = 1.8, k_v = 1,
+# k_beta = 3.
+SADDLE = {"mass": 2.88, "speed": 2.1, "k_f": 1.8, "k_v": 1.0, "k_beta": 3.0}
+
+
+def numpy_field(field):
+    """The field with its compiled queries of a time-varying curve switched off: the numpy
+    path throughout (the oracle)."""
+    field._tv = None
+    return field
+
+
+def saddle_pair(curve=None, field_kw=None, **kw):
+    """The compiled step, and the numpy controller on a numpy field."""
+    curve = curves.named("saddle") if curve is None else curve
+    fkw = {"speed": SADDLE["speed"], "gain": gains.atan(k_f=SADDLE["k_f"])} | (field_kw or {})
+    args = {"mass": SADDLE["mass"], "k_v": SADDLE["k_v"], "k_beta": SADDLE["k_beta"]} | kw
+    return (Quadcopter(VectorField(curve, **fkw), **args),
+            Quadcopter(numpy_field(VectorField(curve, **fkw)), compiled=False, **args))
+
+
+def saddle_states(curve, n, seed):
+    """States at random times in [-20, 200] s, near the curve at that time (every other one,
+    within ~0.3 m) or anywhere around it, random velocities and attitudes."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        t = float(rng.uniform(-20.0, 200.0))
+        p = curve.point(rng.uniform(0.0, 2 * np.pi), t)
+        p = p + rng.normal(scale=0.3 if i % 2 else 3.0, size=3)
+        out.append((t, p, rng.normal(scale=2.0, size=3), exp_so3(rng.normal(scale=1.5, size=3))))
+    return out
+
+
+def test_saddle_configuration_is_compiled():
+    fast, slow = saddle_pair()
+    assert fast.compiled and fast._kernel.time_varying
+    assert not slow.compiled
+
+
+@pytest.mark.parametrize("curve_kw, field_kw, ckw", [
+    ({}, {}, {}),
+    # Faster motion (w1 = 0.4 rad/s, w2 = 0.9 rad/s): a larger feed-forward and dPhi/dt.
+    ({"w1": 0.4, "w2": 0.9}, {"speed": 6.0}, {"heading": "field", "drag": 0.05}),
+    ({}, {"reverse": True, "gain": gains.rational(0.5)}, {"thrust_max": 40.0,
+                                                         "rate_max": 2.0}),
+])
+def test_saddle_step_equals_numpy_on_random_states(curve_kw, field_kw, ckw):
+    """Every output of the compiled step (the command, the record with its feed-forward and
+    eta) against the numpy path, at times far apart: the same tolerances as the static
+    curves (TOL_DIRECT, TOL_RATE), measured <= 3e-15 and <= 8e-13 on these states."""
+    curve = curves.named("saddle", **curve_kw)
+    fast, slow = saddle_pair(curve, field_kw, **ckw)
+    assert fast.compiled
+    for state in saddle_states(curve, 40, seed=11):
+        assert_same_command(fast(*state), slow(*state))
+
+
+def test_saddle_field_kernel_equals_numpy_derivatives():
+    """The compiled field of a time-varying curve (record, Jacobian, dPhi/dt) against
+    ``VectorField.evaluate`` and ``derivatives_from`` at several times."""
+    from vfnav.curves._kernels import pack_named_tv
+    from vfnav.field import _kernels as fk
+    from vfnav.field._field import _FD_PARAM, _FD_TIME
+
+    curve = curves.named("saddle", w1=0.3, w2=0.6)
+    field = numpy_field(VectorField(curve, speed=5.0, gain=gains.atan(1.2)))
+    code, values = curve.formula
+    rng = np.random.default_rng(5)
+    for t in (0.0, 2.5, 33.0, 170.0):
+        ht = _FD_TIME * max(1.0, abs(t))
+        prms = [pack_named_tv(code, values, x) for x in (t, t + ht, t - ht)]
+        for _ in range(15):
+            p = curve.point(rng.uniform(0, 2 * np.pi), t) + rng.normal(scale=1.0, size=3)
+            rec = field.evaluate(p, t)
+            J_ref, dt_ref = field.derivatives_from(p, t, rec)
+            out = np.empty(fk.TV_SIZE)
+            J = np.empty((3, 3))
+            dphi = np.empty(3)
+            ok = fk.tv_field(p, float(rec.s), code, *prms, 0.0, 2 * np.pi, _FD_PARAM * 2 * np.pi,
+                             ht, 1.0, field.gain.kernel[0], field.gain.kernel[1], 5.0, True,
+                             out, J, dphi)
+            assert ok == bool(rec.speed_ok)
+            # Same operations on the same closest parameter: a few ulps of values of size
+            # <= 10 (the record), 1e-9 on the derivatives: both take d(dr/dt)/dt by a central
+            # difference of step 1e-5 max(1, |t|), which multiplies the ulps of dr/dt by
+            # 1/(2 ht) (up to 5e4).
+            for name, sl in (("velocity", slice(fk.TV_VEL, fk.TV_VEL + 3)),
+                             ("feedforward", slice(fk.TV_FF, fk.TV_FF + 3)),
+                             ("convergent", slice(fk.TV_CONV, fk.TV_CONV + 3)),
+                             ("traversal", slice(fk.TV_TRAV, fk.TV_TRAV + 3)),
+                             ("tangent", slice(fk.TV_TAN, fk.TV_TAN + 3))):
+                np.testing.assert_allclose(out[sl], getattr(rec, name), rtol=0, atol=1e-12,
+                                           err_msg=f"{name} at t = {t}")
+            np.testing.assert_allclose(out[fk.TV_ETA], rec.eta, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-9, err_msg=f"J at t = {t}")
+            np.testing.assert_allclose(dphi, dt_ref, rtol=0, atol=1e-9,
+                                       err_msg=f"dPhi/dt at t = {t}")
+            assert np.abs(dt_ref).max() > 1e-3      # the time derivative is exercised
+
+
+def test_saddle_batch_commands_equal_single_steps():
+    fast, slow = saddle_pair()
+    states = saddle_states(curves.named("saddle"), 12, seed=4)
+    t = 37.0
+    X = np.stack([np.concatenate([p, v, R.ravel()]) for _, p, v, R in states])
+    X[3, 2] = np.nan
+    U, _ = fast.commands(t, X)
+    U_ref, _ = slow.commands(t, X)
+    assert np.all(np.isnan(U[3])) and np.all(np.isnan(U_ref[3]))
+    # Same states, same time: the single-state tolerances (TOL_RATE covers the body rates).
+    np.testing.assert_allclose(U, U_ref, rtol=0, atol=TOL_RATE)
+
+
+def test_saddle_too_slow_field_raises_as_the_numpy_path():
+    """A strict field whose curve outruns it (Assumption 3): both paths raise; with
+    strict=False both give the best-effort field, flagged in speed_ok."""
+    from vfnav import SpeedAssumptionError
+
+    curve = curves.named("saddle", w1=2.0)
+    state = (1.0, curve.point(0.4, 1.0) + 0.1, np.zeros(3), np.eye(3))
+    fast, slow = saddle_pair(curve, {"speed": 0.5})
+    assert fast.compiled
+    for ctrl in (fast, slow):
+        with pytest.raises(SpeedAssumptionError):
+            ctrl(*state)
+    fast, slow = saddle_pair(curve, {"speed": 0.5, "strict": False})
+    a, b = fast(*state), slow(*state)
+    assert not bool(a.field.speed_ok) and not bool(b.field.speed_ok)
+    assert_same_command(a, b)

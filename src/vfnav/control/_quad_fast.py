@@ -29,15 +29,43 @@ from typing import Any
 import numpy as np
 
 from .._jit import njit, run_rows
+from ..curves._base import (
+    _CANDIDATE_RTOL,
+    _DISTANCE_ATOL,
+    _KERNEL_CANDIDATES,
+    _SAGITTA_SAFETY,
+    DEFAULT_UNIQUE_RTOL,
+)
 from ..curves._kernels import (
+    TV_T,
+    _derivatives,
     closest_global,
     closest_near,
     covers,
+    covers_tv,
     formula_address,
+    pack_named_tv,
     search_setup,
+    tv_index,
 )
 from ..curves._library import FORMULA_TAPE
-from ..field._kernels import named_field, static_jacobian, static_parts
+from ..curves._segments import DEFAULT_LEAF_SIZE
+from ..field._field import _FD_PARAM, _FD_TIME
+from ..field._kernels import (
+    TV_CONV,
+    TV_ETA,
+    TV_FF,
+    TV_G,
+    TV_SIZE,
+    TV_TAN,
+    TV_TRAV,
+    TV_VEC,
+    TV_VEL,
+    named_field,
+    static_jacobian,
+    static_parts,
+    tv_field,
+)
 
 __all__ = ["QuadKernel", "quad_kernel", "HEADING_FIXED", "HEADING_FIELD"]
 
@@ -49,14 +77,18 @@ HEADING_FIXED, HEADING_FIELD = 0, 1
 (_F_S0, _F_SPAN, _F_DS, _F_RTOL, _F_ATOL, _F_URTOL, _F_DATOL, _F_WINDOW, _F_SIGN, _F_GAIN,
  _F_SPEED, _F_MASS, _F_KV, _F_KBETA, _F_KD, _F_G, _F_TMAX, _F_PSI, _F_STEP, _F_FREE_FALL,
  _F_DEGENERATE, _F_VERTICAL, _F_TMIN, _F_RMAX) = range(24)
-_F_CURVE = _F_RMAX + 3
+# A time-varying curve's constants: the sagitta safety factor of its candidate tolerance,
+# the steps of the field's central differences in s and (relative) in t.
+_F_SAFETY, _F_HS, _F_HT = _F_RMAX + 3, _F_RMAX + 4, _F_RMAX + 5
+_F_CURVE = _F_RMAX + 6
 # Layout of the int parameters.
-_I_CURVE, _I_GAIN, _I_HEADING, _I_DEPTH, _I_NCAND, _I_SIZE = range(6)
+_I_CURVE, _I_GAIN, _I_HEADING, _I_DEPTH, _I_NCAND, _I_LEAF, _I_STRICT, _I_SIZE = range(8)
 
 # Layout of the output.
 (_O_THRUST, _O_RATES, _O_AD, _O_AR, _O_RR, _O_OMEGA, _O_BETA, _O_PSI, _O_VEL, _O_D, _O_VEC,
- _O_S, _O_POINT, _O_TAN, _O_CONV, _O_TRAV, _O_G, _O_UNIQUE, _O_TSAT, _O_RSAT, _O_SIZE) = (
-    0, 1, 4, 7, 10, 19, 22, 23, 24, 27, 28, 31, 32, 35, 38, 41, 44, 45, 46, 47, 48)
+ _O_S, _O_POINT, _O_TAN, _O_CONV, _O_TRAV, _O_G, _O_UNIQUE, _O_TSAT, _O_RSAT, _O_FF, _O_ETA,
+ _O_SOK, _O_SIZE) = (
+    0, 1, 4, 7, 10, 19, 22, 23, 24, 27, 28, 31, 32, 35, 38, 41, 44, 45, 46, 47, 48, 51, 52, 53)
 
 
 
@@ -82,6 +114,11 @@ class StepLayout:
         The field record's scalars (``unique`` is 1.0 or 0.0).
     thrust_saturated, rates_saturated : int
         1.0 where the thrust or some body rate was clipped to its limits, else 0.0.
+    feedforward : slice
+        The feed-forward ``Phi_T`` of a time-varying curve (not written for a static one).
+    eta, speed_ok : int
+        ``eta`` (3.29) and ``speed_ok`` (1.0 or 0.0) of a time-varying curve (not written for
+        a static one).
     """
 
     thrust: int
@@ -104,6 +141,9 @@ class StepLayout:
     unique: int
     thrust_saturated: int
     rates_saturated: int
+    feedforward: slice
+    eta: int
+    speed_ok: int
 
 
 def _vec(start: int, size: int = 3) -> slice:
@@ -116,7 +156,8 @@ LAYOUT = StepLayout(
     R_r=_vec(_O_RR, 9), omega_r=_vec(_O_OMEGA), beta=_O_BETA, heading=_O_PSI,
     velocity=_vec(_O_VEL), distance=_O_D, vector=_vec(_O_VEC), s=_O_S, point=_vec(_O_POINT),
     tangent=_vec(_O_TAN), convergent=_vec(_O_CONV), traversal=_vec(_O_TRAV), G=_O_G,
-    unique=_O_UNIQUE, thrust_saturated=_O_TSAT, rates_saturated=_O_RSAT)
+    unique=_O_UNIQUE, thrust_saturated=_O_TSAT, rates_saturated=_O_RSAT,
+    feedforward=_vec(_O_FF), eta=_O_ETA, speed_ok=_O_SOK)
 
 _DIM_TAG = (0, 0, 0)
 
@@ -141,8 +182,9 @@ def _field_at(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, t
 
 
 @njit(cache=True)
-def _attitude(v, vel, J, fpar, ihead, z_b, R_r):
-    """a_d (4.3), a_r, the heading and R_r (4.10) into ``R_r``; returns ``(psi, a_d, a_r)``."""
+def _attitude(v, vel, J, dphi, fpar, ihead, z_b, R_r):
+    """a_d (4.3), a_r, the heading and R_r (4.10) into ``R_r``; returns ``(psi, a_d, a_r)``.
+    ``dphi`` is dPhi/dt (zeros for a static curve)."""
     k_v = fpar[_F_KV]
     k_d = fpar[_F_KD]
     m = fpar[_F_MASS]
@@ -153,7 +195,7 @@ def _attitude(v, vel, J, fpar, ihead, z_b, R_r):
         jv = 0.0
         for j in range(3):
             jv += J[i, j] * v[j]
-        a_d[i] = jv + k_v * (vel[i] - v[i]) + 0.0                   # (4.3), dPhi/dt = 0
+        a_d[i] = jv + k_v * (vel[i] - v[i]) + dphi[i]                # (4.3)
         a_r[i] = (a_d[i] + g * (1.0 if i == 2 else 0.0)) - (-k_d * v[i]) / m
     if ihead == HEADING_FIELD:
         if math.hypot(vel[0], vel[1]) < fpar[_F_VERTICAL]:
@@ -239,78 +281,9 @@ def _log_so3(M, out):
 
 
 @njit(cache=True)
-def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
-              node_capsule, grid_f, grid_i, out):
-    """One controller step: thrust (4.11) and body rates (4.18) for ``state``.
-
-    Parameters
-    ----------
-    state : numpy.ndarray, shape (16,)
-        ``t``, position, velocity and the rotation matrix (row-major).
-    fpar, ipar : numpy.ndarray
-        Float and int parameters (:class:`QuadKernel`).
-    s_grid : numpy.ndarray
-        Parameters of the dense polyline's vertices.
-    seg_data, node_box, node_right, node_segments, node_capsule, grid_f, grid_i : ndarray
-        The dense polyline's segment index (:class:`vfnav.curves._segments.SegmentIndex`).
-    out : numpy.ndarray, shape (48,)
-        The command and the field record (layout ``_O_*``).
-
-    Returns
-    -------
-    int
-        0, or 1 (nothing computed) when the state holds a NaN or an infinity.
-    """
-    for i in range(state.shape[0]):
-        if not np.isfinite(state[i]):
-            return 1
-    code = ipar[_I_CURVE]
-    gcode = ipar[_I_GAIN]
-    prm = fpar[_F_CURVE:]
-    s0 = fpar[_F_S0]
-    span = fpar[_F_SPAN]
-    ds = fpar[_F_DS]
-    sign = fpar[_F_SIGN]
-    gparam = fpar[_F_GAIN]
-    speed = fpar[_F_SPEED]
-    m = fpar[_F_MASS]
-    g = fpar[_F_G]
-    k_d = fpar[_F_KD]
-    p = state[1:4]
-    v = state[4:7]
-    R = state[7:16].reshape((3, 3))
-    z_b = np.empty(3)
-    for i in range(3):
-        z_b[i] = R[i, 2]
-    # 1-2. Global closest point, the field and its Jacobian.
-    s, unique = closest_global(p, code, prm, s0, span, ds, s_grid, seg_data, node_box,
-                               node_right, node_segments, node_capsule, ipar[_I_DEPTH],
-                               grid_f, grid_i, _DIM_TAG,
-                               fpar[_F_RTOL], fpar[_F_ATOL], fpar[_F_URTOL], fpar[_F_DATOL],
-                               ipar[_I_NCAND], None)
-    buf = np.empty((3, 3))
-    vec = out[_O_VEC:_O_VEC + 3]
-    tan = np.empty(3)
-    vel = out[_O_VEL:_O_VEL + 3]
-    J = np.empty((3, 3))
-    _field_at(p, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J)
-    if not unique:       # several closest points: no feed-forward (VectorField.jacobian)
-        for i in range(3):
-            for j in range(3):
-                J[i, j] = 0.0
-    out[_O_G] = static_parts(vec, tan, sign, gcode, gparam, speed, out[_O_CONV:_O_CONV + 3],
-                             out[_O_TRAV:_O_TRAV + 3])
-    d2 = 0.0
-    for i in range(3):
-        d2 += vec[i] * vec[i]
-        out[_O_POINT + i] = buf[0, i]
-        out[_O_TAN + i] = sign * tan[i]
-    out[_O_D] = math.sqrt(d2)
-    out[_O_S] = s
-    out[_O_UNIQUE] = 1.0 if unique else 0.0
-    # 3. References and thrust.
-    R_r = np.empty((3, 3))
-    psi, a_d, a_r = _attitude(v, vel, J, fpar, ipar[_I_HEADING], z_b, R_r)
+def _thrust(m, g, k_d, z_b, a_r, v, fpar, out):
+    """The thrust (4.11), clipped to its limits (flag in ``out``), and the acceleration it
+    gives: the motion along which R_r is differentiated. Returns ``(thrust, acc)``."""
     thrust = m * (z_b[0] * a_r[0] + z_b[1] * a_r[1] + z_b[2] * a_r[2])       # (4.11)
     t_min = fpar[_F_TMIN]
     t_max = fpar[_F_TMAX]
@@ -319,27 +292,26 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
     acc = np.empty(3)
     for i in range(3):
         acc[i] = ((thrust / m) * z_b[i] - g * (1.0 if i == 2 else 0.0)) + (-k_d * v[i]) / m
-    # 4. dR_r/dt by a central difference along the predicted motion, on the branch of s*.
-    h = fpar[_F_STEP]
+    return thrust, acc
+
+
+@njit(cache=True)
+def _predicted(p, v, acc, h, side, Pk, Vk):
+    """The predicted state ``p +- h v + h^2/2 a``, ``v +- h a`` (side 0: +, 1: -)."""
     half_h2 = 0.5 * h * h
-    R_pm = np.empty((2, 3, 3))
-    Pk = np.empty(3)
-    Vk = np.empty(3)
-    velk = np.empty(3)
-    veck = np.empty(3)
-    Jk = np.empty((3, 3))
-    for side in range(2):
-        for i in range(3):
-            if side == 0:
-                Pk[i] = (p[i] + h * v[i]) + half_h2 * acc[i]
-                Vk[i] = v[i] + h * acc[i]
-            else:
-                Pk[i] = (p[i] - h * v[i]) + half_h2 * acc[i]
-                Vk[i] = v[i] - h * acc[i]
-        sk = closest_near(Pk, s, code, prm, s0, span, ds, fpar[_F_WINDOW])
-        _field_at(Pk, sk, code, prm, s0, span, sign, gcode, gparam, speed, buf, veck, tan, velk,
-                  Jk)
-        _attitude(Vk, velk, Jk, fpar, ipar[_I_HEADING], z_b, R_pm[side])
+    for i in range(3):
+        if side == 0:
+            Pk[i] = (p[i] + h * v[i]) + half_h2 * acc[i]
+            Vk[i] = v[i] + h * acc[i]
+        else:
+            Pk[i] = (p[i] - h * v[i]) + half_h2 * acc[i]
+            Vk[i] = v[i] - h * acc[i]
+
+
+@njit(cache=True)
+def _rates(R, R_r, R_pm, h, fpar, thrust, psi, a_d, a_r, out):
+    """omega_r (4.15) from the central difference of R_r, the attitude error (4.16) and the
+    body rates (4.18); writes the command into ``out``."""
     # (4.15): omega_r = R^T vee(dR_r/dt R_r^T), dR_r/dt the central difference.
     W = np.empty((3, 3))
     for i in range(3):
@@ -383,7 +355,225 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
             out[_O_RR + 3 * i + j] = R_r[i, j]
     out[_O_BETA] = beta
     out[_O_PSI] = psi
+
+
+@njit(cache=True)
+def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
+              node_capsule, grid_f, grid_i, out):
+    """One controller step: thrust (4.11) and body rates (4.18) for ``state``.
+
+    Parameters
+    ----------
+    state : numpy.ndarray, shape (16,)
+        ``t``, position, velocity and the rotation matrix (row-major).
+    fpar, ipar : numpy.ndarray
+        Float and int parameters (:class:`QuadKernel`).
+    s_grid : numpy.ndarray
+        Parameters of the dense polyline's vertices.
+    seg_data, node_box, node_right, node_segments, node_capsule, grid_f, grid_i : ndarray
+        The dense polyline's segment index (:class:`vfnav.curves._segments.SegmentIndex`).
+    out : numpy.ndarray, shape (53,)
+        The command and the field record (layout ``_O_*``).
+
+    Returns
+    -------
+    int
+        0, or 1 (nothing computed) when the state holds a NaN or an infinity.
+    """
+    for i in range(state.shape[0]):
+        if not np.isfinite(state[i]):
+            return 1
+    code = ipar[_I_CURVE]
+    gcode = ipar[_I_GAIN]
+    prm = fpar[_F_CURVE:]
+    s0 = fpar[_F_S0]
+    span = fpar[_F_SPAN]
+    ds = fpar[_F_DS]
+    sign = fpar[_F_SIGN]
+    gparam = fpar[_F_GAIN]
+    speed = fpar[_F_SPEED]
+    p = state[1:4]
+    v = state[4:7]
+    R = state[7:16].reshape((3, 3))
+    z_b = np.empty(3)
+    for i in range(3):
+        z_b[i] = R[i, 2]
+    # 1-2. Global closest point, the field and its Jacobian.
+    s, unique = closest_global(p, code, prm, s0, span, ds, s_grid, seg_data, node_box,
+                               node_right, node_segments, node_capsule, ipar[_I_DEPTH],
+                               grid_f, grid_i, _DIM_TAG,
+                               fpar[_F_RTOL], fpar[_F_ATOL], fpar[_F_URTOL], fpar[_F_DATOL],
+                               ipar[_I_NCAND], None)
+    buf = np.empty((3, 3))
+    vec = out[_O_VEC:_O_VEC + 3]
+    tan = np.empty(3)
+    vel = out[_O_VEL:_O_VEL + 3]
+    J = np.empty((3, 3))
+    _field_at(p, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J)
+    if not unique:       # several closest points: no feed-forward (VectorField.jacobian)
+        for i in range(3):
+            for j in range(3):
+                J[i, j] = 0.0
+    out[_O_G] = static_parts(vec, tan, sign, gcode, gparam, speed, out[_O_CONV:_O_CONV + 3],
+                             out[_O_TRAV:_O_TRAV + 3])
+    d2 = 0.0
+    for i in range(3):
+        d2 += vec[i] * vec[i]
+        out[_O_POINT + i] = buf[0, i]
+        out[_O_TAN + i] = sign * tan[i]
+    out[_O_D] = math.sqrt(d2)
+    out[_O_S] = s
+    out[_O_UNIQUE] = 1.0 if unique else 0.0
+    # 3. References and thrust.
+    zero = np.zeros(3)      # dPhi/dt of a static curve
+    R_r = np.empty((3, 3))
+    psi, a_d, a_r = _attitude(v, vel, J, zero, fpar, ipar[_I_HEADING], z_b, R_r)
+    thrust, acc = _thrust(fpar[_F_MASS], fpar[_F_G], fpar[_F_KD], z_b, a_r, v, fpar, out)
+    # 4. dR_r/dt by a central difference along the predicted motion, on the branch of s*.
+    h = fpar[_F_STEP]
+    R_pm = np.empty((2, 3, 3))
+    Pk = np.empty(3)
+    Vk = np.empty(3)
+    velk = np.empty(3)
+    veck = np.empty(3)
+    Jk = np.empty((3, 3))
+    for side in range(2):
+        _predicted(p, v, acc, h, side, Pk, Vk)
+        sk = closest_near(Pk, s, code, prm, s0, span, ds, fpar[_F_WINDOW])
+        _field_at(Pk, sk, code, prm, s0, span, sign, gcode, gparam, speed, buf, veck, tan, velk,
+                  Jk)
+        _attitude(Vk, velk, Jk, zero, fpar, ipar[_I_HEADING], z_b, R_pm[side])
+    _rates(R, R_r, R_pm, h, fpar, thrust, psi, a_d, a_r, out)
     return 0
+
+
+@njit(cache=True)
+def _at_time(prm, t):
+    """A copy of the packed parameters of a time-varying formula at time ``t``."""
+    out = prm.copy()
+    out[TV_T] = t
+    return out
+
+
+@njit(cache=True)
+def _tv_field_at(q, s, t, fpar, ipar, rec, J, dphi):
+    """:func:`vfnav.field._kernels.tv_field` at time ``t`` with its Jacobian and dPhi/dt;
+    returns ``speed_ok``."""
+    prm = fpar[_F_CURVE:]
+    ht = fpar[_F_HT] * max(1.0, abs(t))
+    return tv_field(q, s, ipar[_I_CURVE], _at_time(prm, t), _at_time(prm, t + ht),
+                    _at_time(prm, t - ht), fpar[_F_S0], fpar[_F_SPAN], fpar[_F_HS], ht,
+                    fpar[_F_SIGN], ipar[_I_GAIN], fpar[_F_GAIN], fpar[_F_SPEED], True, rec, J,
+                    dphi)
+
+
+@njit(cache=True)
+def quad_step_tv(state, fpar, ipar, s_grid, index, out):
+    """:func:`quad_step` for a closed time-varying named curve (:func:`tv_index`'s ``index``
+    at the state's time): the field with its feed-forward (3.26)-(3.30), dPhi/dt in a_d (4.3),
+    the predicted states at ``t +- h`` on their own times.
+
+    Returns
+    -------
+    int
+        0; 1 when the state holds a NaN or an infinity; 2 for a strict field where
+        ``||Phi_T|| >= v_r`` (the numpy path raises its error).
+    """
+    for i in range(state.shape[0]):
+        if not np.isfinite(state[i]):
+            return 1
+    seg_data, node_box, node_right, node_segments, node_capsule, depth, sagitta = index
+    code = ipar[_I_CURVE]
+    t = state[0]
+    prm = _at_time(fpar[_F_CURVE:], t)
+    s0 = fpar[_F_S0]
+    span = fpar[_F_SPAN]
+    ds = fpar[_F_DS]
+    strict = ipar[_I_STRICT] != 0
+    p = state[1:4]
+    v = state[4:7]
+    R = state[7:16].reshape((3, 3))
+    z_b = np.empty(3)
+    for i in range(3):
+        z_b[i] = R[i, 2]
+    # 1-2. Global closest point at t (Curve._candidate_atol of the chord error at t), the
+    # field, its Jacobian and dPhi/dt.
+    atol = 2.0 * fpar[_F_SAFETY] * sagitta + fpar[_F_DATOL]
+    no_grid_f = np.empty(0)
+    no_grid_i = np.empty(0, dtype=np.int64)
+    s, unique = closest_global(p, code, prm, s0, span, ds, s_grid, seg_data, node_box,
+                               node_right, node_segments, node_capsule, depth,
+                               no_grid_f, no_grid_i, _DIM_TAG,
+                               fpar[_F_RTOL], atol, fpar[_F_URTOL], fpar[_F_DATOL],
+                               ipar[_I_NCAND], None)
+    rec = np.empty(TV_SIZE)
+    J = np.empty((3, 3))
+    dphi = np.empty(3)
+    ok = _tv_field_at(p, s, t, fpar, ipar, rec, J, dphi)
+    if strict and not ok:
+        return 2
+    if not unique:       # several closest points: no derivatives (VectorField._derivs)
+        for i in range(3):
+            dphi[i] = 0.0
+            for j in range(3):
+                J[i, j] = 0.0
+    d2 = 0.0
+    for i in range(3):
+        vv = rec[TV_VEC + i]
+        d2 += vv * vv
+        out[_O_VEC + i] = vv
+        out[_O_VEL + i] = rec[TV_VEL + i]
+        out[_O_TAN + i] = rec[TV_TAN + i]
+        out[_O_CONV + i] = rec[TV_CONV + i]
+        out[_O_TRAV + i] = rec[TV_TRAV + i]
+        out[_O_FF + i] = rec[TV_FF + i]
+    buf = np.empty((1, 3))
+    _derivatives(code, s, prm, None, np.int64(0), buf)     # the closest point r(s*)
+    for i in range(3):
+        out[_O_POINT + i] = buf[0, i]
+    out[_O_D] = math.sqrt(d2)
+    out[_O_S] = s
+    out[_O_G] = rec[TV_G]
+    out[_O_ETA] = rec[TV_ETA]
+    out[_O_SOK] = 1.0 if ok else 0.0
+    out[_O_UNIQUE] = 1.0 if unique else 0.0
+    vel = out[_O_VEL:_O_VEL + 3]
+    # 3. References and thrust.
+    R_r = np.empty((3, 3))
+    psi, a_d, a_r = _attitude(v, vel, J, dphi, fpar, ipar[_I_HEADING], z_b, R_r)
+    thrust, acc = _thrust(fpar[_F_MASS], fpar[_F_G], fpar[_F_KD], z_b, a_r, v, fpar, out)
+    # 4. dR_r/dt along the predicted motion, each predicted state at its own time.
+    h = fpar[_F_STEP]
+    R_pm = np.empty((2, 3, 3))
+    Pk = np.empty(3)
+    Vk = np.empty(3)
+    Jk = np.empty((3, 3))
+    dphik = np.empty(3)
+    reck = np.empty(TV_SIZE)
+    for side in range(2):
+        tk = t + h if side == 0 else t - h
+        _predicted(p, v, acc, h, side, Pk, Vk)
+        sk = closest_near(Pk, s, code, _at_time(fpar[_F_CURVE:], tk), s0, span, ds,
+                          fpar[_F_WINDOW])
+        okk = _tv_field_at(Pk, sk, tk, fpar, ipar, reck, Jk, dphik)
+        if strict and not okk:
+            return 2
+        _attitude(Vk, reck[TV_VEL:TV_VEL + 3], Jk, dphik, fpar, ipar[_I_HEADING], z_b,
+                  R_pm[side])
+    _rates(R, R_r, R_pm, h, fpar, thrust, psi, a_d, a_r, out)
+    return 0
+
+
+@njit(cache=True)
+def quad_steps_tv(states, fpar, ipar, s_grid, out, status):
+    """:func:`quad_step_tv` for each row of ``states`` (K, 16), all at the time of the first
+    row: the index of the curve at that time is built once."""
+    if states.shape[0] == 0:
+        return
+    prm = _at_time(fpar[_F_CURVE:], states[0, 0])
+    index = tv_index(ipar[_I_CURVE], prm, s_grid, fpar[_F_SPAN], ipar[_I_LEAF])
+    for k in range(states.shape[0]):
+        status[k] = quad_step_tv(states[k], fpar, ipar, s_grid, index, out[k])
 
 
 @njit(cache=True, nogil=True)
@@ -417,10 +607,25 @@ class QuadKernel:
     def __init__(self, ctrl: Any, heading_mode: int, psi: float, constants: dict) -> None:
         field = ctrl.field
         curve = field.curve
-        setup = search_setup(curve)
-        values, index = setup.values, setup.index
+        #: Whether the curve is time-varying (:func:`quad_step_tv`, its index built per time).
+        self.time_varying = covers_tv(curve)
+        if self.time_varying:
+            code, values = curve.formula
+            values = pack_named_tv(code, values)
+            s_grid = np.ascontiguousarray(curve.parameter_grid(curve.samples), dtype=np.float64)
+            s0, s1 = curve.interval
+            # Curve.closest's constants (the candidate atol follows the chord error at t).
+            floats = np.array([s0, s1 - s0, curve.grid_step(len(s_grid)), _CANDIDATE_RTOL,
+                               np.nan, DEFAULT_UNIQUE_RTOL,
+                               _DISTANCE_ATOL * max(1.0, curve.extent)])
+            n_candidates, depth = _KERNEL_CANDIDATES, 0
+        else:
+            setup = search_setup(curve)
+            values, index = setup.values, setup.index
+            floats, code, n_candidates, depth = (setup.floats(), setup.code,
+                                                 setup.n_candidates, index.depth)
         fpar = np.zeros(_F_CURVE + len(values))
-        fpar[_F_S0:_F_DATOL + 1] = setup.floats()
+        fpar[_F_S0:_F_DATOL + 1] = floats
         fpar[_F_WINDOW] = 2.0 * curve.grid_step(curve.samples)   # closest_near's default
         fpar[_F_SIGN] = -1.0 if field.reverse else 1.0
         fpar[_F_GAIN] = field.gain.kernel[1]
@@ -438,13 +643,18 @@ class QuadKernel:
         fpar[_F_FREE_FALL] = constants["free_fall"]
         fpar[_F_DEGENERATE] = constants["degenerate"]
         fpar[_F_VERTICAL] = constants["vertical"]
+        fpar[_F_SAFETY] = _SAGITTA_SAFETY
+        fpar[_F_HS] = _FD_PARAM * float(curve.interval[1] - curve.interval[0])
+        fpar[_F_HT] = _FD_TIME
         fpar[_F_CURVE:] = values
         ipar = np.zeros(_I_SIZE, dtype=np.int64)
-        ipar[_I_CURVE] = setup.code
+        ipar[_I_CURVE] = code
         ipar[_I_GAIN] = field.gain.kernel[0]
         ipar[_I_HEADING] = heading_mode
-        ipar[_I_DEPTH] = index.depth
-        ipar[_I_NCAND] = setup.n_candidates
+        ipar[_I_DEPTH] = depth
+        ipar[_I_NCAND] = n_candidates
+        ipar[_I_LEAF] = DEFAULT_LEAF_SIZE
+        ipar[_I_STRICT] = 1 if field.strict else 0
         self.fpar, self.ipar = fpar, ipar
         #: Read-only constant parts of the field record of a static curve.
         self.constants = {"feedforward": np.zeros(3), "eta": np.array(field.speed),
@@ -452,9 +662,11 @@ class QuadKernel:
                           "false": np.array(False)}
         for a in self.constants.values():
             a.flags.writeable = False
-        self.arrays = (setup.s_grid, index.seg_data,
-                       index.node_box, index.node_right, index.node_segments, index.node_capsule,
-                       index.grid_f, index.grid_i)
+        if self.time_varying:
+            self.arrays = (s_grid,)
+        else:
+            self.arrays = (setup.s_grid, index.seg_data, index.node_box, index.node_right,
+                           index.node_segments, index.node_capsule, index.grid_f, index.grid_i)
 
     #: Where each output lies in the array that :meth:`step` returns.
     layout = LAYOUT
@@ -464,7 +676,7 @@ class QuadKernel:
         (:func:`vfnav.curves._kernels.pack_named`), not the one it was packed in."""
         self.__dict__.update(state)
         code = int(self.ipar[_I_CURVE])
-        if 0 <= code < FORMULA_TAPE:
+        if 0 <= code < FORMULA_TAPE or self.time_varying:
             self.fpar = self.fpar.copy()
             self.fpar[_F_CURVE] = float(formula_address(code))
 
@@ -492,6 +704,10 @@ class QuadKernel:
         state[4:7] = v
         state[7:16] = R.reshape(9)
         out = np.empty(_O_SIZE)
+        if self.time_varying:
+            status = np.empty(1, dtype=np.int64)
+            quad_steps_tv(state[None], self.fpar, self.ipar, self.arrays[0], out[None], status)
+            return None if status[0] else out
         if quad_step(state, self.fpar, self.ipar, *self.arrays, out):
             return None
         return out
@@ -521,6 +737,9 @@ class QuadKernel:
         out = np.empty((K, _O_SIZE))
         status = np.empty(K, dtype=np.int64)
         fpar, ipar, arrays = self.fpar, self.ipar, self.arrays
+        if self.time_varying:    # one index at t for every row, on this thread
+            quad_steps_tv(states, fpar, ipar, arrays[0], out, status)
+            return out, status != 0
 
         def block(r0: int, r1: int) -> int:
             quad_steps(states[r0:r1], fpar, ipar, *arrays, out[r0:r1], status[r0:r1])
@@ -561,7 +780,9 @@ def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     if type(field) is not VectorField or ctrl.guidance.local_search or ctrl._k_d is None:
         return None
     curve = field.curve
-    if not covers(curve) or curve.dim != 3:
+    if not (covers(curve) or covers_tv(curve)) or curve.dim != 3:
+        return None
+    if curve.time_varying and field._singular_tree is not None:
         return None
     if not isinstance(field.gain, Gain) or field.gain.kernel is None:
         return None

@@ -451,12 +451,17 @@ class Quadcopter:
         # query's minimizer) are shared read-only arrays; the rest are views of the output.
         c = self._kernel.constants
         L = self._kernel.layout
+        if self._kernel.time_varying:
+            ff, eta = o[L.feedforward], o[..., L.eta]
+            speed_ok = c["true"] if o[L.speed_ok] != 0.0 else c["false"]
+        else:
+            ff, eta, speed_ok = c["feedforward"], c["eta"], c["true"]
         rec = FieldRecord(
             velocity=o[L.velocity], distance=o[..., L.distance], vector=o[L.vector],
             s=o[..., L.s], point=o[L.point], tangent=o[L.tangent], convergent=o[L.convergent],
-            traversal=o[L.traversal], feedforward=c["feedforward"], eta=c["eta"],
+            traversal=o[L.traversal], feedforward=ff, eta=eta,
             G=o[..., L.G], unique=c["true"] if o[L.unique] != 0.0 else c["false"],
-            choice=c["choice"], speed_ok=c["true"])
+            choice=c["choice"], speed_ok=speed_ok)
         return QuadcopterCommand(
             thrust=float(o[L.thrust]), body_rates=o[L.body_rates], a_d=o[L.a_d], a_r=o[L.a_r],
             R_r=o[L.R_r].reshape(3, 3), omega_r=o[L.omega_r], beta=float(o[L.beta]),

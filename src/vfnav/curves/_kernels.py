@@ -57,6 +57,7 @@ from ._library import (
     FORMULA_KNOT,
     FORMULA_LEMNISCATE,
     FORMULA_RIPPLE,
+    FORMULA_SADDLE,
     FORMULA_TAPE,
     FORMULA_TREFOIL,
     circle_columns,
@@ -71,6 +72,8 @@ from ._library import (
     lemniscate_columns,
     ripple_basis,
     ripple_columns,
+    saddle_columns,
+    saddle_time_columns,
     trefoil_columns,
 )
 from ._named import NamedCurve
@@ -79,7 +82,8 @@ from ._spline import Spline
 from ._user_kernels import FORMULA_CALLABLE, FORMULA_SPLINE, NotCompiledError, user_derivatives
 
 __all__ = ["curve_derivatives", "closest_global", "closest_near", "wrap_closed", "MAX_CURVE_CODE",
-           "pack_tape", "pack_named", "formula_address", "tape_views", "compiled_formula"]
+           "pack_tape", "pack_named", "formula_address", "tape_views", "compiled_formula",
+           "pack_named_tv", "time_derivatives", "tv_index", "covers_tv", "TV_T"]
 
 #: Codes ``0 .. MAX_CURVE_CODE`` have a compiled formula (``FORMULA_TAPE`` any formula
 #: curve's tape; after it, :mod:`vfnav.curves._user_kernels`' spline and user callable).
@@ -101,6 +105,8 @@ _eight_columns = njit(cache=True)(eight_columns)
 _esp_columns = njit(cache=True)(esp_columns)
 _trefoil_columns = njit(cache=True)(trefoil_columns)
 _lemniscate_columns = njit(cache=True)(lemniscate_columns)
+_saddle_columns = njit(cache=True)(saddle_columns)
+_saddle_time_columns = njit(cache=True)(saddle_time_columns)
 
 
 @njit(cache=True)
@@ -223,10 +229,28 @@ def _lemniscate_formula(s, prm, n_prm, order, out, dim):
           carray(out, (order + 1, dim)))
 
 
+# A time-varying formula reads t from its packed parameters (:func:`pack_named_tv`): the
+# callback signature and every kernel that passes ``prm`` through stay those of the static
+# formulas, and a caller evaluates at another time by packing another t.
+#: Slots of :func:`pack_named_tv`: the time and the first parameter value (slot 0 is the
+#: formula's address, as in :func:`pack_named`).
+TV_T, TV_VALUES = 1, 2
+
+
+def _saddle_formula(s, prm, n_prm, order, out, dim):
+    a = carray(prm, (n_prm,))
+    t = a[TV_T]
+    p = a[TV_VALUES:]
+    _fill(_saddle_columns, _cos_sin_2(s, t, p), order, t, p, carray(out, (order + 1, dim)))
+
+
 _FORMULAS = {FORMULA_KNOT: _knot_formula, FORMULA_CIRCLE: _circle_formula,
              FORMULA_ELLIPSE: _ellipse_formula, FORMULA_RIPPLE: _ripple_formula,
              FORMULA_EIGHT: _eight_formula, FORMULA_ESPCOPTER: _esp_formula,
-             FORMULA_TREFOIL: _trefoil_formula, FORMULA_LEMNISCATE: _lemniscate_formula}
+             FORMULA_TREFOIL: _trefoil_formula, FORMULA_LEMNISCATE: _lemniscate_formula,
+             FORMULA_SADDLE: _saddle_formula}
+#: The time-varying formulas (parameters :func:`pack_named_tv`; :func:`time_derivatives`).
+_TV_FORMULAS = frozenset({FORMULA_SADDLE})
 _CALLBACKS: dict[int, Any] = {}
 _CALLBACKS_LOCK = threading.Lock()
 
@@ -245,6 +269,14 @@ def pack_named(code: int, values: Any) -> np.ndarray:
     """The parameter array of a named formula for the kernels: its callback's address
     (:func:`formula_address`, an integer below 2^53, exact in a float64), then its values."""
     return np.concatenate([[float(formula_address(code))],
+                           np.asarray(values, dtype=np.float64)])
+
+
+def pack_named_tv(code: int, values: Any, t: float = 0.0) -> np.ndarray:
+    """The parameter array of a time-varying named formula: its callback's address, the time
+    ``t`` (slot :data:`TV_T`; a kernel evaluates at another time on a copy with another
+    ``t``), then its values."""
+    return np.concatenate([[float(formula_address(code)), float(t)],
                            np.asarray(values, dtype=np.float64)])
 
 
@@ -274,7 +306,7 @@ def _call_formula(typingctx: Any, address: Any, s: Any, prm: Any, order: Any, ou
 def _named_derivatives(code, s, prm, order, out):
     """:func:`curve_derivatives` of the named formulas (every code but ``FORMULA_TAPE``),
     through the callback whose address :func:`pack_named` put first in ``prm``."""
-    if not 0 <= code < FORMULA_TAPE or prm.shape[0] == 0:
+    if not (0 <= code < FORMULA_TAPE or code == FORMULA_SADDLE) or prm.shape[0] == 0:
         out[:order + 1] = math.nan  # a tape without its views: NaN, never another formula
         return
     dim = out.shape[1]
@@ -286,6 +318,61 @@ def _named_derivatives(code, s, prm, order, out):
     for k in range(order + 1):
         for a in range(dim):
             out[k, a] = rows[k, a]
+
+
+@njit(cache=True)
+def time_derivatives(code, s, prm, order, out):
+    """``dr/dt`` (row 0) and, for ``order`` 1, ``d2r/dsdt`` (row 1) at ``s`` of a time-varying
+    named formula packed by :func:`pack_named_tv`, at its packed time.
+
+    Called directly, not through a callback: only the time-varying kernels compile it (passed
+    to ``_fill``, as the callbacks do, numba refused to cache the function).
+    """
+    t = prm[TV_T]
+    p = prm[TV_VALUES:]
+    if code == FORMULA_SADDLE:
+        b = _cos_sin_2(s, t, p)
+        for k in range(order + 1):
+            col = _saddle_time_columns(k, b, t, p)
+            for i in range(3):
+                out[k, i] = col[i]
+    else:
+        out[:order + 1] = math.nan
+
+
+@njit(cache=True)
+def tv_index(code, prm, s_grid, span, leaf_size):
+    """The dense polyline of a closed time-varying named curve at its packed time and its
+    segment index: ``Curve._build_index`` (samples at ``s_grid``, the chord error from the
+    chord midpoints, the tree of :func:`vfnav.curves._segments._build_kernel`, no grid).
+
+    Returns
+    -------
+    tuple
+        ``(seg_data, node_box, node_right, node_segments, node_capsule, depth, sagitta)``.
+    """
+    n = s_grid.shape[0]
+    buf = np.empty((1, 3))
+    pts = np.empty((n, 3))
+    for i in range(n):
+        _named_derivatives(code, s_grid[i], prm, np.int64(0), buf)
+        for a in range(3):
+            pts[i, a] = buf[0, a]
+    s0 = s_grid[0]
+    sagitta = 0.0
+    for i in range(n):
+        j = i + 1 if i + 1 < n else 0
+        s_next = s_grid[i + 1] if i + 1 < n else s_grid[0] + span
+        _named_derivatives(code, wrap_closed(0.5 * (s_grid[i] + s_next), s0, span), prm,
+                           np.int64(0), buf)
+        e2 = 0.0
+        for a in range(3):
+            e = buf[0, a] - 0.5 * (pts[i, a] + pts[j, a])
+            e2 += e * e
+        sagitta = max(sagitta, math.sqrt(e2))
+    node_box, node_right, node_segments, depth, seg_data, node_capsule = \
+        _segments._build_kernel(pts, True, leaf_size)
+    return seg_data, node_box, node_right, node_segments, node_capsule, depth, sagitta
 
 
 @njit(cache=True)
@@ -681,7 +768,7 @@ def compiled_formula(curve: Any) -> tuple[int, np.ndarray] | None:
     """
     if isinstance(curve, NamedCurve):
         formula = curve.formula
-        if formula is None:
+        if formula is None or curve.time_varying:   # time-varying: pack_named_tv
             return None
         return int(formula[0]), pack_named(int(formula[0]), formula[1])
     if isinstance(curve, Expression):
@@ -707,6 +794,15 @@ def covers(curve: Any, tape: bool = False) -> bool:
         return False
     formula = compiled_formula(curve)
     return formula is not None and 0 <= formula[0] <= MAX_CURVE_CODE
+
+
+def covers_tv(curve: Any) -> bool:
+    """Whether the time-varying kernels (:func:`tv_index`, :func:`time_derivatives`) cover
+    ``curve``: a closed time-varying named curve whose formula is compiled (the saddle)."""
+    if not isinstance(curve, NamedCurve) or not curve.time_varying or not curve.closed:
+        return False
+    formula = curve.formula
+    return formula is not None and formula[0] in _TV_FORMULAS
 
 
 def search_setup(curve: Any) -> SearchSetup:

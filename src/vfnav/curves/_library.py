@@ -19,6 +19,7 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
+from numba.extending import register_jitable
 
 from .._validation import as_count, as_finite_array, as_finite_scalar, as_positive, expected
 
@@ -35,6 +36,9 @@ _TWO_PI = 2.0 * np.pi
 #: (:func:`vfnav.curves._kernels.pack_tape`).
 (FORMULA_CIRCLE, FORMULA_ELLIPSE, FORMULA_KNOT, FORMULA_RIPPLE, FORMULA_EIGHT,
  FORMULA_ESPCOPTER, FORMULA_TREFOIL, FORMULA_LEMNISCATE, FORMULA_TAPE) = range(9)
+#: The time-varying saddle (5.6): its compiled formula reads ``t`` from its packed parameters
+#: (:func:`vfnav.curves._kernels.pack_named_tv`); after the user kernels' codes 9 and 10.
+FORMULA_SADDLE = 11
 
 
 # ---------------------------------------------------------------------------- the spec
@@ -429,18 +433,21 @@ def eight_columns(order, b, t, p):
 # With cos^2 s = (1 + cos 2s)/2:  q3' = -C sin 2s, q3'' = -2C cos 2s, q3''' = 4C sin 2s.
 # dr/dt = w1 R_z'(w1 t) q + R_z q_t, with R_z' = dR_z/dtheta and q_t = [0, 0, C'(t) cos^2 s],
 # C' = -c3 w2 sin(w2 t); d2r/dsdt = w1 R_z' q_s + R_z q_st, q_st = [0, 0, -C' sin 2s].
+@register_jitable
 def _rot_z(theta: float, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """First two components of ``R_z(theta) [x, y, .]``."""
     c, sn = np.cos(theta), np.sin(theta)
     return c * x - sn * y, sn * x + c * y
 
 
+@register_jitable
 def _rot_z_prime(theta: float, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """First two components of ``dR_z/dtheta [x, y, .]`` (its third row is zero)."""
     c, sn = np.cos(theta), np.sin(theta)
     return -sn * x - c * y, c * x - sn * y
 
 
+@register_jitable
 def _saddle_q_columns(order, b, t, p):
     """``d^order q / ds^order`` of the unrotated saddle from ``cos s, sin s, cos 2s, sin 2s``."""
     c1, c2 = p[0], p[1]
@@ -455,29 +462,30 @@ def _saddle_q_columns(order, b, t, p):
     return c1 * sn, -c2 * cs, 4 * C * s2s
 
 
-def _saddle_q(s, t, p, order):
-    """``d^order q / ds^order`` of the unrotated saddle, as three columns."""
-    return _saddle_q_columns(order, cos_sin_2(s, t, p), t, p)
-
-
-def _saddle_columns(order, b, t, p):
+def saddle_columns(order, b, t, p):
+    """Columns of ``d^order r / ds^order`` of the saddle (5.6); ``p = (c1, c2, c3, w1, w2, h0)``."""
     x, y, z = _saddle_q_columns(order, b, t, p)
     xr, yr = _rot_z(p[3] * t, x, y)
     return xr, yr, z
 
 
-def _saddle_dr_dt(s, t, p):
-    x, y, _ = _saddle_q(s, t, p, 0)
+def saddle_time_columns(order, b, t, p):
+    """Columns of ``dr/dt`` (``order`` 0) or ``d2r/dsdt`` (``order`` 1) of the saddle (5.6)
+    from the basis ``cos s, sin s, cos 2s, sin 2s``."""
+    x, y, _ = _saddle_q_columns(order, b, t, p)
     xr, yr = _rot_z_prime(p[3] * t, x, y)
     dC = -p[2] * p[4] * np.sin(p[4] * t)
-    return _stack(p[3] * xr, p[3] * yr, dC * np.cos(s) ** 2, like=s)
+    if order == 0:
+        return p[3] * xr, p[3] * yr, dC * b[0] ** 2
+    return p[3] * xr, p[3] * yr, -dC * b[3]
+
+
+def _saddle_dr_dt(s, t, p):
+    return _stack(*saddle_time_columns(0, cos_sin_2(s, t, p), t, p), like=s)
 
 
 def _saddle_d2r_dsdt(s, t, p):
-    x, y, _ = _saddle_q(s, t, p, 1)
-    xr, yr = _rot_z_prime(p[3] * t, x, y)
-    dC = -p[2] * p[4] * np.sin(p[4] * t)
-    return _stack(p[3] * xr, p[3] * yr, -dC * np.sin(2 * s), like=s)
+    return _stack(*saddle_time_columns(1, cos_sin_2(s, t, p), t, p), like=s)
 
 
 # -------------------------------------------------------------------- espcopter (5.7)
@@ -585,8 +593,8 @@ CURVES: dict[str, CurveSpec] = {
             "saddle",
             "Rotating saddle R_z(w1 t)[c1 cos s, c2 sin s, h0 + c3 cos(w2 t) cos^2 s] (5.6)",
             3, {"c1": 5.0, "c2": 5.0, "c3": 3.5, "w1": 0.05, "w2": 0.025, "h0": 7.0},
-            cos_sin_2, _saddle_columns,
-            dr_dt=_saddle_dr_dt, d2r_dsdt=_saddle_d2r_dsdt,
+            cos_sin_2, saddle_columns,
+            dr_dt=_saddle_dr_dt, d2r_dsdt=_saddle_d2r_dsdt, code=FORMULA_SADDLE,
         ),
         _make(
             "espcopter",

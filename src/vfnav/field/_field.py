@@ -23,7 +23,8 @@ from ..curves import ClosestPoint, Curve, Expression, NamedCurve, Polyline
 from ..curves._base import _row_norm
 from ..curves._user_kernels import NotCompiledError
 from ._fast import fast_kernel, jacobian_kernels, record_kernel, record_size
-from ._kernels import FOCAL_RTOL
+from ._kernels import FOCAL_RTOL, TV_CONV, TV_ETA, TV_FF, TV_G, TV_TAN, TV_TRAV, TV_VEC, TV_VEL
+from ._tv import tv_kernel
 from .gains import Gain, SingularAwareGain, atan
 
 __all__ = ["VectorField", "FieldRecord", "SpeedAssumptionError"]
@@ -337,6 +338,10 @@ class VectorField:
         # made by the first evaluate() call; False where there is none.
         self._fast_rec: tuple | bool | None = None
         self._r_c: float | None = None
+        # The compiled queries of a closed time-varying named curve (the saddle), for this
+        # class itself (subclasses override the queries).
+        self._tv = tv_kernel(self) if (curve.time_varying and type(self) is VectorField) \
+            else None
 
     def __getstate__(self) -> dict[str, Any]:
         """The state to copy or pickle, without the one-point call: its handle holds the
@@ -380,7 +385,7 @@ class VectorField:
         are compiled on the first :meth:`velocity` call; when numba cannot compile them the
         backend becomes ``"numpy"`` then (with a
         :class:`~vfnav.curves.NotCompiledWarning`)."""
-        return "numpy" if self._fast is None else "compiled"
+        return "numpy" if self._fast is None and self._tv is None else "compiled"
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, p: Any, t: float = 0.0, previous: Any = None) -> FieldRecord:
@@ -407,6 +412,10 @@ class VectorField:
         formula curve with a built-in gain, without ``previous``, takes one compiled kernel
         (made on the first such call) whose buffer the record's arrays view.
         """
+        if self._tv is not None and previous is None:
+            got = self._tv_query(p, t, False)
+            if got is not None:
+                return got
         rec = self._fast_rec
         if rec is None and self._fast is not None and previous is None and (
                 p.__class__ is np.ndarray and p.shape == self._fast.shape):
@@ -436,6 +445,50 @@ class VectorField:
                 raise expected("previous", f"broadcast to the shape of `p` {p.shape}",
                                prev.shape) from exc
         return self._evaluate(p, t, prev)
+
+    def _tv_query(self, p: Any, t: Any, want_d: bool, part: str = "record",
+                  record: FieldRecord | None = None) -> Any:
+        """A query of the compiled path of a time-varying named curve
+        (:mod:`vfnav.field._tv`): ``part`` ``"record"`` (the record, with ``want_d`` also J
+        and dPhi/dt), ``"velocity"``, ``"jacobian"`` or ``"time_derivative"``. None where it
+        refuses the input (a point not finite, a strict field outrun by its curve): the numpy
+        path then reports it. With ``record``, on its closest parameters (no search)."""
+        p = as_points(p, self.dim, "p")
+        t = as_finite_scalar(t, "t")
+        lead = p.shape[:-1]
+        s = unique = None
+        if record is not None:
+            s = np.reshape(record.s, -1).astype(np.float64)
+            unique = np.reshape(record.unique, -1)
+            if not (np.all(np.isfinite(s)) and s.shape[0] == math.prod(lead)):
+                return None
+        got = self._tv.query(np.ascontiguousarray(p.reshape(-1, 3)), float(t), want_d, s,
+                             unique)
+        if got is None:
+            return None
+        rec, extra, point, J, dphi = got
+        v3 = lead + (3,)
+        if part == "velocity":
+            return rec[:, TV_VEL:TV_VEL + 3].reshape(v3)
+        if part == "jacobian":
+            return J.reshape(lead + (3, 3))
+        if part == "time_derivative":
+            return dphi.reshape(v3)
+        if part == "derivatives":
+            return J.reshape(lead + (3, 3)), dphi.reshape(v3)
+        record = FieldRecord(
+            velocity=rec[:, TV_VEL:TV_VEL + 3].reshape(v3),
+            distance=extra[:, 1].reshape(lead), vector=rec[:, TV_VEC:TV_VEC + 3].reshape(v3),
+            s=extra[:, 0].reshape(lead), point=point.reshape(v3),
+            tangent=rec[:, TV_TAN:TV_TAN + 3].reshape(v3),
+            convergent=rec[:, TV_CONV:TV_CONV + 3].reshape(v3),
+            traversal=rec[:, TV_TRAV:TV_TRAV + 3].reshape(v3),
+            feedforward=rec[:, TV_FF:TV_FF + 3].reshape(v3), eta=rec[:, TV_ETA].reshape(lead),
+            G=rec[:, TV_G].reshape(lead), unique=(extra[:, 2] != 0.0).reshape(lead),
+            choice=np.zeros(lead, dtype=np.int64), speed_ok=(extra[:, 3] != 0.0).reshape(lead))
+        if not want_d:
+            return record
+        return record, J.reshape(lead + (3, 3)), dphi.reshape(v3)
 
     def _record_from_buffer(self, buf: np.ndarray) -> FieldRecord:
         """The record of one point from a compiled record buffer (layout in
@@ -633,6 +686,10 @@ class VectorField:
         a microsecond per call for one point of a polyline, a few for a named curve, batches
         in parallel. It gives what :meth:`evaluate` gives, to rounding.
         """
+        if self._tv is not None and previous is None:
+            got = self._tv_query(p, t, False, "velocity")
+            if got is not None:
+                return got
         one = self._fast_one
         if one is None and self._fast is not None:
             fast = self._fast
@@ -901,6 +958,10 @@ class VectorField:
         numpy.ndarray, shape (..., n, n)
             ``J[..., i, j] = dPhi_i / dx_j``, 1/s.
         """
+        if self._tv is not None:
+            got = self._tv_query(p, t, True, "jacobian")
+            if got is not None:
+                return got
         jac = self._fast_jac
         if jac and p.__class__ is np.ndarray and p.shape == jac[3].shape and (
                 (t.__class__ is float and t - t == 0.0) or t.__class__ is int):
@@ -976,6 +1037,10 @@ class VectorField:
                 and (t.__class__ is float or t.__class__ is int)
                 and math.isfinite(t) and all(map(math.isfinite, p.tolist()))):
             return np.zeros(self.dim)    # a static curve: one checked point, no other work
+        if self._tv is not None:
+            got = self._tv_query(p, t, True, "time_derivative")
+            if got is not None:
+                return got
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
         if not self.curve.time_varying:
@@ -1004,6 +1069,10 @@ class VectorField:
         dphi_dt : numpy.ndarray, shape (..., n)
             As :meth:`time_derivative`.
         """
+        if self._tv is not None:
+            got = self._tv_query(p, t, True)
+            if got is not None:
+                return got
         p = as_points(p, self.dim, "p")
         t = as_finite_scalar(t, "t")
         rec = self._evaluate(p, t, None)
@@ -1039,6 +1108,10 @@ class VectorField:
             raise expected("record", f"be the FieldRecord of `p` (leading shape {p.shape[:-1]})",
                            type(record).__name__ if not isinstance(record, FieldRecord)
                            else f"leading shape {np.shape(record.s)}")
+        if self._tv is not None:
+            got = self._tv_query(p, t, True, "derivatives", record)
+            if got is not None:
+                return got
         return self._derivs(p, t, record)
 
     def _derivs(self, p: np.ndarray, t: float, rec: FieldRecord, want_x: bool = True,
