@@ -3,7 +3,8 @@ process.
 
 Curves: a closed 3D polyline through N = 1000 points of the knot (5.2), the named knot, the
 same knot as formulas (``curves.Expression``) and as a Python lambda (``curves.Parametric``),
-and the time-varying saddle (5.6) at t = 3. Field ``VectorField(curve, speed=4)`` (atan gain).
+and the time-varying saddle (5.6) at t = 3 (and at a new time per call, 1 ms apart).
+Field ``VectorField(curve, speed=4)`` (atan gain).
 Queries: ``velocity``, ``evaluate`` (the full record), ``jacobian``, ``time_derivative``, one
 point per call (us per call, Python included) and in one batch call (us per point; a batch
 ``evaluate`` is the numpy path on every curve). Each
@@ -40,6 +41,16 @@ def _knot_lambda(s: np.ndarray) -> np.ndarray:
 def _at(fn: Callable, t: float) -> Callable[[np.ndarray], np.ndarray]:
     """``fn`` at time ``t``."""
     return lambda x: fn(x, t)
+
+
+def _new_time(fn: Callable, t: float) -> Callable[[np.ndarray], np.ndarray]:
+    """``fn`` at a time 1 ms after that of its previous call."""
+    clock = [t]
+
+    def call(x: np.ndarray) -> np.ndarray:
+        clock[0] += 1e-3
+        return fn(x, clock[0])
+    return call
 
 
 def _numpy_twin(curve: curves.Curve) -> VectorField:
@@ -89,12 +100,17 @@ def main() -> None:
     for name, f in fields.items():
         P = sad_pts if f.curve.time_varying else pts
         t = t_saddle if f.curve.time_varying else 0.0
+        tv = f._tv is not None       # every query of a time-varying curve is compiled
         for query in ("velocity", "evaluate", "jacobian", "time_derivative"):
-            path = f.backend if query in ("velocity", "evaluate", "jacobian") else "numpy"
+            path = f.backend if (tv or query in ("velocity", "evaluate", "jacobian")) \
+                else "numpy"
             cases[f"{name} | {query}"] = (_at(getattr(f, query), t), P, path)
-            if name in twins and query in ("velocity", "evaluate", "jacobian"):
+            if name in twins and (tv or query in ("velocity", "evaluate", "jacobian")):
                 cases[f"{name} | {query} (numpy path, forced)"] = (
                     _at(getattr(twins[name], query), t), P, "numpy")
+        if tv:   # a new time at every call: the dense polyline's index is built each time
+            cases[f"{name} | velocity, a new t per call"] = (_new_time(f.velocity, t), P,
+                                                             "compiled")
         if name == "polyline N=1000":
             cases[f"{name} | jacobian (old FD)"] = (_old_fd_jacobian(f), P, "numpy")
     # Warm up: compiles or loads every kernel (numba's cache), builds the dense indexes.
@@ -103,6 +119,8 @@ def main() -> None:
         call(P[:40])
     # The backends after the warm-up (a jacobian's compiled kernel is made on first use).
     for name, f in fields.items():
+        if f._tv is not None:
+            continue
         for key, served in ((f"{name} | jacobian", f._fast_jac),
                             (f"{name} | evaluate", f._fast_rec)):
             if cases[key][2] == "compiled" and not served:

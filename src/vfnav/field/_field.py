@@ -453,8 +453,12 @@ class VectorField:
         and dPhi/dt), ``"velocity"``, ``"jacobian"`` or ``"time_derivative"``. None where it
         refuses the input (a point not finite, a strict field outrun by its curve): the numpy
         path then reports it. With ``record``, on its closest parameters (no search)."""
-        p = as_points(p, self.dim, "p")
-        t = as_finite_scalar(t, "t")
+        if not (p.__class__ is np.ndarray and p.dtype == np.float64 and p.ndim >= 1
+                and p.shape[-1] == 3 and ((t.__class__ is float and t - t == 0.0)
+                                          or t.__class__ is int)):
+            # (a float64 array of points needs no conversion: the kernel checks finiteness)
+            p = as_points(p, self.dim, "p")
+            t = as_finite_scalar(t, "t")
         lead = p.shape[:-1]
         s = unique = None
         if record is not None:

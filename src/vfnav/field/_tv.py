@@ -43,10 +43,15 @@ _DIM_TAG = (0, 0, 0)
 
 #: Columns of the per-row scalars of :func:`tv_rows`: s*, distance, unique, speed_ok.
 TV_EXTRA = 4
+# Columns of a row of :meth:`TVKernel.query`'s buffer: the record, the scalars, r(s*), J, dphi.
+_R_POINT = TV_SIZE + TV_EXTRA
+_R_J = _R_POINT + 3
+_R_DPHI = _R_J + 9
+_ROW = _R_DPHI + 3
 
 # Layout of the float parameters of :func:`tv_rows`.
 (_Q_S0, _Q_SPAN, _Q_DS, _Q_RTOL, _Q_URTOL, _Q_DATOL, _Q_SAFETY, _Q_HS, _Q_HT, _Q_SIGN, _Q_GAIN,
- _Q_SPEED, _Q_SIZE) = range(13)
+ _Q_SPEED, _Q_STRICT, _Q_SIZE) = range(14)
 
 
 @njit(cache=True)
@@ -61,7 +66,8 @@ def tv_rows(P, code, prm, prm_tp, prm_tm, fq, gcode, n_cand, s_grid, index, want
     is not unique ``J`` and ``dphi`` are 0 (``VectorField._derivs``). Without ``search`` the
     closest parameters and their uniqueness are given in ``extra``'s first and third columns
     (``VectorField.derivatives_from``). Returns 1 (nothing more computed) at a row that is not
-    finite, else 0.
+    finite, 2 at a row where a strict field (``fq[_Q_STRICT]`` 1) is outrun by its curve,
+    else 0.
     """
     seg_data, node_box, node_right, node_segments, node_capsule, depth, sagitta = index
     atol = 2.0 * fq[_Q_SAFETY] * sagitta + fq[_Q_DATOL]      # Curve._candidate_atol at t
@@ -85,6 +91,8 @@ def tv_rows(P, code, prm, prm_tp, prm_tm, fq, gcode, n_cand, s_grid, index, want
         ok = tv_field(q, s, code, prm, prm_tp, prm_tm, fq[_Q_S0], fq[_Q_SPAN], fq[_Q_HS],
                       fq[_Q_HT], fq[_Q_SIGN], gcode, fq[_Q_GAIN], fq[_Q_SPEED], want_d, rec[k],
                       J[k], dphi[k])
+        if not ok and fq[_Q_STRICT] != 0.0:
+            return 2
         if want_d and not unique:
             for i in range(3):
                 dphi[k, i] = 0.0
@@ -125,11 +133,11 @@ class TVKernel:
         fq[_Q_SIGN] = -1.0 if field.reverse else 1.0
         fq[_Q_GAIN] = field.gain.kernel[1]
         fq[_Q_SPEED] = field.speed
+        fq[_Q_STRICT] = 1.0 if field.strict else 0.0
         self._fd_time = _FD_TIME
         self._fq = fq
         self.gcode = np.int64(field.gain.kernel[0])
         self.n_cand = np.int64(_KERNEL_CANDIDATES)
-        self.strict = bool(field.strict)
         self._at: tuple | None = None          # (t, prm, prm_tp, prm_tm, fq, index)
 
     def __getstate__(self) -> dict:
@@ -162,18 +170,18 @@ class TVKernel:
         numpy path then reports it."""
         _, prm, prm_tp, prm_tm, fq, index = self._time(t)
         m = P.shape[0]
-        rec = np.empty((m, TV_SIZE))
-        extra = np.empty((m, TV_EXTRA))
+        # One allocation, viewed as the five outputs (J and dphi written with want_d only).
+        buf = np.empty((m, _ROW))
+        rec = buf[:, :TV_SIZE]
+        extra = buf[:, TV_SIZE:TV_SIZE + TV_EXTRA]
+        point = buf[:, _R_POINT:_R_POINT + 3]
+        J = buf[:, _R_J:_R_J + 9].reshape(m, 3, 3)
+        dphi = buf[:, _R_DPHI:_R_DPHI + 3]
         if s is not None:
             extra[:, 0] = s
             extra[:, 2] = unique
-        point = np.empty((m, 3))
-        J = np.empty((m, 3, 3))      # written with want_d only
-        dphi = np.empty((m, 3))
         if tv_rows(P, self.code, prm, prm_tp, prm_tm, fq, self.gcode, self.n_cand, self.s_grid,
                    index, np.bool_(want_d), np.bool_(s is None), rec, extra, point, J, dphi):
-            return None
-        if self.strict and not np.all(extra[:, 3] != 0.0):
             return None
         return rec, extra, point, J, dphi
 
