@@ -1,10 +1,12 @@
 """The quadcopter controller step (thesis Section 4.2.2) as one compiled kernel.
 
 :class:`vfnav.control.Quadcopter` uses this path when the configuration is one the kernel
-covers (see :func:`quad_kernel`): a :class:`vfnav.VectorField` of a static named curve with a
+covers (see :func:`quad_kernel`): a :class:`vfnav.VectorField` of a closed named curve with a
 compiled formula (:mod:`vfnav.curves._kernels`), a built-in gain, linear drag, a fixed or
 ``"field"`` heading, and the global closest point. The kernel does what the numpy path does, in
-the same order of operations:
+the same order of operations (:func:`quad_step`; :func:`quad_step_tv` for the time-varying
+saddle (5.6): the dense polyline's index built at ``t``, the field with its feed-forward
+(3.26)-(3.29), ``dPhi/dt`` in (4.3), the predicted states at ``t +- h``):
 
 1. the global closest point (3.1) on the curve (dense-polyline candidates, safeguarded Newton);
 2. the field (3.30) (:func:`vfnav.field._kernels.static_phi`) and its closed-form Jacobian
@@ -753,11 +755,12 @@ def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     """The compiled step of ``ctrl`` when the kernel covers its configuration, else None.
 
     Covered: ``ctrl.field`` a :class:`vfnav.VectorField` (not a subclass) of a
-    static, closed named curve of dimension 3 with a compiled formula
-    (:func:`vfnav.curves.named`), a built-in gain (:attr:`vfnav.gains.Gain.kernel`); linear
+    closed named curve of dimension 3 with a compiled formula (:func:`vfnav.curves.named`:
+    the static ones, :func:`quad_step`, and the time-varying saddle (5.6),
+    :func:`quad_step_tv`), a built-in gain (:attr:`vfnav.gains.Gain.kernel`); linear
     drag ``k_d``; a fixed heading or ``"field"``; the global closest point (no
-    ``local_search``). Anything else (a user's curve, gain, drag or heading callable, a
-    time-varying curve, the navigation field, local search) takes the numpy path.
+    ``local_search``). Anything else (a user's curve, gain, drag or heading callable, the
+    navigation field, local search) takes the numpy path.
 
     Parameters
     ----------
@@ -782,8 +785,8 @@ def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     curve = field.curve
     if not (covers(curve) or covers_tv(curve)) or curve.dim != 3:
         return None
-    if curve.time_varying and field._singular_tree is not None:
-        return None
+    if curve.time_varying and field.backend != "compiled":
+        return None      # the field's own compiled queries do not cover it (a singular set)
     if not isinstance(field.gain, Gain) or field.gain.kernel is None:
         return None
     if isinstance(heading, str):

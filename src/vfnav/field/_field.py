@@ -688,7 +688,9 @@ class VectorField:
         and no ``previous``, the whole computation,
         closest point included, runs in one compiled kernel (:mod:`vfnav.field._fast`): about
         a microsecond per call for one point of a polyline, a few for a named curve, batches
-        in parallel. It gives what :meth:`evaluate` gives, to rounding.
+        in parallel. It gives what :meth:`evaluate` gives, to rounding. The time-varying
+        saddle (5.6) takes a compiled path too (:mod:`vfnav.field._tv`, for every query),
+        whose dense polyline is indexed once per time (about 0.4 ms at a new ``t``).
         """
         if self._tv is not None and previous is None:
             got = self._tv_query(p, t, False, "velocity")
