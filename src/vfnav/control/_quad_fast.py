@@ -465,8 +465,8 @@ def _tv_field_at(q, s, t, fpar, ipar, rec, J, dphi):
     ht = fpar[_F_HT] * max(1.0, abs(t))
     return tv_field(q, s, ipar[_I_CURVE], _at_time(prm, t), _at_time(prm, t + ht),
                     _at_time(prm, t - ht), fpar[_F_S0], fpar[_F_SPAN], fpar[_F_HS], ht,
-                    fpar[_F_SIGN], ipar[_I_GAIN], fpar[_F_GAIN], fpar[_F_SPEED], True, rec, J,
-                    dphi)
+                    fpar[_F_SIGN], ipar[_I_GAIN], fpar[_F_GAIN], fpar[_F_SPEED],
+                    np.bool_(True), rec, J, dphi)   # (not a literal: tv_rows' specialization)
 
 
 @njit(cache=True)

@@ -43,11 +43,6 @@ _DIM_TAG = (0, 0, 0)
 
 #: Columns of the per-row scalars of :func:`tv_rows`: s*, distance, unique, speed_ok.
 TV_EXTRA = 4
-# Columns of a row of :meth:`TVKernel.query`'s buffer: the record, the scalars, r(s*), J, dphi.
-_R_POINT = TV_SIZE + TV_EXTRA
-_R_J = _R_POINT + 3
-_R_DPHI = _R_J + 9
-_ROW = _R_DPHI + 3
 
 # Layout of the float parameters of :func:`tv_rows`.
 (_Q_S0, _Q_SPAN, _Q_DS, _Q_RTOL, _Q_URTOL, _Q_DATOL, _Q_SAFETY, _Q_HS, _Q_HT, _Q_SIGN, _Q_GAIN,
@@ -170,13 +165,13 @@ class TVKernel:
         numpy path then reports it."""
         _, prm, prm_tp, prm_tm, fq, index = self._time(t)
         m = P.shape[0]
-        # One allocation, viewed as the five outputs (J and dphi written with want_d only).
-        buf = np.empty((m, _ROW))
-        rec = buf[:, :TV_SIZE]
-        extra = buf[:, TV_SIZE:TV_SIZE + TV_EXTRA]
-        point = buf[:, _R_POINT:_R_POINT + 3]
-        J = buf[:, _R_J:_R_J + 9].reshape(m, 3, 3)
-        dphi = buf[:, _R_DPHI:_R_DPHI + 3]
+        # C-contiguous outputs: the rows tv_field gets are then laid out as in the quadcopter
+        # step, which shares its one compiled specialization (J and dphi: with want_d only).
+        rec = np.empty((m, TV_SIZE))
+        extra = np.empty((m, TV_EXTRA))
+        point = np.empty((m, 3))
+        J = np.empty((m, 3, 3))
+        dphi = np.empty((m, 3))
         if s is not None:
             extra[:, 0] = s
             extra[:, 2] = unique
