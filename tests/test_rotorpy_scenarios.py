@@ -49,7 +49,7 @@ METRIC_KEYS = ("distance_final", "distance_max_after_convergence", "distance_bou
 def test_rotorpy_scenarios_are_listed(capsys: pytest.CaptureFixture) -> None:
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    for name, _, _ in CASES:
+    for name in ("rotorpy-knot", "rotorpy-knot-wind", "rotorpy-crazyflie"):
         assert name in out
 
 
