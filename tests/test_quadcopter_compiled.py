@@ -129,6 +129,25 @@ def test_compiled_formulas_equal_numpy(name):
                                        err_msg=f"{name} order {k} at s = {si}")
 
 
+def test_compiled_formula_into_strided_arrays_goes_through_a_copy():
+    # The callback writes rows of `dim` contiguous values and reads contiguous parameters;
+    # arrays laid out otherwise go through a contiguous copy, with the same bits as a direct
+    # call (the same callback on the same values).
+    from vfnav.curves._kernels import _named_derivatives, pack_named
+
+    spec = CURVES["knot"]
+    prm = pack_named(spec.code, spec.values({"scale": 1.3}))
+    direct = np.empty((4, 3))
+    wide = np.full((4, 6), -7.0)
+    strided = wide[:, ::2]                       # row stride 48 bytes, column stride 16
+    prm_strided = np.repeat(prm, 2)[::2]         # stride 16
+    for si in (0.0, 1.1, 4.2):
+        _named_derivatives(spec.code, si, prm, np.int64(3), direct)
+        _named_derivatives(spec.code, si, prm_strided, np.int64(3), strided)
+        np.testing.assert_array_equal(strided, direct)
+        assert np.all(wide[:, 1::2] == -7.0)     # nothing written between the columns
+
+
 @pytest.mark.parametrize("t", [0.0, 3.0, 41.7, -12.5])
 def test_compiled_time_varying_formula_equals_numpy(t):
     """The saddle (5.6): r and its s-derivatives at the packed time, dr/dt and d2r/dsdt."""

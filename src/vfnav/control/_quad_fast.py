@@ -678,7 +678,7 @@ class QuadKernel:
         (:func:`vfnav.curves._kernels.pack_named`), not the one it was packed in."""
         self.__dict__.update(state)
         code = int(self.ipar[_I_CURVE])
-        if 0 <= code < FORMULA_TAPE or getattr(self, "time_varying", False):
+        if 0 <= code < FORMULA_TAPE or self.time_varying:
             self.fpar = self.fpar.copy()
             self.fpar[_F_CURVE] = float(formula_address(code))
 

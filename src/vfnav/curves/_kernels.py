@@ -179,6 +179,9 @@ def tape_views(code, prm):
 # formula first takes a compiled path: compiled into every kernel, the eight formulas were
 # about 5 s of each cold start. The kernels call it through its address, the first value
 # of the packed parameters (:func:`pack_named`), so one compiled kernel serves every formula.
+# The callbacks are eight module-level functions, not closures of one factory: numba keys a
+# cached closure by the pickled values it closes over, and a compiled function pickles with a
+# random id, so such a closure would compile again in every process.
 
 #: The callbacks' signature: ``void(s, prm, n_prm, order, out, dim)``, ``prm`` the packed
 #: parameters (address first), ``out`` the C-contiguous rows ``0 .. order`` of ``dim`` values.

@@ -1070,7 +1070,11 @@ def _make_polyline_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
 
 def _make_named_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
     """The one-point and (serial) batch Jacobian kernels of static closed named curves
-    (the tape argument named as a global, as in :func:`_make_named_kernels`)."""
+    (the tape argument named as a global, as in :func:`_make_named_kernels`).
+
+    The named and tape makers differ only in that global: one maker taking it as a parameter
+    would make the kernels closures over a compiled function, which numba's cache keys by a
+    random id (they would compile again in every process; ``tests/test_compile_once.py``)."""
     n = len(dim_tag)
 
     @njit(_SIG_JAC_ONE, cache=True, error_model="numpy")
