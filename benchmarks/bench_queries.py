@@ -27,15 +27,9 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from bench_expression_field import KNOT, _knot_lambda  # the knot as formulas and a lambda
 
 from vfnav import VectorField, curves
-
-KNOT = ["sin(s) + 2*sin(2*s)", "cos(s) - 2*cos(2*s)", "-sin(3*s)"]
-
-
-def _knot_lambda(s: np.ndarray) -> np.ndarray:
-    return np.stack([np.sin(s) + 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s),
-                     -np.sin(3 * s)], axis=-1)
 
 
 def _at(fn: Callable, t: float) -> Callable[[np.ndarray], np.ndarray]:
