@@ -2,7 +2,8 @@
 
 Run ``PYTHONPATH=src python benchmarks/bench_cold_start.py`` (``--runs 3`` by default;
 ``--scenario NAME`` for another one than the default quad-knot; ``--json PATH`` to write the
-results; ``--src DIR`` to run another revision's sources, for an old/new comparison). Each
+results; ``--src DIR`` to run another revision's sources, for an old/new comparison;
+``--no-ahead`` to compile in one process, without :mod:`vfnav._ahead`'s second one). Each
 cold run is a fresh subprocess running the command-line interface's ``run``
 (``vfnav run SCENARIO --quiet --out TMP``) with ``NUMBA_CACHE_DIR`` set to an empty temporary
 folder; a last run reuses the last cold run's cache folder (warm: it must compile nothing,
@@ -13,7 +14,8 @@ measured by :class:`vfnav.scenarios.progress.CompileWatch`), the simulation's wa
 the process's total wall time (interpreter start to exit: imports, compile, simulation,
 figures, report). Per kernel, from numba's compile events in the child: each top-level
 compilation of a vfnav function with its wall time (the functions it compiles on the way
-included) and the number of signatures compiled. Medians over the cold runs; the machine's
+included) and the number of signatures compiled; with compiling ahead on, the kernels the
+second process compiles show only as loads from the cache. Medians over the cold runs; the machine's
 load average is printed because the machine may be shared (then wall times are inflated).
 
 Issue 18's target: at most 15 s of compile time for the default scenario on an idle 2-core
@@ -64,11 +66,12 @@ with open(out, "w") as f:
 """
 
 
-def _one(scenario: str, cache: str, extra: list[str], src: str) -> dict:
+def _one(scenario: str, cache: str, extra: list[str], src: str, ahead: bool = True) -> dict:
     with tempfile.TemporaryDirectory(prefix="vfnav-cold-") as tmp:
         out_json = os.path.join(tmp, "events.json")
         run_dir = os.path.join(tmp, "run")
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=src)
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=src,
+                   VFNAV_COMPILE_AHEAD="1" if ahead else "0")
         cmd = [sys.executable, "-c", _CHILD, out_json, "run", scenario, "--quiet",
                "--out", run_dir, *extra]
         t0 = time.perf_counter()
@@ -90,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=3, help="cold runs (default 3)")
     ap.add_argument("--scenario", default="quad-knot")
     ap.add_argument("--no-animation", action="store_true", help="pass --no-animation")
+    ap.add_argument("--no-ahead", action="store_true",
+                    help="compile in one process (VFNAV_COMPILE_AHEAD=0)")
     ap.add_argument("--json", help="write the results to this file")
     ap.add_argument("--src", default=_SRC,
                     help="the vfnav sources to run (default: this checkout's src/; another "
@@ -102,12 +107,12 @@ def main(argv: list[str] | None = None) -> int:
     for i in range(args.runs):
         cache = tempfile.mkdtemp(prefix="vfnav-numba-cache-")
         caches.append(cache)
-        r = _one(args.scenario, cache, extra, args.src)
+        r = _one(args.scenario, cache, extra, args.src, not args.no_ahead)
         cold.append(r)
         print(f"cold run {i + 1}: compile_time {r['compile_time']:.1f} s, simulation "
               f"{r['wall_time']:.1f} s, total {r['total']:.1f} s, "
               f"{len(r['records'])} kernels (load {os.getloadavg()[0]:.2f})", flush=True)
-    warm = _one(args.scenario, caches[-1], extra, args.src)
+    warm = _one(args.scenario, caches[-1], extra, args.src, not args.no_ahead)
     print(f"warm run (same cache): compile_time {warm['compile_time']:.2f} s, total "
           f"{warm['total']:.1f} s, {len(warm['records'])} compilations"
           + (": " + ", ".join(r[0] for r in warm["records"]) if warm["records"] else ""))
@@ -134,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{os.getloadavg()[0]:.2f} at the end; {os.cpu_count()} logical cores")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"scenario": args.scenario, "median": med, "cold": cold, "warm": warm,
+            json.dump({"scenario": args.scenario, "ahead": not args.no_ahead, "median": med,
+                       "cold": cold, "warm": warm,
                        "kernels": rows, "load_start": load0, "load_end": os.getloadavg(),
                        "cpus": os.cpu_count()}, f, indent=1)
     return 1 if warm["records"] else 0

@@ -477,7 +477,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                          progress=not args.quiet,
                                          animation=False if args.no_animation else None,
                                          mcap=not args.no_mcap,
-                                         check_shortened=args.check_shortened)
+                                         check_shortened=args.check_shortened,
+                                         compile_ahead=True)
     except (scenarios.ScenarioError, scenarios.RunFolderError) as exc:
         return _error(str(exc))
     if folder.replaced:

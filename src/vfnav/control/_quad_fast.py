@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import types
 
 from .._jit import njit, run_rows
 from ..curves._base import (
@@ -751,6 +752,25 @@ class QuadKernel:
         return out, status != 0
 
 
+def field_kind(field: Any) -> str | None:
+    """``"static"`` or ``"tv"`` when the kernel covers ``field`` (:func:`quad_step` or
+    :func:`quad_step_tv`), None when the controller takes the numpy path on it: the field part
+    of :func:`quad_kernel`'s conditions."""
+    from ..field import VectorField
+    from ..field.gains import Gain
+
+    if type(field) is not VectorField:
+        return None
+    curve = field.curve
+    if not (covers(curve) or covers_tv(curve)) or curve.dim != 3:
+        return None
+    if curve.time_varying and field.backend != "compiled":
+        return None      # the field's own compiled queries do not cover it (a singular set)
+    if not isinstance(field.gain, Gain) or field.gain.kernel is None:
+        return None
+    return "tv" if curve.time_varying else "static"
+
+
 def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     """The compiled step of ``ctrl`` when the kernel covers its configuration, else None.
 
@@ -776,18 +796,7 @@ def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     QuadKernel or None
         The packed kernel, or None for the numpy path.
     """
-    from ..field import VectorField
-    from ..field.gains import Gain
-
-    field = ctrl.field
-    if type(field) is not VectorField or ctrl.guidance.local_search or ctrl._k_d is None:
-        return None
-    curve = field.curve
-    if not (covers(curve) or covers_tv(curve)) or curve.dim != 3:
-        return None
-    if curve.time_varying and field.backend != "compiled":
-        return None      # the field's own compiled queries do not cover it (a singular set)
-    if not isinstance(field.gain, Gain) or field.gain.kernel is None:
+    if field_kind(ctrl.field) is None or ctrl.guidance.local_search or ctrl._k_d is None:
         return None
     if isinstance(heading, str):
         mode, psi = HEADING_FIELD, 0.0
@@ -796,3 +805,60 @@ def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     else:
         mode, psi = HEADING_FIXED, float(heading)
     return QuadKernel(ctrl, mode, psi, constants)
+
+
+# ------------------------------------------------------------- compiling ahead (cold cache)
+# On a cold cache a run of quad_step on a named static curve compiles in two processes
+# (vfnav._ahead): a child compiles the closest-point search and the named curves' batch field
+# kernel (the field arrows of the figures and the log) while this process builds the curve's
+# index and compiles the step's other parts; quad_step itself then compiles last, linking what
+# the cache holds. The argument types are those quad_step passes (test_compile_ahead checks
+# them against a real cold compile).
+
+_F1, _F2, _F3 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
+_I1, _I2 = types.int64[::1], types.int64[:, ::1]
+_f, _i = types.float64, types.int64
+
+#: :func:`closest_global` as :func:`quad_step` calls it (the dimension tag a literal tuple).
+SEARCH_SIG = (_F1, _i, _F1, _f, _f, _f, _F1, _F2, _F2, _I1, _I2, _F2, _i, _F1, _I1,
+              types.UniTuple(types.IntegerLiteral(0), 3), _f, _f, _f, _f, _i, types.none)
+
+#: The other functions :func:`quad_step` calls, with the argument types it passes.
+STEP_PARTS = (
+    (_field_at, (_F1, _f, _i, _F1, _f, _f, _f, _i, _f, _f, _F2, _F1, _F1, _F1, _F2)),
+    (static_parts, (_F1, _F1, _f, _i, _f, _f, _F1, _F1)),
+    (_attitude, (_F1, _F1, _F2, _F1, _F1, _i, _F1, _F2)),
+    (_thrust, (_f, _f, _f, _F1, _F1, _F1, _F1, _F1)),
+    (_predicted, (_F1, _F1, _F1, _f, _i, _F1, _F1)),
+    (closest_near, (_F1, _f, _i, _F1, _f, _f, _f, _f, types.Omitted(None))),
+    (_rates, (_F2, _F2, _F3, _f, _F1, _f, _f, _F1, _F1, _F1)),
+)
+
+
+def search_compiled() -> bool:
+    """Whether numba's cache already holds the search of :func:`quad_step` (then nothing is
+    compiled ahead)."""
+    from .._ahead import is_cached
+
+    return is_cached(closest_global, SEARCH_SIG)
+
+
+def search_share() -> list[tuple[str, Any]]:
+    """The child's share (``vfnav._ahead`` ``quad-named-search``): the search (label
+    ``"search"``, which :func:`quad_step` needs), then the named curves' batch field kernel of
+    dimension 3 (``"field-batch"``, the figures' and the log's field arrows after the run; it
+    calls the same search)."""
+    from ..field._fast import _kernel
+
+    return [("search", lambda: closest_global.compile(SEARCH_SIG)),
+            ("field-batch", lambda: _kernel("named", 3, "serial"))]
+
+
+def compile_step_share(fields: list[Any]) -> None:
+    """This process's share: the closest-point indexes of the curves of ``fields`` (built on a
+    step's first search otherwise; building compiles the index kernels), then
+    :data:`STEP_PARTS`."""
+    for field in fields:
+        search_setup(field.curve)
+    for fn, sig in STEP_PARTS:
+        fn.compile(sig)

@@ -8,9 +8,10 @@ how many kernels are done while it happens.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 __all__ = ["Progress", "CompileWatch"]
@@ -75,6 +76,22 @@ class CompileWatch:
         from numba.core import event
 
         event.unregister("numba:compile", self._listener)
+
+    @contextlib.contextmanager
+    def waiting(self, what: str) -> Iterator[None]:
+        """Count the time inside the ``with`` block as compile time, with ``what`` shown as
+        being compiled (waiting for kernels compiled in another process)."""
+        self.current = what
+        if self._on_change is not None:
+            self._on_change(self)
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds += time.perf_counter() - t0
+            self.current = None
+            if self._on_change is not None:
+                self._on_change(self)
 
     def _start(self, ev: Any) -> None:
         if self._depth == 0:

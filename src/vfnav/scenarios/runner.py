@@ -136,8 +136,44 @@ def _check_log_size(scn: S.Scenario, built: list[BuiltRun]) -> None:
                             scn.name)
 
 
+def _start_ahead(runs: list[Any]) -> Any:
+    """A child compiling ahead (:mod:`vfnav._ahead`) when some run steps a quadcopter on a
+    named static 3D curve and numba's cache lacks its search; else None."""
+    from .. import _ahead
+    from ..curves._library import CURVES
+
+    def named_quad(rc: Any) -> bool:   # obstacles make a navigation field: the numpy path
+        spec = CURVES.get(rc.curve.name) if rc.curve.type == "named" else None
+        return (rc.controller.type == "quadcopter" and not rc.obstacles and spec is not None
+                and not spec.time_varying and spec.dim == 3)
+
+    if not _ahead.enabled() or not any(named_quad(rc) for rc in runs):
+        return None
+    from ..control import _quad_fast
+
+    if _quad_fast.search_compiled():
+        return None
+    return _ahead.Ahead("quad-named-search")
+
+
+def _finish_ahead(ahead: Any, built: list[BuiltRun], compiling: CompileWatch) -> None:
+    """Compile this process's share while the child compiles its own, then wait for it (the
+    wait counts as compile time). When no built run takes the compiled step after all (a
+    navigation field, a gain without a kernel), the child is stopped instead."""
+    from ..control import _quad_fast
+
+    fields = [b.field for b in built if _quad_fast.field_kind(b.field) == "static"]
+    if not fields:
+        ahead.stop()
+        return
+    _quad_fast.compile_step_share(fields)
+    with compiling.waiting("the closest-point search, in a second process"):
+        ahead.wait_for("search")
+
+
 def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
-                      progress: bool = False, check_shortened: bool = False) -> Outcome:
+                      progress: bool = False, check_shortened: bool = False,
+                      compile_ahead: bool = False) -> Outcome:
     """Build and simulate every run of a scenario and compute its metrics and checks.
 
     Parameters
@@ -152,6 +188,9 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
         In a run shortened by ``duration``, evaluate the checks that need the full run
         (:attr:`~vfnav.scenarios.metrics.MetricDef.full_run`) instead of skipping them: for a
         duration known to be long enough (the test suite's).
+    compile_ahead : bool
+        On a cold numba cache, compile part of the kernels in a second process at the same
+        time (:mod:`vfnav._ahead`; the command line's ``run`` does).
 
     Returns
     -------
@@ -169,29 +208,40 @@ def simulate_scenario(scn: S.Scenario, *, duration: float | None = None,
     # numba compiles on first use, while building (curve indexes, singular sets) and at the
     # first control steps: its time is measured apart from the simulation's
     with CompileWatch(bar.compile_changed) as compiling:
+        ahead = _start_ahead(runs) if compile_ahead else None
         try:
             try:
-                built = [build_run(rc, scn, cache) for rc in runs]
-            except (TypeError, ValueError) as exc:
-                if isinstance(exc, ScenarioError):
-                    raise
-                raise ScenarioError([("", f"cannot build the scenario: {exc}")],
-                                    scn.name) from exc
-            _check_log_size(scn, built)
-            bar.total = round(sum(T * len(b.states) for b in built), 3)
-            t0, c0 = time.perf_counter(), compiling.seconds
-            for b in built:
-                traces += _simulate_run(b, scn, T, bar)
-            wall = time.perf_counter() - t0 - (compiling.seconds - c0)
+                try:
+                    built = [build_run(rc, scn, cache) for rc in runs]
+                except (TypeError, ValueError) as exc:
+                    if isinstance(exc, ScenarioError):
+                        raise
+                    raise ScenarioError([("", f"cannot build the scenario: {exc}")],
+                                        scn.name) from exc
+                _check_log_size(scn, built)
+                if ahead is not None:
+                    _finish_ahead(ahead, built, compiling)
+                bar.total = round(sum(T * len(b.states) for b in built), 3)
+                t0, c0 = time.perf_counter(), compiling.seconds
+                for b in built:
+                    traces += _simulate_run(b, scn, T, bar)
+                wall = time.perf_counter() - t0 - (compiling.seconds - c0)
+            finally:
+                bar.close()
+            # The metrics and the figures' geometry (closest points, field arrows) compile
+            # kernels too: inside the watch, so that compile_time counts them. The child's
+            # last kernels are among them: wait for it rather than compile them twice.
+            if ahead is not None and ahead.running:
+                with compiling.waiting("the field's batch kernel, in a second process"):
+                    ahead.wait()
+            geometry = scenario_geometry(scn, built, traces)
+            metrics = scenario_metrics(
+                scn, built, traces, wall,
+                full if scn.time.duration < full and not check_shortened else None,
+                compile_time=compiling.seconds)
         finally:
-            bar.close()
-        # The metrics and the figures' geometry (closest points, field arrows) compile kernels
-        # too: inside the watch, so that compile_time counts them.
-        geometry = scenario_geometry(scn, built, traces)
-        metrics = scenario_metrics(
-            scn, built, traces, wall,
-            full if scn.time.duration < full and not check_shortened else None,
-            compile_time=compiling.seconds)
+            if ahead is not None:
+                ahead.stop()
     metrics["compile_time"] = round(compiling.seconds, 3)  # the metrics' own compiling too
     return Outcome(scenario=scn, runs=runs, traces=traces, metrics=metrics, geometry=geometry)
 
@@ -200,7 +250,7 @@ def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
                  duration: float | None = None,
                  progress: bool = False, animation: bool | None = None, mcap: bool = True,
                  force: bool = False, create_parents: bool = False,
-                 check_shortened: bool = False) -> Outcome:
+                 check_shortened: bool = False, compile_ahead: bool = False) -> Outcome:
     """Check the run folder, simulate a scenario and write its run folder.
 
     Parameters
@@ -225,6 +275,8 @@ def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
     check_shortened : bool
         Evaluate the checks that need the full run in a shortened run (see
         :func:`simulate_scenario`).
+    compile_ahead : bool
+        See :func:`simulate_scenario`.
 
     Returns
     -------
@@ -235,7 +287,8 @@ def run_scenario(scn: S.Scenario, out: str | Path | RunFolder, *,
         out, force=force, create_parents=create_parents)
     try:
         outcome = simulate_scenario(scn, duration=duration, progress=progress,
-                                    check_shortened=check_shortened)
+                                    check_shortened=check_shortened,
+                                    compile_ahead=compile_ahead)
     except BaseException:
         folder.discard()
         raise
