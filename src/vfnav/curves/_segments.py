@@ -774,7 +774,7 @@ def _lanes_d2(x, block, count, dim, d2_out, u_out):
         u_out[k] = u
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def nearest_rows(q0, q1, points, seg_data, closed, node_capsule, node_segments, lanes,
                  dim_tag, rtol, atol, grid_f, grid_i, work, out_seg, out_u):
     """The global minimizers ``(segment, u)`` of queries ``[q0, q1)`` from their cells' lists.

@@ -533,7 +533,7 @@ def _tables(table, floats, ints, pairs):
             lanes)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _fields(r0, r1, points, table, ints, seg_data, dirs, out_seg, out_u, vel, vec, tan,
             dim_tag):
     """The field (3.30) of the queries ``[r0, r1)`` from their closest points into ``vel``;
@@ -643,15 +643,16 @@ def _block(r0, r1, points, table, floats, ints, pairs, dim_tag, out):
     scratch = np.empty(2 * n + 2 * _segments.LANES)
     seg = np.empty(m, dtype=np.int64)
     u = np.empty(m)
-    _segments.nearest_rows(0, m, pts, seg_data, closed, node_capsule, node_segments, lanes,
-                           dim_tag, rtol, atol, grid_f, grid_i, scratch, seg, u)
+    # Plain arguments (not literals) so that every caller shares one specialization.
+    _segments.nearest_rows(np.int64(0), m, pts, seg_data, closed, node_capsule, node_segments,
+                           lanes, dim_tag, rtol, atol, grid_f, grid_i, scratch, seg, u)
     for q in range(m):
         if seg[q] < 0:
             _tree_rows(pts, seg_data, closed, node_box, node_right, node_segments, node_capsule,
                        ints[_H_DEPTH], dim_tag, rtol, atol, grid_f, grid_i, seg, u)
             break
-    return _fields(0, m, pts, table, ints, seg_data, dirs, seg, u, out[r0:r1], scratch[:n],
-                   scratch[n:2 * n], dim_tag)
+    return _fields(np.int64(0), m, pts, table, ints, seg_data, dirs, seg, u, out[r0:r1],
+                   scratch[:n], scratch[n:2 * n], dim_tag)
 
 
 @njit(cache=True, inline="always")
@@ -731,13 +732,13 @@ def _make_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
          lanes) = _tables(table, floats, ints, pairs)
         prm = table[ints[_R_PARAMS]]
         closed = ints[_H_CLOSED] != 0
-        _segments.nearest_rows(0, 1, points, seg_data, closed, node_capsule, node_segments,
-                               lanes, dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f,
-                               grid_i, work, seg, u)
+        _segments.nearest_rows(np.int64(0), np.int64(1), points, seg_data, closed,
+                               node_capsule, node_segments, lanes, dim_tag, prm[_P_RTOL],
+                               prm[_P_ATOL], grid_f, grid_i, work, seg, u)
         if seg[0] < 0:  # outside the grid (or none): the tree
             _one_tree(handle, dim_tag)
-        if _fields(0, 1, points, table, ints, seg_data, dirs, seg, u, vel, work[:n],
-                   work[n:2 * n], dim_tag) > 0:
+        if _fields(np.int64(0), np.int64(1), points, table, ints, seg_data, dirs, seg, u, vel,
+                   work[:n], work[n:2 * n], dim_tag) > 0:
             return _END_TIE
         for a in range(n):
             out[a] = vel[0, a]
@@ -997,10 +998,14 @@ def _polyline_jacobian(x, seg, u, table, ints, seg_data, dirs, vec, tan, dim_tag
     return _OK
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _polyline_jacobian_one(x, handle, J, dim_tag):
     """The closest point of ``x`` (the velocity kernel's search, into its scratch) and
-    :func:`_polyline_jacobian` there."""
+    :func:`_polyline_jacobian` there.
+
+    Compiled on its own, not inlined into the one-point and batch kernels that both call it:
+    numba's IR inlining would type its body (the search and the Jacobian, about 16 s) once in
+    each; the call costs the arrays' reference counts, small beside the search."""
     table, floats, ints, pairs = _arrays(handle)
     points, vel, seg, u, work = _one_scratch(table, floats, ints, pairs)[:5]
     n = len(dim_tag)
@@ -1009,8 +1014,9 @@ def _polyline_jacobian_one(x, handle, J, dim_tag):
     (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
      lanes) = _tables(table, floats, ints, pairs)
     prm = table[ints[_R_PARAMS]]
-    _segments.nearest_rows(0, 1, points, seg_data, True, node_capsule, node_segments, lanes,
-                           dim_tag, prm[_P_RTOL], prm[_P_ATOL], grid_f, grid_i, work, seg, u)
+    _segments.nearest_rows(np.int64(0), np.int64(1), points, seg_data, np.bool_(True),
+                           node_capsule, node_segments, lanes, dim_tag, prm[_P_RTOL],
+                           prm[_P_ATOL], grid_f, grid_i, work, seg, u)
     if seg[0] < 0:  # outside the grid (or none): the tree
         _one_tree(handle, dim_tag)
     return _polyline_jacobian(x, seg[0], u[0], table, ints, seg_data, dirs, work[:n],
@@ -1042,6 +1048,21 @@ def _named_jacobian_one(x, handle, J, dim_tag, views):
             for j in range(n):
                 J[i, j] = 0.0
     return _OK
+
+
+@njit(cache=True, error_model="numpy")
+def _named_jacobian_plain(x, handle, J, dim_tag):
+    """:func:`_named_jacobian_one` of a named curve, compiled on its own for the one-point and
+    batch kernels (as :func:`_polyline_jacobian_one`). The tape argument is named here, as a
+    global: passed to a function compiled apart, a compiled function is a runtime value that
+    numba cannot cache."""
+    return _named_jacobian_one(x, handle, J, dim_tag, _no_tape)
+
+
+@njit(cache=True, error_model="numpy")
+def _tape_jacobian_plain(x, handle, J, dim_tag):
+    """:func:`_named_jacobian_plain` of a formula curve (the tape interpreter)."""
+    return _named_jacobian_one(x, handle, J, dim_tag, tape_views)
 
 
 def _make_polyline_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
@@ -1083,7 +1104,7 @@ def _make_named_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         for a in range(n):
             if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
-        return _named_jacobian_one(x, handle, J, dim_tag, _no_tape)
+        return _named_jacobian_plain(x, handle, J, dim_tag)
 
     @njit(_SIG_JAC_BATCH, cache=True, error_model="numpy")
     def batch(points, handle, J):
@@ -1091,7 +1112,7 @@ def _make_named_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         if not _finite_rows(points):
             return _NOT_FINITE
         for q in range(points.shape[0]):
-            _named_jacobian_one(points[q], handle, J[q], dim_tag, _no_tape)
+            _named_jacobian_plain(points[q], handle, J[q], dim_tag)
         return _OK
 
     return one, batch
@@ -1108,7 +1129,7 @@ def _make_tape_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         for a in range(n):
             if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
-        return _named_jacobian_one(x, handle, J, dim_tag, tape_views)
+        return _tape_jacobian_plain(x, handle, J, dim_tag)
 
     @njit(_SIG_JAC_BATCH, cache=True, error_model="numpy")
     def batch(points, handle, J):
@@ -1116,7 +1137,7 @@ def _make_tape_jacobians(dim_tag: tuple[int, ...]) -> tuple[Any, Any]:
         if not _finite_rows(points):
             return _NOT_FINITE
         for q in range(points.shape[0]):
-            _named_jacobian_one(points[q], handle, J[q], dim_tag, tape_views)
+            _tape_jacobian_plain(points[q], handle, J[q], dim_tag)
         return _OK
 
     return one, batch
