@@ -232,7 +232,12 @@ def fig_snapshots(outcome: Any) -> Any:
             ax.set_ylim(lo[1] - pad, hi[1] + pad)
             ax.set_aspect("equal", adjustable="box")    # the limits stay, the box adapts
     fig.suptitle(outcome.scenario.title, fontsize=10)
-    fig.tight_layout()
+    # tight_layout does not see a 3D axes' z label, drawn right of its box: keep room for it
+    # between the columns and after the last one
+    if three:
+        fig.tight_layout(rect=(0.0, 0.0, 0.96, 1.0), w_pad=4.0)
+    else:
+        fig.tight_layout()
     return fig
 
 
