@@ -79,8 +79,14 @@ class CompileWatch:
 
     @contextlib.contextmanager
     def waiting(self, what: str) -> Iterator[None]:
-        """Count the time inside the ``with`` block as compile time, with ``what`` shown as
-        being compiled (waiting for kernels compiled in another process)."""
+        """Count the time inside the ``with`` block as compile time (waiting for kernels
+        compiled in another process).
+
+        Parameters
+        ----------
+        what : str
+            Shown as being compiled meanwhile.
+        """
         self.current = what
         if self._on_change is not None:
             self._on_change(self)
