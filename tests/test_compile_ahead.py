@@ -165,6 +165,14 @@ def test_a_real_child_stops_when_asked():
     assert child.wait_for("search") is False    # it ended before caching anything
 
 
+def test_labels_split_across_reads_are_put_together():
+    child = _ahead.Ahead("quad-named-search")
+    child.stop()
+    for chunk in (b"sea", b"rch\nfield-", b"batch\n", b""):
+        child._take(chunk)
+    assert child.done == ["search", "field-batch"]
+
+
 def test_waiting_counts_as_compile_time_and_shows_what_is_awaited():
     seen = []
     with CompileWatch(lambda w: seen.append(w.current)) as watch:

@@ -27,7 +27,6 @@ import os
 import select
 import subprocess
 import sys
-import tempfile
 import time
 from typing import Any
 
@@ -84,11 +83,11 @@ class Ahead:
         env = dict(os.environ)
         # The child imports this very vfnav (a source checkout on PYTHONPATH included).
         env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
-        self._log = tempfile.TemporaryFile(prefix="vfnav-ahead-")
         self.done: list[str] = []
+        self._partial = b""
         self._proc: subprocess.Popen | None = subprocess.Popen(
-            [sys.executable, "-m", "vfnav._ahead", share], env=env, text=True,
-            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=self._log)
+            [sys.executable, "-m", "vfnav._ahead", share], env=env, stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
 
     @property
     def running(self) -> bool:
@@ -109,16 +108,21 @@ class Ahead:
             if self._proc is None or self._proc.stdout is None:
                 return False
             left = deadline - time.monotonic()
-            ready = left > 0 and select.select([self._proc.stdout], [], [], left)[0]
-            if not ready:
+            fd = self._proc.stdout.fileno()
+            if not (left > 0 and select.select([fd], [], [], left)[0]):
                 self.stop()
                 return False
-            line = self._proc.stdout.readline()
-            if not line:          # the child ended
+            chunk = os.read(fd, 4096)     # unbuffered: select sees every line not yet read
+            if not chunk:                 # the child ended
                 self.wait(limit=max(left, 1.0))
                 return label in self.done
-            self.done.append(line.strip())
+            self._take(chunk)
         return True
+
+    def _take(self, chunk: bytes) -> None:
+        """Record the labels of the complete lines in ``chunk`` (after what came before)."""
+        *lines, self._partial = (self._partial + chunk).split(b"\n")
+        self.done += [line.decode().strip() for line in lines if line.strip()]
 
     def wait(self, limit: float = WAIT_LIMIT) -> bool:
         """Wait for the child to end (at most ``limit`` s; then it is stopped).
@@ -135,18 +139,10 @@ class Ahead:
         except subprocess.TimeoutExpired:
             self.stop()
             return False
-        self.done += [line.strip() for line in out.splitlines()]
+        self._take(out + b"\n")
         rc = self._proc.returncode
         self._close()
         return rc == 0
-
-    def error(self) -> str:
-        """The end of the child's stderr (after :meth:`wait`; empty when it succeeded)."""
-        try:
-            self._log.seek(0)
-            return self._log.read()[-2000:].decode(errors="replace")
-        except (OSError, ValueError):
-            return ""
 
     def stop(self) -> None:
         """Stop the child if it still runs (its partial work is lost, the cache stays valid:
@@ -177,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         step()
         print(label, flush=True)
-        print(f"{label}: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        print(f"{label}: {time.perf_counter() - t0:.1f} s", file=sys.stderr)   # when run by hand
     return 0
 
 
