@@ -152,6 +152,15 @@ class FieldRecord:
 _FIELDS = tuple(FieldRecord.__dataclass_fields__)
 
 
+def _new_record(*values: np.ndarray) -> FieldRecord:
+    """A :class:`FieldRecord` of its fields in their order, made without the frozen
+    dataclass's ``__init__``, whose ``object.__setattr__`` per field is about 1.5 us of a
+    compiled one-point ``evaluate`` of 5 us."""
+    rec = object.__new__(FieldRecord)
+    rec.__dict__.update(zip(_FIELDS, values, strict=True))
+    return rec
+
+
 @dataclass(frozen=True, slots=True)
 class _Forward:
     """Intermediate results of the field (3.24)-(3.30) on a flat batch of ``m`` points, which
@@ -499,12 +508,10 @@ class VectorField:
         :mod:`vfnav.field._fast`): views of it, and the constant parts of a static curve."""
         n = self.dim
         o = 6 * n
-        return FieldRecord(
-            velocity=buf[:n], distance=buf[o, ...], vector=buf[n:2 * n], s=buf[o + 1, ...],
-            point=buf[2 * n:3 * n], tangent=buf[3 * n:4 * n], convergent=buf[4 * n:5 * n],
-            traversal=buf[5 * n:6 * n], feedforward=np.zeros(n), eta=buf[o + 4, ...],
-            G=buf[o + 2, ...], unique=np.array(buf[o + 3] != 0.0),
-            choice=np.array(0), speed_ok=np.array(True))
+        return _new_record(
+            buf[:n], buf[o, ...], buf[n:2 * n], buf[o + 1, ...], buf[2 * n:3 * n],
+            buf[3 * n:4 * n], buf[4 * n:5 * n], buf[5 * n:6 * n], np.zeros(n), buf[o + 4, ...],
+            buf[o + 2, ...], np.array(buf[o + 3] != 0.0), np.array(0), np.array(True))
 
     def _evaluate(self, p: np.ndarray, t: float, prev: np.ndarray | None) -> FieldRecord:
         """:meth:`evaluate` on checked input (``prev`` broadcast to ``p``'s shape, or None)."""
