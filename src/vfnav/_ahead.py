@@ -44,11 +44,13 @@ WAIT_LIMIT = 600.0
 
 
 def enabled() -> bool:
-    """Whether compiling ahead is on (``VFNAV_COMPILE_AHEAD`` is not ``0``) and numba's cache
-    can carry the work (JIT on)."""
+    """Whether compiling ahead is on: ``VFNAV_COMPILE_AHEAD`` is not ``0``, numba's cache can
+    carry the work (JIT on), and the child's pipe can be polled (POSIX; ``select`` takes only
+    sockets on Windows)."""
     from numba import config
 
-    return os.environ.get("VFNAV_COMPILE_AHEAD", "1") != "0" and not config.DISABLE_JIT
+    return (os.environ.get("VFNAV_COMPILE_AHEAD", "1") != "0" and not config.DISABLE_JIT
+            and os.name == "posix")
 
 
 def is_cached(dispatcher: Any, sig: tuple) -> bool:
