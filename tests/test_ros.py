@@ -459,10 +459,14 @@ def test_curve_replaced_by_path_equation(master, rig, rospy):
     pub.unregister()
     t, P = rec["t"], rec["position"]
     D_new = np.abs(np.linalg.norm(P, axis=1) - 1.5)     # oracle: distance to the circle
-    # the last 2 s on the new circle (curvature 1/1.5) within the scenario's threshold
-    # (0.01 m) as in _integrator_converged; the switch happened 2 s after the node started,
-    # the robot needs about 2 s to move over
-    ok, info = _integrator_converged(D_new, t, 0.01, 1 / 1.5)
+    # The last 2 s on the new circle (curvature 1/1.5), as in _integrator_converged; the
+    # switch happened 2 s after the node started, the robot needs about 2 s to move over.
+    # The bound is 3 cm, not the scenario's 1 cm: in real time the command's latency leaves a
+    # steady radial offset on the circle (4.9 mm measured on an idle machine, 14.4 mm in one CI
+    # run), which the simulated scenario's threshold does not allow for. A robot still on the
+    # old ellipse (a = 2, b = 1.2) has a median distance to the circle of at least 0.199 m over
+    # any 2 m of it (2 s at 1 m/s; computed on 2e5 points), over six times the bound.
+    ok, info = _integrator_converged(D_new, t, 0.03, 1 / 1.5)
     assert ok, info
 
 
