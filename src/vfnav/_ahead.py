@@ -80,7 +80,6 @@ class Ahead:
     def __init__(self, share: str) -> None:
         if share not in SHARES:
             raise ValueError(f"share must be one of {sorted(SHARES)}, got {share!r}")
-        self.share = share
         root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         env = dict(os.environ)
         # The child imports this very vfnav (a source checkout on PYTHONPATH included).
