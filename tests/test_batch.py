@@ -71,12 +71,13 @@ def test_quadcopters_on_the_knot_with_force_disturbances() -> None:
 
 
 def test_quadcopters_on_the_floor_numpy_path() -> None:
-    # The ESPcopter's floor and the numpy controller path (local search is refused, so the
-    # global search on a user's parametric curve, which the compiled step does not cover).
+    # The ESPcopter's floor and the numpy controller path, on a user's curve that numba cannot
+    # compile (np.stack of a list): the field's queries take the numpy path too, and say so.
     c = curves.Parametric(lambda s: np.stack([np.cos(s), np.sin(s), 0.6 + 0 * s], axis=-1),
                           interval=(0, 2 * np.pi), closed=True)
     fld = VectorField(c, speed=0.8, gain=gains.atan(k_f=2.5))
-    ctl = control.Quadcopter(fld, mass=0.0395, k_v=8.0, k_beta=4.0)
+    with pytest.warns(curves.NotCompiledWarning, match="numpy path"):
+        ctl = control.Quadcopter(fld, mass=0.0395, k_v=8.0, k_beta=4.0)
     assert not ctl.compiled
     model = sim.Quadcopter(0.0395, floor=True, floor_height=0.02)
     X0 = np.stack([model.make_state([0.5, 0.5, 0.02]), model.make_state([-0.9, 0.1, 0.02])])

@@ -268,9 +268,11 @@ def _fallbacks():
                                    gain=gains.custom(lambda D: np.tanh(D))), {}
     yield "time-varying curve, local search", VectorField(curves.named("saddle"), speed=4.0), {
         "local_search": True}
-    yield "user curve", VectorField(curves.Parametric(
+    yield "user curve numba cannot compile", VectorField(curves.Parametric(
         lambda s: np.c_[2 * np.cos(s), 2 * np.sin(s), 0.3 * np.sin(2 * s)], (0.0, 2 * np.pi),
         closed=True), speed=4.0), {}
+    yield "open formula curve", VectorField(curves.Expression(
+        ["cos(s)", "sin(s)", "0.2*s"], interval=(0, 6), closed=False), speed=4.0), {}
     yield "polyline", VectorField(curves.Polyline.from_points(
         curves.named("knot").sample(200)[1], closed=True), speed=4.0), {}
 
@@ -279,7 +281,11 @@ def _fallbacks():
                          if isinstance(x, str) else "")
 def test_uncovered_configurations_take_the_numpy_path(label, field, kw):
     args = {"mass": 0.5, "k_v": 2.0, "k_beta": 5.0, "drag": 0.05} | kw
-    ctrl = Quadcopter(field, **args)
+    if label.startswith("user curve"):     # the step tried to compile it, and says so once
+        with pytest.warns(curves.NotCompiledWarning, match="numpy path"):
+            ctrl = Quadcopter(field, **args)
+    else:
+        ctrl = Quadcopter(field, **args)
     assert not ctrl.compiled, label
     ref = Quadcopter(field, compiled=False, **args)
     state = (0.3, np.array([2.0, 1.0, 1.2]), np.array([0.5, 0.2, -0.1]), exp_so3([0.1, -0.2, 0.3]))
@@ -289,6 +295,77 @@ def test_uncovered_configurations_take_the_numpy_path(label, field, kw):
     np.testing.assert_array_equal(a.body_rates, b.body_rates)
     assert np.all(np.isfinite(a.body_rates)) and np.isfinite(a.thrust)
 
+
+
+# ---------------------------------------------------------------------------------------------
+# formula curves, splines and a user's compiled callables (quad_step_tape)
+# ---------------------------------------------------------------------------------------------
+
+
+def _knot_stack(s):
+    """The knot (5.2) as a user's numpy callable that numba compiles."""
+    return np.stack((np.sin(s) + 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s),
+                     -np.sin(3 * s)), axis=-1)
+
+
+def _formula_curves():
+    yield "expression", curves.Expression(
+        ["sin(s) + 2*sin(2*s)", "cos(s) - 2*cos(2*s)", "-sin(3*s)"], interval=(0, "2*pi"),
+        closed=True)
+    yield "spline", curves.Spline.through(curves.named("knot").sample(40)[1], closed=True)
+    yield "parametric", curves.Parametric(_knot_stack, (0.0, 2 * np.pi), closed=True)
+
+
+FORMULA_CURVES = dict(_formula_curves())
+
+
+@pytest.mark.parametrize("name", list(FORMULA_CURVES))
+def test_formula_curve_step_equals_numpy_on_random_states(name):
+    """The formula, spline and compiled-callable curves take the compiled step, with the numpy
+    path's command. Both paths evaluate the same formula (the tape, the spline's
+    polynomials, the compiled callable and its finite differences, which agree with the
+    Python ones to rounding: test_user_kernels), so the named curves' tolerances hold."""
+    curve = FORMULA_CURVES[name]
+    fast, slow = pair(VectorField(curve, speed=KNOT["speed"], gain=gains.atan(1.0)),
+                      heading="field")
+    assert fast.compiled and fast._kernel.formula
+    for state in random_states(curve, 40, seed=11):
+        assert_same_command(fast(*state), slow(*state))
+
+
+def test_formula_curve_batch_commands_equal_single_steps():
+    fast, _ = pair(VectorField(FORMULA_CURVES["expression"], speed=3.0, gain=gains.atan(1.0)))
+    states = random_states(FORMULA_CURVES["expression"], 40, seed=2)
+    t = 4.0
+    X = np.stack([np.concatenate([p, v, R.ravel()]) for _, p, v, R in states])
+    X[5, 0] = np.inf
+    U, _ = fast.commands(t, X)
+    assert np.all(np.isnan(U[5]))
+    for k, (_, p, v, R) in enumerate(states):
+        if k == 5:
+            continue
+        c = fast(t, p, v, R)
+        # The same kernel on the same state, on a thread or not: the same bits.
+        np.testing.assert_array_equal(U[k], np.r_[c.thrust, c.body_rates])
+
+
+def test_copied_callable_step_packs_its_own_callback():
+    """A copy (or an unpickled controller) of a user's compiled callable gets the callback
+    compiled in its own process, not the original's address."""
+    import copy
+
+    from vfnav.control import _quad_fast
+
+    fast, _ = pair(VectorField(FORMULA_CURVES["parametric"], speed=3.0, gain=gains.atan(1.0)))
+    clone = copy.deepcopy(fast)
+    assert clone.compiled
+    curve = clone.field.curve
+    assert curve._callback is not fast.field.curve._callback
+    assert clone._kernel.fpar[_quad_fast._F_CURVE] == float(curve._callback.address)
+    for state in random_states(curve, 6, seed=8):
+        a, b = clone(*state), fast(*state)
+        assert a.thrust == b.thrust
+        np.testing.assert_array_equal(a.body_rates, b.body_rates)
 
 
 # ---------------------------------------------------------------------------------------------

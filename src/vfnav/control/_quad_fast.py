@@ -1,10 +1,11 @@
 """The quadcopter controller step (thesis Section 4.2.2) as one compiled kernel.
 
 :class:`vfnav.control.Quadcopter` uses this path when the configuration is one the kernel
-covers (see :func:`quad_kernel`): a :class:`vfnav.VectorField` of a closed named curve with a
-compiled formula (:mod:`vfnav.curves._kernels`), a built-in gain, linear drag, a fixed or
-``"field"`` heading, and the global closest point. The kernel does what the numpy path does, in
-the same order of operations (:func:`quad_step`; :func:`quad_step_tv` for the time-varying
+covers (see :func:`quad_kernel`): a :class:`vfnav.VectorField` of a closed curve with a
+compiled formula (:mod:`vfnav.curves._kernels`: a named curve, a formula curve, a spline or a
+user's callable numba compiles), a built-in gain, linear drag, a fixed or ``"field"`` heading,
+and the global closest point. The kernel does what the numpy path does, in the same order of
+operations (:func:`quad_step`, :func:`quad_step_tape`; :func:`quad_step_tv` for the time-varying
 saddle (5.6): the dense polyline's index built at ``t``, the field with its feed-forward
 (3.26)-(3.29), ``dPhi/dt`` in (4.3), the predicted states at ``t +- h``):
 
@@ -47,12 +48,15 @@ from ..curves._kernels import (
     covers,
     covers_tv,
     formula_address,
+    no_tape,
     pack_named_tv,
     search_setup,
+    tape_views,
     tv_index,
 )
 from ..curves._library import FORMULA_TAPE
 from ..curves._segments import DEFAULT_LEAF_SIZE
+from ..curves._user_kernels import FORMULA_CALLABLE, NotCompiledError
 from ..field._field import _FD_PARAM, _FD_TIME
 from ..field._kernels import (
     TV_CONV,
@@ -170,16 +174,16 @@ _MIN_BLOCK = 16
 
 
 @njit(cache=True)
-def _field_at(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J):
+def _field_at(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J,
+              tape):
     """Field (3.30) and its Jacobian at ``q`` with the closest parameter ``s`` (already wrapped).
 
     ``buf`` receives ``r, r', r''``; ``vec`` the distance vector, ``tan`` the unit tangent in
-    the direction of increasing ``s``. Returns ``G``.
+    the direction of increasing ``s``; ``tape`` is None for a named curve, the
+    :func:`~vfnav.curves._kernels.tape_views` of a formula curve. Returns ``G``.
     """
-    # The tape argument None given, not left out: the field kernels of named curves pass
-    # None too, so both compile to one specialization of named_field (vfnav._jit).
     G = named_field(q, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel,
-                    None)
+                    tape)
     static_jacobian(vec, buf[1], buf[2], sign, gcode, gparam, speed, J)
     return G
 
@@ -360,10 +364,13 @@ def _rates(R, R_r, R_pm, h, fpar, thrust, psi, a_d, a_r, out):
     out[_O_PSI] = psi
 
 
-@njit(cache=True)
-def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
-              node_capsule, grid_f, grid_i, out):
+@njit(cache=True, inline="always")
+def _step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
+          node_capsule, grid_f, grid_i, out, views):
     """One controller step: thrust (4.11) and body rates (4.18) for ``state``.
+
+    The body of :func:`quad_step` (a named curve) and :func:`quad_step_tape` (a formula curve,
+    spline or compiled :class:`~vfnav.curves.Parametric`), inlined into each.
 
     Parameters
     ----------
@@ -377,6 +384,10 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
         The dense polyline's segment index (:class:`vfnav.curves._segments.SegmentIndex`).
     out : numpy.ndarray, shape (53,)
         The command and the field record (layout ``_O_*``).
+    views : function
+        :func:`~vfnav.curves._kernels.no_tape` or :func:`~vfnav.curves._kernels.tape_views`,
+        named as a global by each caller (a function passed at run time would keep numba from
+        caching them).
 
     Returns
     -------
@@ -401,18 +412,20 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
     z_b = np.empty(3)
     for i in range(3):
         z_b[i] = R[i, 2]
+    tape = views(code, prm)
     # 1-2. Global closest point, the field and its Jacobian.
     s, unique = closest_global(p, code, prm, s0, span, ds, s_grid, seg_data, node_box,
                                node_right, node_segments, node_capsule, ipar[_I_DEPTH],
                                grid_f, grid_i, _DIM_TAG,
                                fpar[_F_RTOL], fpar[_F_ATOL], fpar[_F_URTOL], fpar[_F_DATOL],
-                               ipar[_I_NCAND], None)
+                               ipar[_I_NCAND], tape)
     buf = np.empty((3, 3))
     vec = out[_O_VEC:_O_VEC + 3]
     tan = np.empty(3)
     vel = out[_O_VEL:_O_VEL + 3]
     J = np.empty((3, 3))
-    _field_at(p, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J)
+    _field_at(p, s, code, prm, s0, span, sign, gcode, gparam, speed, buf, vec, tan, vel, J,
+              tape)
     if not unique:       # several closest points: no feed-forward (VectorField.jacobian)
         for i in range(3):
             for j in range(3):
@@ -442,12 +455,31 @@ def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_se
     Jk = np.empty((3, 3))
     for side in range(2):
         _predicted(p, v, acc, h, side, Pk, Vk)
-        sk = closest_near(Pk, s, code, prm, s0, span, ds, fpar[_F_WINDOW])
+        sk = closest_near(Pk, s, code, prm, s0, span, ds, fpar[_F_WINDOW], tape)
         _field_at(Pk, sk, code, prm, s0, span, sign, gcode, gparam, speed, buf, veck, tan, velk,
-                  Jk)
+                  Jk, tape)
         _attitude(Vk, velk, Jk, zero, fpar, ipar[_I_HEADING], z_b, R_pm[side])
     _rates(R, R_r, R_pm, h, fpar, thrust, psi, a_d, a_r, out)
     return 0
+
+
+@njit(cache=True)
+def quad_step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
+              node_capsule, grid_f, grid_i, out):
+    """One controller step on a static closed named curve (:func:`_step`, whose parameters
+    these are; returns 0, or 1 for a state with a NaN or an infinity)."""
+    return _step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
+                 node_capsule, grid_f, grid_i, out, no_tape)
+
+
+@njit(cache=True)
+def quad_step_tape(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
+                   node_capsule, grid_f, grid_i, out):
+    """:func:`quad_step` on a static closed formula curve (:class:`~vfnav.curves.Expression`),
+    closed spline or compiled :class:`~vfnav.curves.Parametric`: the tape interpreter's
+    arguments (:func:`~vfnav.curves._kernels.tape_views`) go to every curve evaluation."""
+    return _step(state, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
+                 node_capsule, grid_f, grid_i, out, tape_views)
 
 
 @njit(cache=True)
@@ -557,7 +589,7 @@ def quad_step_tv(state, fpar, ipar, s_grid, index, out):
         tk = t + h if side == 0 else t - h
         _predicted(p, v, acc, h, side, Pk, Vk)
         sk = closest_near(Pk, s, code, _at_time(fpar[_F_CURVE:], tk), s0, span, ds,
-                          fpar[_F_WINDOW])
+                          fpar[_F_WINDOW], None)
         okk = _tv_field_at(Pk, sk, tk, fpar, ipar, reck, Jk, dphik)
         if strict and not okk:
             return 2
@@ -588,6 +620,16 @@ def quad_steps(states, fpar, ipar, s_grid, seg_data, node_box, node_right, node_
     for k in range(states.shape[0]):
         status[k] = quad_step(states[k], fpar, ipar, s_grid, seg_data, node_box, node_right,
                               node_segments, node_capsule, grid_f, grid_i, out[k])
+
+
+@njit(cache=True, nogil=True)
+def quad_steps_tape(states, fpar, ipar, s_grid, seg_data, node_box, node_right, node_segments,
+                    node_capsule, grid_f, grid_i, out, status):
+    """:func:`quad_steps` with :func:`quad_step_tape` (a formula curve)."""
+    for k in range(states.shape[0]):
+        status[k] = quad_step_tape(states[k], fpar, ipar, s_grid, seg_data, node_box,
+                                   node_right, node_segments, node_capsule, grid_f, grid_i,
+                                   out[k])
 
 
 class QuadKernel:
@@ -623,10 +665,15 @@ class QuadKernel:
                                _DISTANCE_ATOL * max(1.0, curve.extent)])
             n_candidates, depth = _KERNEL_CANDIDATES, 0
         else:
-            setup = search_setup(curve)
+            setup = search_setup(curve)   # NotCompiledError for a callable numba cannot compile
             values, index = setup.values, setup.index
             floats, code, n_candidates, depth = (setup.floats(), setup.code,
                                                  setup.n_candidates, index.depth)
+        #: Whether the curve is a formula curve, spline or user's callable
+        #: (:func:`quad_step_tape`) rather than a named curve.
+        self.formula = not self.time_varying and not covers(curve)
+        # A user's callable is compiled in each process: an unpickled kernel packs its own.
+        self._callable = curve if code == FORMULA_CALLABLE else None
         fpar = np.zeros(_F_CURVE + len(values))
         fpar[_F_S0:_F_DATOL + 1] = floats
         fpar[_F_WINDOW] = 2.0 * curve.grid_step(curve.samples)   # closest_near's default
@@ -682,6 +729,9 @@ class QuadKernel:
         if 0 <= code < FORMULA_TAPE or self.time_varying:
             self.fpar = self.fpar.copy()
             self.fpar[_F_CURVE] = float(formula_address(code))
+        elif self._callable is not None:     # the callback compiled again, in this process
+            self.fpar = self.fpar.copy()
+            self.fpar[_F_CURVE:] = search_setup(self._callable).values
 
     def step(self, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray) -> np.ndarray:
         """Run :func:`quad_step` on one checked state.
@@ -711,7 +761,8 @@ class QuadKernel:
             status = np.empty(1, dtype=np.int64)
             quad_steps_tv(state[None], self.fpar, self.ipar, self.arrays[0], out[None], status)
             return None if status[0] else out
-        if quad_step(state, self.fpar, self.ipar, *self.arrays, out):
+        step = quad_step_tape if self.formula else quad_step
+        if step(state, self.fpar, self.ipar, *self.arrays, out):
             return None
         return out
 
@@ -744,8 +795,10 @@ class QuadKernel:
             quad_steps_tv(states, fpar, ipar, arrays[0], out, status)
             return out, status != 0
 
+        steps = quad_steps_tape if self.formula else quad_steps
+
         def block(r0: int, r1: int) -> int:
-            quad_steps(states[r0:r1], fpar, ipar, *arrays, out[r0:r1], status[r0:r1])
+            steps(states[r0:r1], fpar, ipar, *arrays, out[r0:r1], status[r0:r1])
             return 0
 
         run_rows(block, K, _MIN_BLOCK)
@@ -762,7 +815,7 @@ def field_kind(field: Any) -> str | None:
     if type(field) is not VectorField:
         return None
     curve = field.curve
-    if not (covers(curve) or covers_tv(curve)) or curve.dim != 3:
+    if not (covers(curve, tape=True) or covers_tv(curve)) or curve.dim != 3:
         return None
     if curve.time_varying and field.backend != "compiled":
         return None      # the field's own compiled queries do not cover it (a singular set)
@@ -775,12 +828,15 @@ def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
     """The compiled step of ``ctrl`` when the kernel covers its configuration, else None.
 
     Covered: ``ctrl.field`` a :class:`vfnav.VectorField` (not a subclass) of a
-    closed named curve of dimension 3 with a compiled formula (:func:`vfnav.curves.named`:
-    the static ones, :func:`quad_step`, and the time-varying saddle (5.6),
-    :func:`quad_step_tv`), a built-in gain (:attr:`vfnav.gains.Gain.kernel`); linear
-    drag ``k_d``; a fixed heading or ``"field"``; the global closest point (no
-    ``local_search``). Anything else (a user's curve, gain, drag or heading callable, the
-    navigation field, local search) takes the numpy path.
+    closed curve of dimension 3 with a compiled formula: a named curve
+    (:func:`vfnav.curves.named`: the static ones, :func:`quad_step`, and the time-varying
+    saddle (5.6), :func:`quad_step_tv`), or a static formula curve
+    (:class:`vfnav.curves.Expression`), spline or :class:`vfnav.curves.Parametric` whose
+    callables numba compiles (:func:`quad_step_tape`); a built-in gain
+    (:attr:`vfnav.gains.Gain.kernel`); linear drag ``k_d``; a fixed heading or ``"field"``;
+    the global closest point (no ``local_search``). Anything else (a polyline, an open or
+    time-varying user's curve, a user's gain, drag or heading callable, the navigation field,
+    local search) takes the numpy path.
 
     Parameters
     ----------
@@ -804,7 +860,10 @@ def quad_kernel(ctrl: Any, heading: Any, constants: dict) -> QuadKernel | None:
         return None
     else:
         mode, psi = HEADING_FIXED, float(heading)
-    return QuadKernel(ctrl, mode, psi, constants)
+    try:
+        return QuadKernel(ctrl, mode, psi, constants)
+    except NotCompiledError:   # a user's callable numba cannot compile (it has warned once)
+        return None
 
 
 # ------------------------------------------------------------- compiling ahead (cold cache)
@@ -825,12 +884,12 @@ SEARCH_SIG = (_F1, _i, _F1, _f, _f, _f, _F1, _F2, _F2, _I1, _I2, _F2, _i, _F1, _
 
 #: The other functions :func:`quad_step` calls, with the argument types it passes.
 STEP_PARTS = (
-    (_field_at, (_F1, _f, _i, _F1, _f, _f, _f, _i, _f, _f, _F2, _F1, _F1, _F1, _F2)),
+    (_field_at, (_F1, _f, _i, _F1, _f, _f, _f, _i, _f, _f, _F2, _F1, _F1, _F1, _F2, types.none)),
     (static_parts, (_F1, _F1, _f, _i, _f, _f, _F1, _F1)),
     (_attitude, (_F1, _F1, _F2, _F1, _F1, _i, _F1, _F2)),
     (_thrust, (_f, _f, _f, _F1, _F1, _F1, _F1, _F1)),
     (_predicted, (_F1, _F1, _F1, _f, _i, _F1, _F1)),
-    (closest_near, (_F1, _f, _i, _F1, _f, _f, _f, _f, types.Omitted(None))),
+    (closest_near, (_F1, _f, _i, _F1, _f, _f, _f, _f, types.none)),
     (_rates, (_F2, _F2, _F3, _f, _F1, _f, _f, _F1, _F1, _F1)),
 )
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .._frozen import new_frozen
 from .._validation import (
     as_finite_array,
     as_finite_scalar,
@@ -16,6 +17,7 @@ from .._validation import (
     expected,
 )
 from ..field import FieldRecord, VectorField
+from ..field._field import _new_record
 from ..rotations import _log_so3, _vee
 from ._guidance import Guidance, acceleration_reference, check_field, is_blocked
 
@@ -83,6 +85,9 @@ class QuadcopterCommand:
     memory: Any = None
     thrust_saturated: bool = False
     rates_saturated: bool = False
+
+
+_COMMAND_FIELDS = tuple(QuadcopterCommand.__dataclass_fields__)
 
 
 def heading_along_field(t: float, p: np.ndarray, v: np.ndarray, phi: np.ndarray) -> float:
@@ -235,11 +240,14 @@ class Quadcopter:
         Half window of the local search, in the curve's parameter.
     compiled : bool
         Use the compiled step (:mod:`vfnav.control._quad_fast`, numba) when it covers the
-        configuration: a :class:`vfnav.VectorField` of a static named curve in 3D
-        (:func:`vfnav.curves.named`, e.g. the knot (5.2)) with a built-in gain, linear drag, a
-        fixed or ``"field"`` heading and the global closest point. It returns the same command
-        as the numpy path to rounding, about 80 times faster. ``False`` forces the numpy path;
-        every other configuration takes it anyway. :attr:`compiled` says which is in use.
+        configuration: a :class:`vfnav.VectorField` of a closed curve in 3D with a compiled
+        formula (a named curve such as the knot (5.2) or the time-varying saddle (5.6), a
+        static :class:`vfnav.curves.Expression`, a closed :class:`vfnav.curves.Spline`, or a
+        static :class:`vfnav.curves.Parametric` whose callables numba compiles) with a
+        built-in gain, linear drag, a fixed or ``"field"`` heading and the global closest
+        point. It returns the same command as the numpy path to rounding, tens of times
+        faster. ``False`` forces the numpy path; every other configuration (a polyline, an
+        open curve) takes it anyway. :attr:`compiled` says which is in use.
     """
 
     def __init__(
@@ -456,18 +464,15 @@ class Quadcopter:
             speed_ok = c["true"] if o[L.speed_ok] != 0.0 else c["false"]
         else:
             ff, eta, speed_ok = c["feedforward"], c["eta"], c["true"]
-        rec = FieldRecord(
-            velocity=o[L.velocity], distance=o[..., L.distance], vector=o[L.vector],
-            s=o[..., L.s], point=o[L.point], tangent=o[L.tangent], convergent=o[L.convergent],
-            traversal=o[L.traversal], feedforward=ff, eta=eta,
-            G=o[..., L.G], unique=c["true"] if o[L.unique] != 0.0 else c["false"],
-            choice=c["choice"], speed_ok=speed_ok)
-        return QuadcopterCommand(
-            thrust=float(o[L.thrust]), body_rates=o[L.body_rates], a_d=o[L.a_d], a_r=o[L.a_r],
-            R_r=o[L.R_r].reshape(3, 3), omega_r=o[L.omega_r], beta=float(o[L.beta]),
-            heading=float(o[L.heading]), field=rec, memory=None,
-            thrust_saturated=bool(o[L.thrust_saturated] != 0.0),
-            rates_saturated=bool(o[L.rates_saturated] != 0.0))
+        # Both made without their dataclass __init__ (vfnav._frozen): about 6 us of a 20 us call.
+        rec = _new_record(
+            o[L.velocity], o[..., L.distance], o[L.vector], o[..., L.s], o[L.point],
+            o[L.tangent], o[L.convergent], o[L.traversal], ff, eta, o[..., L.G],
+            c["true"] if o[L.unique] != 0.0 else c["false"], c["choice"], speed_ok)
+        return new_frozen(QuadcopterCommand, _COMMAND_FIELDS, (
+            float(o[L.thrust]), o[L.body_rates], o[L.a_d], o[L.a_r], o[L.R_r].reshape(3, 3),
+            o[L.omega_r], float(o[L.beta]), float(o[L.heading]), rec, None,
+            bool(o[L.thrust_saturated] != 0.0), bool(o[L.rates_saturated] != 0.0)))
 
     def commands(self, t: float, X: Any, memory: list[Any] | None = None
                  ) -> tuple[np.ndarray, list[Any]]:

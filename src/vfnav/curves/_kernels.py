@@ -82,8 +82,8 @@ from ._spline import Spline
 from ._user_kernels import FORMULA_CALLABLE, FORMULA_SPLINE, NotCompiledError, user_derivatives
 
 __all__ = ["curve_derivatives", "closest_global", "closest_near", "wrap_closed", "MAX_CURVE_CODE",
-           "pack_tape", "pack_named", "formula_address", "tape_views", "compiled_formula",
-           "pack_named_tv", "time_derivatives", "tv_index", "covers_tv", "TV_T"]
+           "pack_tape", "pack_named", "formula_address", "no_tape", "tape_views",
+           "compiled_formula", "pack_named_tv", "time_derivatives", "tv_index", "covers_tv", "TV_T"]
 
 #: Codes ``0 .. MAX_CURVE_CODE`` have a compiled formula (``FORMULA_TAPE`` any formula
 #: curve's tape; after it, :mod:`vfnav.curves._user_kernels`' spline and user callable).
@@ -139,6 +139,13 @@ def pack_tape(tape: Tape) -> np.ndarray:
     head = np.array([tape.n_slots, tape.dim], dtype=np.float64)
     return np.concatenate([head, np.ascontiguousarray(ints, dtype=np.int64).view(np.float64),
                            np.asarray(tape.consts, dtype=np.float64)])
+
+
+@njit(cache=True, inline="always")
+def no_tape(code, prm):
+    """The tape argument of a named curve's kernels: None (no interpreter compiled in), where
+    a formula curve's pass :func:`tape_views`."""
+    return None
 
 
 @njit(cache=True)

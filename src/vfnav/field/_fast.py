@@ -45,6 +45,7 @@ from ..curves._kernels import (
     _derivatives,
     closest_global,
     covers,
+    no_tape,
     search_setup,
     tape_views,
     wrap_closed,
@@ -778,12 +779,6 @@ def _kernel(kind: str, dim: int, which: str) -> Any:
     return _KERNELS[key]
 
 
-@njit(cache=True, inline="always")
-def _no_tape(code, prm):
-    """The tape argument of a named curve's kernels: None (no interpreter compiled in)."""
-    return None
-
-
 @njit(cache=True, error_model="numpy", inline="always")
 def _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape):
     """``(s*, unique)`` of :func:`closest_global` at ``x`` from the packed tables of a static
@@ -807,7 +802,7 @@ def _named_closest(x, table, floats, ints, pairs, dim_tag, code, prm, tape):
 def _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, views):
     """The field of a named curve at one point ``x`` into ``out`` (:func:`named_field` with
     the parameter of :func:`closest_global`); ``views`` gives the tape argument
-    (:func:`_no_tape` or :func:`vfnav.curves._kernels.tape_views`)."""
+    (:func:`vfnav.curves._kernels.no_tape` or :func:`~vfnav.curves._kernels.tape_views`)."""
     code = ints[_N_CODE]
     prm = floats[ints[_N_PRM]:ints[_N_PRM] + ints[_N_PRM_LEN]]
     s0 = floats[_Q_S0]
@@ -833,9 +828,10 @@ def _named_block(r0, r1, points, table, floats, ints, pairs, dim_tag, out, views
 def _make_named_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
     """The one-point and serial kernels of named curves for ``len(dim_tag)``.
 
-    They name their tape argument (:func:`_no_tape`) as a global: a function held in a
-    closure variable would make numba's cache key differ in every process (a recompile per
-    process), so :func:`_make_tape_kernels` is the same wrapper text with ``tape_views``.
+    They name their tape argument (:func:`vfnav.curves._kernels.no_tape`) as a global: a
+    function held in a closure variable would make numba's cache key differ in every process
+    (a recompile per process), so :func:`_make_tape_kernels` is the same wrapper text with
+    ``tape_views``.
     """
     n = len(dim_tag)
 
@@ -848,7 +844,7 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
         buf = np.empty((3, n))
         vec = np.empty(n)
         tan = np.empty(n)
-        _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, _no_tape)
+        _named_velocity(x, table, floats, ints, pairs, dim_tag, buf, vec, tan, out, no_tape)
         return _OK
 
     def serial(points, table, floats, ints, pairs, out):
@@ -856,7 +852,7 @@ def _make_named_kernels(dim_tag: tuple[int, ...]) -> dict[str, Any]:
         if not _finite_rows(points):
             return _NOT_FINITE
         _named_block(0, points.shape[0], points, table, floats, ints, pairs, dim_tag, out,
-                     _no_tape)
+                     no_tape)
         return _OK
 
     return {"one": one, "serial": serial}
@@ -1056,7 +1052,7 @@ def _named_jacobian_plain(x, handle, J, dim_tag):
     batch kernels (as :func:`_polyline_jacobian_one`). The tape argument is named here, as a
     global: passed to a function compiled apart, a compiled function is a runtime value that
     numba cannot cache."""
-    return _named_jacobian_one(x, handle, J, dim_tag, _no_tape)
+    return _named_jacobian_one(x, handle, J, dim_tag, no_tape)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1301,7 +1297,7 @@ def _make_named_record(dim_tag: tuple[int, ...]) -> Any:
         for a in range(n):
             if not abs(x[a]) <= MAX_COORDINATE:
                 return _NOT_FINITE
-        return _named_record_one(x, handle, out, dim_tag, _no_tape)
+        return _named_record_one(x, handle, out, dim_tag, no_tape)
 
     return one
 

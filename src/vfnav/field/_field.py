@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .._frozen import new_frozen
 from .._validation import as_bool, as_finite_scalar, as_points, as_positive, expected
 from ..curves import ClosestPoint, Curve, Expression, NamedCurve, Polyline
 from ..curves._base import _row_norm
@@ -153,12 +154,9 @@ _FIELDS = tuple(FieldRecord.__dataclass_fields__)
 
 
 def _new_record(*values: np.ndarray) -> FieldRecord:
-    """A :class:`FieldRecord` of its fields in their order, made without the frozen
-    dataclass's ``__init__``, whose ``object.__setattr__`` per field is about 1.5 us of a
-    compiled one-point ``evaluate`` of 5 us."""
-    rec = object.__new__(FieldRecord)
-    rec.__dict__.update(zip(_FIELDS, values, strict=True))
-    return rec
+    """A :class:`FieldRecord` of its fields in their order (:func:`vfnav._frozen.new_frozen`:
+    its ``__init__`` would be about 1.5 us of a compiled one-point ``evaluate`` of 5 us)."""
+    return new_frozen(FieldRecord, _FIELDS, values)
 
 
 @dataclass(frozen=True, slots=True)
