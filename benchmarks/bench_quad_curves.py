@@ -6,8 +6,9 @@ points, and a closed ``Polyline`` of 1000 of its points; and the racing scenario
 (quad-racing.yaml, its controller and speed). Each controller (the knot experiment's: m = 0.5 kg,
 k_d = 0.05, v_r = 4, k_f = 1, k_v = 2, k_beta = 5) is called on the states of the first 3 s of a
 knot run, as ``benchmarks/run.py``'s "quadcopter step" (one call of ``Quadcopter``, from
-Python); median over repeats, the numpy path on a tenth of the states. Issue 18's target: at
-most 25 us per step for every curve kind. Not a test: no timed assertions.
+Python); the median over rounds that time every case once each (the numpy path on a tenth
+of the states). Issue 18's target: at most 25 us per step for every curve kind. Not a test:
+no timed assertions.
 
 Run: ``PYTHONPATH=src python benchmarks/bench_quad_curves.py [--repeats N] [--json PATH]``
 """
@@ -61,16 +62,20 @@ def run_states() -> list[tuple]:
     return [(float(res.t[i]), P[i].copy(), V[i].copy(), R[i].copy()) for i in range(len(res.t))]
 
 
-def time_calls(ctrl: Quadcopter, rows: list[tuple], repeats: int) -> float:
-    """Median over ``repeats`` of the mean time of one call on ``rows``, in us."""
-    ctrl(*rows[0])                  # compiles or loads the kernels
-    times = []
+def time_rounds(cases: list[tuple], repeats: int) -> list[list[float]]:
+    """Per case, the mean time of one call on its states (us) in each of ``repeats`` rounds;
+    a round times every case once, so that a slow spell of the machine falls on all cases
+    alike. ``cases`` holds ``(controller, states)`` pairs."""
+    for ctrl, rows in cases:
+        ctrl(*rows[0])              # compiles or loads the kernels
+    times: list[list[float]] = [[] for _ in cases]
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        for row in rows:
-            ctrl(*row)
-        times.append((time.perf_counter() - t0) / len(rows) * 1e6)
-    return statistics.median(times)
+        for k, (ctrl, rows) in enumerate(cases):
+            t0 = time.perf_counter()
+            for row in rows:
+                ctrl(*row)
+            times[k].append((time.perf_counter() - t0) / len(rows) * 1e6)
+    return times
 
 
 def racing() -> tuple[Quadcopter, Quadcopter, list[tuple]]:
@@ -93,7 +98,7 @@ def racing() -> tuple[Quadcopter, Quadcopter, list[tuple]]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=7, help="rounds (numpy path: half)")
     ap.add_argument("--json", help="write the results here")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()}")
@@ -107,14 +112,15 @@ def main() -> None:
             fast = Quadcopter(field, **QUAD)
         cases.append((label, fast, Quadcopter(field, compiled=False, **QUAD), rows))
     cases.append(("quad-racing's spline (its controller)", *racing()))
+    fast = time_rounds([(f, st) for _, f, _, st in cases], args.repeats)
+    slow = time_rounds([(s, st[::10]) for _, _, s, st in cases], max(1, args.repeats // 2))
     print(f"{'curve':42s} {'path':9s} {'us/step':>9s}  {'numpy':>9s}  {'ratio':>6s}")
-    for label, fast, slow, states in cases:
-        t_fast = time_calls(fast, states, args.repeats)
-        t_slow = time_calls(slow, states[::10], max(1, args.repeats // 2))
-        path = "compiled" if fast.compiled else "numpy"
+    for (label, ctrl, _, _), tf, ts in zip(cases, fast, slow, strict=True):
+        t_fast, t_slow = statistics.median(tf), statistics.median(ts)
+        path = "compiled" if ctrl.compiled else "numpy"
         print(f"{label:42s} {path:9s} {t_fast:9.1f}  {t_slow:9.1f}  {t_slow / t_fast:6.1f}")
         results.append({"curve": label, "path": path, "us_per_step": t_fast,
-                        "numpy_us_per_step": t_slow})
+                        "numpy_us_per_step": t_slow, "rounds": tf, "numpy_rounds": ts})
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"load_average": os.getloadavg(), "results": results}, f, indent=1)

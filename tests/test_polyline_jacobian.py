@@ -169,10 +169,22 @@ def _compiled_cases():
         "polyline-2d": _random_polyline(rng, 2, 50),
         "knot": knot,
         "expression-knot": curves.Expression(KNOT, interval=(0, "2*pi"), closed=True),
+        "spline-knot": curves.Spline.through(knot.point(s[::25]), closed=True),
+        "parametric-knot": curves.Parametric(_knot_stack, (0.0, 2 * np.pi), closed=True),
     }
 
 
-@pytest.mark.parametrize("name", ["polyline-3d", "polyline-2d", "knot", "expression-knot"])
+def _knot_stack(s):
+    """The knot (5.2) as a user's numpy callable that numba compiles."""
+    return np.stack((np.sin(s) + 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s),
+                     -np.sin(3 * s)), axis=-1)
+
+
+COMPILED_CASES = ["polyline-3d", "polyline-2d", "knot", "expression-knot", "spline-knot",
+                  "parametric-knot"]
+
+
+@pytest.mark.parametrize("name", COMPILED_CASES)
 @pytest.mark.parametrize("reverse", [False, True])
 def test_compiled_jacobian_matches_numpy_path(name, reverse):
     c = _compiled_cases()[name]
@@ -223,7 +235,7 @@ def test_open_polyline_jacobian_takes_the_numpy_path():
 
 
 # ------------------------------------------------------------------ the compiled record
-@pytest.mark.parametrize("name", ["polyline-3d", "polyline-2d", "knot", "expression-knot"])
+@pytest.mark.parametrize("name", COMPILED_CASES)
 @pytest.mark.parametrize("reverse", [False, True])
 def test_compiled_record_matches_numpy_path(name, reverse):
     c = _compiled_cases()[name]

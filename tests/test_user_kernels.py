@@ -1,5 +1,6 @@
 """Tests of splines and of a user's Parametric callables on the compiled path of
-``VectorField.velocity`` (``vfnav.curves._user_kernels``).
+``VectorField.velocity`` (``vfnav.curves._user_kernels``; their compiled ``evaluate`` and
+``jacobian`` are tested with the other curves' in test_polyline_jacobian).
 
 Oracles: the numpy path (``VectorField.evaluate``: scipy's B-splines, the user's callable
 run by numpy), scipy's ``BSpline`` for the compiled spline evaluation, and the analytic
@@ -179,6 +180,23 @@ def test_uncompilable_callable_warns_once_and_takes_numpy_path(fn) -> None:
     np.testing.assert_array_equal(one, got[0])
     if fn is _knot_with_side_effect:
         assert CALLS   # the numpy path ran the Python callable, side effect included
+
+
+@pytest.mark.parametrize("first", ["evaluate", "jacobian"])
+def test_uncompilable_callable_as_first_query_of_a_record_or_jacobian(first: str) -> None:
+    """The record and Jacobian kernels, not only velocity's, meet a callable numba cannot
+    compile: the first query warns once and every query then takes the numpy path."""
+    curve = curves.Parametric(_np_c_knot, (0.0, 2 * np.pi), closed=True)
+    field = VectorField(curve, speed=1.0)
+    x = _queries(curve, 4, 1)[0]
+    with pytest.warns(curves.NotCompiledWarning) as record:
+        getattr(field, first)(x)
+        rec, J = field.evaluate(x), field.jacobian(x)
+        v = field.velocity(x)
+    assert len(record) == 1
+    assert field.backend == "numpy"
+    np.testing.assert_array_equal(v, rec.velocity)
+    assert J.shape == (3, 3) and np.all(np.isfinite(J))
 
 
 def test_time_varying_callable_is_not_compiled() -> None:

@@ -10,9 +10,11 @@ polyline, all in compiled code, for one point or a batch (in parallel from
 compare the two. The numpy path stays the reference and serves everything else: tie-breaks
 with a previous velocity, time-varying and parametric curves, a user's gain, the full record.
 
-A static closed named curve with a compiled formula (:func:`vfnav.curves.named`) and a static
+A static closed named curve with a compiled formula (:func:`vfnav.curves.named`), a static
 closed formula curve (:class:`vfnav.curves.Expression`, its tape run by the one compiled
-interpreter) get the same treatment (:class:`NamedKernel`): the exact closest parameter of
+interpreter), a closed spline and a user's :class:`vfnav.curves.Parametric` that numba
+compiles (:mod:`vfnav.curves._user_kernels`) get the same treatment (:class:`NamedKernel`):
+the exact closest parameter of
 :func:`vfnav.curves._kernels.closest_global` (the algorithm of ``Curve.closest``), then
 (3.30) with the unit tangent ``r'/|r'|``.
 

@@ -6,13 +6,15 @@ it, the field and its derivatives are closed-form (Lemma 3, generalized to any r
 parameter and to time-varying curves; for polylines on the branch of the segment or vertex of
 s*), except at the ends of open curves and at a polyline's hairpin vertices, where a central
 difference that keeps the closest point on its branch is used. For static closed polylines,
-named and formula curves, one-point ``evaluate`` and every ``jacobian`` call run compiled
-kernels (:mod:`vfnav.field._fast`) that compute the same numbers.
+named and formula curves, splines and a user's callables numba compiles, one-point
+``evaluate`` and every ``jacobian`` call run compiled kernels (:mod:`vfnav.field._fast`) that
+compute the same numbers.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +22,7 @@ import numpy as np
 
 from .._frozen import new_frozen
 from .._validation import as_bool, as_finite_scalar, as_points, as_positive, expected
-from ..curves import ClosestPoint, Curve, Expression, NamedCurve, Polyline
+from ..curves import ClosestPoint, Curve, Polyline
 from ..curves._base import _row_norm
 from ..curves._user_kernels import NotCompiledError
 from ._fast import fast_kernel, jacobian_kernels, record_kernel, record_size
@@ -416,8 +418,9 @@ class VectorField:
         Notes
         -----
         One point (a float64 array of shape ``(n,)``) of a static closed polyline, named or
-        formula curve with a built-in gain, without ``previous``, takes one compiled kernel
-        (made on the first such call) whose buffer the record's arrays view.
+        formula curve, spline or compiled :class:`~vfnav.curves.Parametric` with a built-in
+        gain, without ``previous``, takes one compiled kernel (made on the first such call)
+        whose buffer the record's arrays view.
         """
         if self._tv is not None and previous is None:
             got = self._tv_query(p, t, False)
@@ -427,12 +430,12 @@ class VectorField:
         if rec is None and self._fast is not None and previous is None and (
                 p.__class__ is np.ndarray and p.shape == self._fast.shape):
             # The first one-point query: compile (or load) the record kernel now.
-            kernel = record_kernel(self._fast) if self._compiled_derivatives() else None
+            kernel = self._derivative_kernel(lambda: record_kernel(self._fast))
             rec = self._fast_rec = False if kernel is None else (
                 kernel, self._fast.handle, self._fast, record_size(self.dim))
         if rec and previous is None and p.__class__ is np.ndarray and p.shape == rec[2].shape \
                 and ((t.__class__ is float and t - t == 0.0) or t.__class__ is int):
-            # One point of a static closed polyline, named or formula curve: one compiled
+            # One point of a static closed polyline or formula curve: one compiled
             # kernel fills a buffer that the record's arrays view (float64 C-contiguous
             # points only: TypeError otherwise; finiteness checked in the kernel).
             try:
@@ -945,9 +948,9 @@ class VectorField:
         the branch of the segment or vertex of ``s*`` and bounded over vertices
         (:meth:`_polyline_branch`); where the closest point is an end of an open curve or a
         hairpin vertex, a central difference in which every perturbed point keeps the closest
-        point on the branch of ``s*``. A static closed polyline, named or formula curve with a
-        built-in gain takes one compiled kernel (search and Jacobian), made on the first
-        call.
+        point on the branch of ``s*``. A static closed polyline, named or formula curve,
+        spline or compiled :class:`~vfnav.curves.Parametric` with a built-in gain takes one
+        compiled kernel (search and Jacobian), made on the first call.
 
         Where the field has no derivative, ``J`` is 0: where the closest point is not unique
         (the record's ``unique`` is False; ``Phi`` jumps between the minimizers' fields, and
@@ -994,21 +997,33 @@ class VectorField:
         return self._derivs(p, t, rec, want_t=False)[0]
 
     def _compiled_derivatives(self) -> bool:
-        """Whether the compiled record and Jacobian kernels serve this field: polylines near
-        the origin (``geometry.origin`` None: the kernels return points in the search's
-        frame) and named or formula curves; splines and users' callables compile their
-        velocity only."""
+        """Whether the compiled record and Jacobian kernels serve this field (it has compiled
+        velocity kernels): polylines near the origin (``geometry.origin`` None: the kernels
+        return points in the search's frame) and every formula curve (named, formula,
+        spline, a user's compiled callable)."""
         if isinstance(self.curve, Polyline):
             return self._shift is None
-        return isinstance(self.curve, (NamedCurve, Expression))
+        return True
+
+    def _derivative_kernel(self, make: Callable[[], Any]) -> Any:
+        """``make()``, a compiled record or Jacobian kernel, or None where they do not serve
+        the field (:meth:`_compiled_derivatives`) or the curve is a user's callable that numba
+        cannot compile (warned once): the field then takes the numpy path for every query."""
+        if not self._compiled_derivatives():
+            return None
+        try:
+            return make()
+        except NotCompiledError:
+            self._fast = self._fast_one = None
+            return None
 
     def _compiled_jacobian(self, p: np.ndarray) -> np.ndarray | None:
-        """The Jacobian from the compiled kernels (static closed polylines and named or
-        formula curves), or None where they do not apply or a point is not finite."""
+        """The Jacobian from the compiled kernels (static closed polylines and formula
+        curves), or None where they do not apply or a point is not finite."""
         jac = self._fast_jac
         if jac is None:
-            kernels = (jacobian_kernels(self._fast, self._corner_radius)
-                       if self._compiled_derivatives() else None)
+            kernels = self._derivative_kernel(
+                lambda: jacobian_kernels(self._fast, self._corner_radius))
             jac = self._fast_jac = False if kernels is None else (
                 *kernels, self._fast.handle, self._fast, (self.dim, self.dim))
         if jac is False:
