@@ -2,8 +2,9 @@
 process.
 
 Curves: a closed 3D polyline through N = 1000 points of the knot (5.2), the named knot, the
-same knot as formulas (``curves.Expression``) and as a Python lambda (``curves.Parametric``),
-and the time-varying saddle (5.6) at t = 3 (and at a new time per call, 1 ms apart).
+same knot as formulas (``curves.Expression``), as a Python lambda (``curves.Parametric``) and
+as a closed quintic ``Spline.through`` 40 of its points, and the time-varying saddle (5.6) at
+t = 3 (and at a new time per call, 1 ms apart).
 Field ``VectorField(curve, speed=4)`` (atan gain).
 Queries: ``velocity``, ``evaluate`` (the full record), ``jacobian``, ``time_derivative``, one
 point per call (us per call, Python included) and in one batch call (us per point; a batch
@@ -76,6 +77,7 @@ def main() -> None:
     poly = curves.Polyline.from_points(knot.point(s), closed=True)
     expr = curves.Expression(KNOT, (0, "2*pi"), closed=True)
     lam = curves.Parametric(_knot_lambda, (0.0, 2 * np.pi), closed=True)
+    spline = curves.Spline.through(knot.point(s[::25]), closed=True)
     saddle = curves.named("saddle")
     # Points within about 0.3 of the knot (the trajectory-like queries of a controller).
     pts = np.ascontiguousarray(knot.point(rng.uniform(0, 2 * np.pi, args.batch))
@@ -87,6 +89,7 @@ def main() -> None:
               "named knot": VectorField(knot, speed=4.0),
               "Expression knot": VectorField(expr, speed=4.0),
               "Parametric lambda knot": VectorField(lam, speed=4.0),
+              "Spline.through 40 knot points": VectorField(spline, speed=4.0),
               "saddle (5.6), t=3": VectorField(saddle, speed=4.0)}
     twins = {name: _numpy_twin(f.curve) for name, f in fields.items()
              if f.backend == "compiled"}
@@ -112,11 +115,14 @@ def main() -> None:
         call(P[0])
         call(P[:40])
     # The backends after the warm-up (a jacobian's compiled kernel is made on first use).
+    # A callable numba cannot compile falls back to the numpy path on its first query.
     for name, f in fields.items():
         if f._tv is not None:
             continue
-        for key, served in ((f"{name} | jacobian", f._fast_jac),
-                            (f"{name} | evaluate", f._fast_rec)):
+        fell_back = f.backend == "numpy"
+        for key, served in ((f"{name} | velocity", not fell_back),
+                            (f"{name} | jacobian", f._fast_jac and not fell_back),
+                            (f"{name} | evaluate", f._fast_rec and not fell_back)):
             if cases[key][2] == "compiled" and not served:
                 cases[key] = (cases[key][0], cases[key][1], "numpy")
     one_t: dict[str, list[float]] = {k: [] for k in cases}

@@ -1,7 +1,8 @@
 """``VectorField.velocity`` on splines and on a user's Parametric callables, old path vs new.
 
 Issue 18's user-curve rows, in one process: for each field, the numpy path (what
-``velocity`` ran before: ``VectorField.evaluate(p).velocity``) and the compiled path
+``velocity`` ran before: ``VectorField.evaluate(p).velocity`` of a twin field whose compiled
+kernels are switched off) and the compiled path
 (``velocity``, with the backend it reports), one-point calls and a batch, and the ratios to
 the reference of each target:
 
@@ -82,8 +83,16 @@ def main() -> None:
             field.velocity(pts[name][0])
             first[name] = time.perf_counter() - t0
             field.velocity(pts[name])
+    # The numpy path: a twin of each field with its compiled kernels switched off (a
+    # one-point evaluate, too, is compiled on every curve that compiles its velocity).
+    twins = {}
+    for field in fields.values():
+        twin = VectorField(field.curve, speed=field.speed)
+        twin._fast = None
+        twin._fast_rec = False
+        twins[id(field)] = twin
     paths: dict[str, Callable[[VectorField, np.ndarray], Any]] = {
-        "numpy": lambda f, p: f.evaluate(p).velocity,
+        "numpy": lambda f, p: twins[id(f)].evaluate(p).velocity,
         "velocity": lambda f, p: f.velocity(p),
     }
     times: dict[tuple[str, str], tuple[list[float], list[float]]] = {
