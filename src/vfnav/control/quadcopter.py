@@ -464,7 +464,7 @@ class Quadcopter:
             speed_ok = c["true"] if o[L.speed_ok] != 0.0 else c["false"]
         else:
             ff, eta, speed_ok = c["feedforward"], c["eta"], c["true"]
-        # Both made without their dataclass __init__ (vfnav._frozen): about 6 us of a 20 us call.
+        # Both made without their dataclass __init__ (vfnav._frozen: 0.8 us each of a 20 us call).
         rec = _new_record(
             o[L.velocity], o[..., L.distance], o[L.vector], o[..., L.s], o[L.point],
             o[L.tangent], o[L.convergent], o[L.traversal], ff, eta, o[..., L.G],
