@@ -9,6 +9,8 @@ Jacobian is its Jacobian), and the bound ``v_r (3 G'(0) + 2 / r_c)`` of
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -160,7 +162,10 @@ def _numpy_field(curve, **kw):
     return f
 
 
+@functools.cache
 def _compiled_cases():
+    """The curves of the compiled-kernel tests, built once per process (a Parametric's
+    callable is compiled per curve, for seconds)."""
     rng = np.random.default_rng(RNG_SEED + 20)
     knot = curves.named("knot")
     s = np.linspace(0.0, 2 * np.pi, 1000, endpoint=False)
@@ -208,6 +213,32 @@ def test_compiled_jacobian_matches_numpy_path(name, reverse):
         np.testing.assert_array_equal(f.jacobian(x), Jx)
     # Leading shapes are kept.
     assert f.jacobian(P[:6].reshape(2, 3, -1)).shape == (2, 3, c.dim, c.dim)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_compiled_jacobian_is_zero_where_the_closest_point_is_not_unique(dim):
+    """On the axis of a regular 12-gon the 12 edges' midpoints are as close: the field jumps
+    between their fields there, and the Jacobian is 0 (VectorField.jacobian's documented
+    value), on the compiled path as on the numpy path; just off the axis it is not."""
+    s = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+    ring = np.c_[np.cos(s), np.sin(s), np.zeros(12)][:, :dim]
+    c = curves.Polyline(ring, closed=True)
+    kw = dict(speed=SPEED, gain=gains.atan(K_F))
+    f, ref = VectorField(c, **kw), _numpy_field(c, **kw)
+    axis = np.zeros((3, dim))
+    axis[1, 0] = 1e-12                 # within the uniqueness tolerance of the centre
+    if dim == 3:
+        axis[2, 2] = 0.7               # on the axis, above the plane
+    off = np.full(dim, 0.0)
+    off[0] = 0.3
+    for x in axis:
+        assert not bool(f.evaluate(x).unique)
+        np.testing.assert_array_equal(f.jacobian(x), np.zeros((dim, dim)))
+        np.testing.assert_array_equal(ref.jacobian(x), np.zeros((dim, dim)))
+    np.testing.assert_array_equal(f.jacobian(axis), np.zeros((3, dim, dim)))   # the batch
+    assert f._fast_jac                       # the compiled kernels served it
+    assert np.abs(f.jacobian(off)).max() > 0.1
+    np.testing.assert_allclose(f.jacobian(off), ref.jacobian(off), rtol=0, atol=COMPILED_ATOL)
 
 
 def test_compiled_jacobian_refuses_bad_points_like_the_numpy_path():

@@ -998,27 +998,29 @@ def _polyline_jacobian(x, seg, u, table, ints, seg_data, dirs, vec, tan, dim_tag
 
 @njit(cache=True, error_model="numpy")
 def _polyline_jacobian_one(x, handle, J, dim_tag):
-    """The closest point of ``x`` (the velocity kernel's search, into its scratch) and
-    :func:`_polyline_jacobian` there.
+    """The closest point of ``x`` with its count of minimizers (the record's tree search,
+    :func:`_one_tree`, into the one-point scratch) and :func:`_polyline_jacobian` there; zero
+    where the closest point is not unique, as ``VectorField.jacobian`` (the field jumps
+    between the minimizers' fields there).
 
     Compiled on its own, not inlined into the one-point and batch kernels that both call it:
     numba's IR inlining would type its body (the search and the Jacobian, about 16 s) once in
     each; the call costs the arrays' reference counts, small beside the search."""
     table, floats, ints, pairs = _arrays(handle)
-    points, vel, seg, u, work = _one_scratch(table, floats, ints, pairs)[:5]
+    points, vel, seg, u, work, dist, nmin = _one_scratch(table, floats, ints, pairs)[:7]
     n = len(dim_tag)
     for a in range(n):
         points[0, a] = x[a]
     (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
      lanes) = _tables(table, floats, ints, pairs)
-    prm = table[ints[_R_PARAMS]]
-    _segments.nearest_rows(np.int64(0), np.int64(1), points, seg_data, np.bool_(True),
-                           node_capsule, node_segments, lanes, dim_tag, prm[_P_RTOL],
-                           prm[_P_ATOL], grid_f, grid_i, work, seg, u)
-    if seg[0] < 0:  # outside the grid (or none): the tree
-        _one_tree(handle, dim_tag)
-    return _polyline_jacobian(x, seg[0], u[0], table, ints, seg_data, dirs, work[:n],
-                              work[n:2 * n], dim_tag, J)
+    _one_tree(handle, dim_tag)
+    status = _polyline_jacobian(x, seg[0], u[0], table, ints, seg_data, dirs, work[:n],
+                                work[n:2 * n], dim_tag, J)
+    if nmin[0] > 1:
+        for i in range(n):
+            for j in range(n):
+                J[i, j] = 0.0
+    return status
 
 
 @njit(cache=True, error_model="numpy", inline="always")
