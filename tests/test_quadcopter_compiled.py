@@ -349,6 +349,23 @@ def test_formula_curve_batch_commands_equal_single_steps():
         np.testing.assert_array_equal(U[k], np.r_[c.thrust, c.body_rates])
 
 
+def test_closed_loop_spline_run_matches_numpy():
+    """A closed-loop run on the spline with both steps: the compiled formula step's per-step
+    rounding differences do not grow along the trajectory (the loop contracts)."""
+    model = sim.Quadcopter(mass=KNOT["mass"], drag=KNOT["drag"])
+    x0 = model.make_state([2.0, 2.0, 1.5])
+    runs = []
+    for ctrl in pair(VectorField(FORMULA_CURVES["spline"], speed=3.0, gain=gains.atan(1.0))):
+        res = sim.simulate(model, ctrl.policy(), x0, 2.0, dt=0.002, control_dt=0.01)
+        assert res.finished, res.message
+        runs.append(res)
+    fast, slow = runs
+    # As the knot run below: ~1e-12 per step; 1e-8 leaves room for other C libraries.
+    np.testing.assert_allclose(fast.x, slow.x, rtol=0, atol=1e-8)
+    D = np.asarray(fast.signals["D"])
+    assert D[-1] < 0.5 * D[0]          # it is being driven to the curve, not just equal
+
+
 def test_copied_callable_step_packs_its_own_callback():
     """A copy (or an unpickled controller) of a user's compiled callable gets the callback
     compiled in its own process, not the original's address."""
