@@ -349,23 +349,6 @@ def test_formula_curve_batch_commands_equal_single_steps():
         np.testing.assert_array_equal(U[k], np.r_[c.thrust, c.body_rates])
 
 
-def test_closed_loop_spline_run_matches_numpy():
-    """A closed-loop run on the spline with both steps: the compiled formula step's per-step
-    rounding differences do not grow along the trajectory (the loop contracts)."""
-    model = sim.Quadcopter(mass=KNOT["mass"], drag=KNOT["drag"])
-    x0 = model.make_state([2.0, 2.0, 1.5])
-    runs = []
-    for ctrl in pair(VectorField(FORMULA_CURVES["spline"], speed=3.0, gain=gains.atan(1.0))):
-        res = sim.simulate(model, ctrl.policy(), x0, 2.0, dt=0.002, control_dt=0.01)
-        assert res.finished, res.message
-        runs.append(res)
-    fast, slow = runs
-    # As the knot run below: ~1e-12 per step; 1e-8 leaves room for other C libraries.
-    np.testing.assert_allclose(fast.x, slow.x, rtol=0, atol=1e-8)
-    D = np.asarray(fast.signals["D"])
-    assert D[-1] < 0.5 * D[0]          # it is being driven to the curve, not just equal
-
-
 def test_copied_callable_step_packs_its_own_callback():
     """A copy (or an unpickled controller) of a user's compiled callable gets the callback
     compiled in its own process, not the original's address."""
@@ -390,24 +373,37 @@ def test_copied_callable_step_packs_its_own_callback():
 # ---------------------------------------------------------------------------------------------
 
 
-def test_closed_loop_knot_run_matches_numpy_and_converges():
-    """The knot run of test_quadcopter.knot_run (7 s at 200 Hz) with both steps."""
+def closed_loop_pair(field, duration, dt, control_dt):
+    """The knot experiment's vehicle from [2, 2, 1.5] at rest, run with the compiled step and
+    with the numpy path; both runs must finish. The loop is contracting: per-step differences
+    of ~1e-12 in the body rates do not grow (measured 3e-12 on the knot's state after 7 s,
+    1.1e-13 on the spline's after 2 s), and 1e-8 leaves room for other C libraries."""
     model = sim.Quadcopter(mass=KNOT["mass"], drag=KNOT["drag"])
     x0 = model.make_state([2.0, 2.0, 1.5])
     runs = []
-    for ctrl in pair(knot_field()):
-        res = sim.simulate(model, ctrl.policy(), x0, 7.0, dt=0.001, control_dt=0.005)
+    for ctrl in pair(field):
+        res = sim.simulate(model, ctrl.policy(), x0, duration, dt=dt, control_dt=control_dt)
         assert res.finished, res.message
         runs.append(res)
     fast, slow = runs
-    # The loop is contracting: per-step differences of ~1e-12 in the body rates do not grow
-    # (measured 3e-12 on the state after 7 s); 1e-8 leaves room for other C libraries.
     np.testing.assert_allclose(fast.x, slow.x, rtol=0, atol=1e-8)
-    D = np.asarray(fast.signals["D"])
+    return fast, np.asarray(fast.signals["D"])
+
+
+def test_closed_loop_knot_run_matches_numpy_and_converges():
+    """The knot run of test_quadcopter.knot_run (7 s at 200 Hz) with both steps."""
+    fast, D = closed_loop_pair(knot_field(), 7.0, 0.001, 0.005)
     # Converged as the thesis' Figure 5.2 run: D below 1 cm over the last 2 s (the residual is
     # the zero-order hold of the 200 Hz controller, see test_quadcopter.knot_run).
     assert D[fast.t > 5.0].max() < 0.01
     assert D[0] > 0.5
+
+
+def test_closed_loop_spline_run_matches_numpy():
+    """The compiled formula step (quad_step_tape) in closed loop on the spline, 2 s at 100 Hz."""
+    _, D = closed_loop_pair(VectorField(FORMULA_CURVES["spline"], speed=3.0,
+                                        gain=gains.atan(1.0)), 2.0, 0.002, 0.01)
+    assert D[-1] < 0.5 * D[0]          # it is being driven to the curve (0.71 -> 0.09 m)
 
 
 @pytest.mark.parametrize("position, velocity, rotation, match", [
