@@ -710,6 +710,21 @@ def _one_tree(handle, dim_tag):
                      grid_f, grid_i)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _one_closest(x, handle, dim_tag):
+    """The closest point of ``x`` with its count of minimizers (:func:`_one_tree`, as
+    ``Polyline.closest``), for the one-point record and Jacobian: ``(seg_data, dirs, segment,
+    u, minimizers, work)``, ``work`` the one-point float scratch (``2 n`` values free)."""
+    table, floats, ints, pairs = _arrays(handle)
+    points, _, seg, u, work, _, nmin = _one_scratch(table, floats, ints, pairs)[:7]
+    for a in range(len(dim_tag)):
+        points[0, a] = x[a]
+    tables = _tables(table, floats, ints, pairs)
+    seg_data, dirs = tables[0], tables[3]
+    _one_tree(handle, dim_tag)
+    return seg_data, dirs, seg[0], u[0], nmin[0], work
+
+
 #: Signatures of the kernels: the only argument types they accept (any other raises
 #: TypeError instead of compiling a new specialization), checked by numba's dispatch.
 _SIG_ONE = "int64(float64[::1], int64[::1], float64[::1])"
@@ -1007,16 +1022,11 @@ def _polyline_jacobian_one(x, handle, J, dim_tag):
     numba's IR inlining would type its body (the search and the Jacobian, about 16 s) once in
     each; the call costs the arrays' reference counts, small beside the search."""
     table, floats, ints, pairs = _arrays(handle)
-    points, vel, seg, u, work, dist, nmin = _one_scratch(table, floats, ints, pairs)[:7]
+    seg_data, dirs, k, u_k, nmin, work = _one_closest(x, handle, dim_tag)
     n = len(dim_tag)
-    for a in range(n):
-        points[0, a] = x[a]
-    (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
-     lanes) = _tables(table, floats, ints, pairs)
-    _one_tree(handle, dim_tag)
-    status = _polyline_jacobian(x, seg[0], u[0], table, ints, seg_data, dirs, work[:n],
+    status = _polyline_jacobian(x, k, u_k, table, ints, seg_data, dirs, work[:n],
                                 work[n:2 * n], dim_tag, J)
-    if nmin[0] > 1:
+    if nmin > 1:
         for i in range(n):
             for j in range(n):
                 J[i, j] = 0.0
@@ -1212,18 +1222,12 @@ def _polyline_record_one(x, handle, out, dim_tag):
     """The record of a closed polyline's field at ``x``: the tree search with uniqueness
     (as ``Polyline.closest``), the record's point, s and tangent (as ``Polyline._record``)."""
     table, floats, ints, pairs = _arrays(handle)
-    points, vel, seg, u, work, dist, nmin = _one_scratch(table, floats, ints, pairs)[:7]
+    seg_data, dirs, k, u_k, nmin, work = _one_closest(x, handle, dim_tag)
     n = len(dim_tag)
-    for a in range(n):
-        points[0, a] = x[a]
-    (seg_data, node_box, node_capsule, dirs, node_right, node_segments, grid_f, grid_i,
-     lanes) = _tables(table, floats, ints, pairs)
     prm = table[ints[_R_PARAMS]]
-    _one_tree(handle, dim_tag)
-    k = seg[0]
     len_col = 2 * n + 1
     length = seg_data[k, len_col]
-    ell = u[0] * length
+    ell = u_k * length
     vec = work[:n]
     tan = work[n:2 * n]
     d2 = 0.0
@@ -1231,7 +1235,7 @@ def _polyline_record_one(x, handle, out, dim_tag):
         v = x[a] - (seg_data[k, a] + ell * dirs[k, a])
         vec[a] = v
         d2 += v * v
-    _tangent(k, u[0], vec, math.sqrt(d2), ints[_H_NSEG], True, seg_data, dirs, tan)
+    _tangent(k, u_k, vec, math.sqrt(d2), ints[_H_NSEG], True, seg_data, dirs, tan)
     _record_parts(x, vec, tan, prm[_P_SIGN], ints[_H_CODE], prm[_P_GAIN], prm[_P_SPEED], out,
                   n)
     # The point as the numpy record builds it (vertex + (u length) direction), not x - D.
@@ -1240,7 +1244,7 @@ def _polyline_record_one(x, handle, out, dim_tag):
     s = seg_data[k, len_col + 1] + ell
     total = seg_data[ints[_H_NSEG], len_col + 1]
     out[6 * n + _REC_S] = s - total if s >= total else s
-    out[6 * n + _REC_UNIQUE] = 1.0 if nmin[0] <= 1 else 0.0
+    out[6 * n + _REC_UNIQUE] = 1.0 if nmin <= 1 else 0.0
     return _OK
 
 

@@ -996,20 +996,13 @@ class VectorField:
         rec = self._evaluate(p, t, None)
         return self._derivs(p, t, rec, want_t=False)[0]
 
-    def _compiled_derivatives(self) -> bool:
-        """Whether the compiled record and Jacobian kernels serve this field (it has compiled
-        velocity kernels): polylines near the origin (``geometry.origin`` None: the kernels
-        return points in the search's frame) and every formula curve (named, formula,
-        spline, a user's compiled callable)."""
-        if isinstance(self.curve, Polyline):
-            return self._shift is None
-        return True
-
     def _derivative_kernel(self, make: Callable[[], Any]) -> Any:
-        """``make()``, a compiled record or Jacobian kernel, or None where they do not serve
-        the field (:meth:`_compiled_derivatives`) or the curve is a user's callable that numba
-        cannot compile (warned once): the field then takes the numpy path for every query."""
-        if not self._compiled_derivatives():
+        """``make()``, a compiled record or Jacobian kernel of a field with compiled velocity
+        kernels, or None where they do not serve it: a polyline far from the origin
+        (``geometry.origin`` set: the kernels return points in the search's frame), or a
+        user's callable that numba cannot compile (warned once; the field then takes the numpy
+        path for every query)."""
+        if isinstance(self.curve, Polyline) and self._shift is not None:
             return None
         try:
             return make()
